@@ -1,0 +1,1 @@
+"""Parts shared by every node: parameter declarations, recording, timing, the CLI."""

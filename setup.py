@@ -1,0 +1,73 @@
+"""ament_python package `manipulator_rig`: one ROS 2 package, several Python packages.
+
+Installs two ways:
+- colcon (ROS 2 workspace): setup.cfg puts the console scripts in lib/manipulator_rig/, where
+  `ros2 run` looks for them.
+- pip (plain venv): console scripts go to bin/ as usual; for wheel builds this file also installs
+  a tiny launcher per node in <prefix>/lib/manipulator_rig/ that execs the one in bin/, so a real
+  `ros2 run manipulator_rig <node>` finds it with AMENT_PREFIX_PATH=<prefix>.
+"""
+
+import os
+import stat
+import sys
+from glob import glob
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "manipulator_rig"
+
+# The single list of executables: name -> module:function.
+EXECUTABLES = {
+    "wam_bridge": "sim_bridge.wam_bridge_node:main",
+    "task_space_controller": "wam_control.task_space_node:main",
+    "bag_recorder": "rig_common.recorder_node:main",
+    "rig": "rig_common.cli.main:main",
+}
+
+
+def _ament_lib_launchers() -> list[tuple[str, list[str]]]:
+    """Launchers for lib/<package>/ in a pip install (not needed, and not made, under colcon)."""
+    if not any(cmd in sys.argv for cmd in ("bdist_wheel", "editable_wheel")):
+        return []
+    out = Path("build") / "ament_lib_launchers"
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    for name in EXECUTABLES:
+        path = out / name
+        path.write_text(
+            "#!/bin/sh\n"
+            f"# ros2 run {PACKAGE} {name}: hand over to the console script of this prefix.\n"
+            f'exec "$(dirname "$0")/../../bin/{name}" "$@"\n'
+        )
+        path.chmod(path.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+        files.append(str(path))
+    return [(os.path.join("lib", PACKAGE), files)]
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["wam_control*", "octarm_control*", "sim_bridge*", "rig_common*"]),
+    package_data={"sim_bridge": ["urdf/*.urdf"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        *_ament_lib_launchers(),
+    ],
+    install_requires=["numpy", "pybullet", "mcap>=1.5", "rosbags", "pyyaml", "matplotlib"],
+    extras_require={
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "test": ["pytest", "pytest-timeout", "hypothesis", "ruff"],
+    },
+    zip_safe=True,
+    maintainer="manipulator_rig maintainers",
+    maintainer_email="rig@example.org",
+    description="ROS 2 emulation of the QMotor control rig of Braganza (2007).",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
+)
