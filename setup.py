@@ -49,7 +49,9 @@ def _ament_lib_launchers() -> list[tuple[str, list[str]]]:
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=["wam_control*", "octarm_control*", "sim_bridge*", "rig_common*"]),
+    packages=find_packages(
+        include=["wam_control*", "octarm_control*", "sim_bridge*", "rig_common*"]
+    ),
     package_data={"sim_bridge": ["urdf/*.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

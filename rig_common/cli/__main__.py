@@ -1,0 +1,3 @@
+from rig_common.cli.main import main
+
+raise SystemExit(main())

@@ -1,0 +1,216 @@
+"""`rig`: the project's command line for a plain venv, where ros2cli cannot be installed.
+
+  rig run manipulator_rig <executable> [--ros-args ...]   like `ros2 run`
+  rig param list|get|set|describe|dump|load|delete ...    like `ros2 param`
+  rig launch <experiment> [--mode lockstep|realtime] ...  the experiment's graph, one process
+                                                           per node (like `ros2 launch`)
+  rig experiment <experiment>                             the main job: launch, then report
+  rig report <run-directory>                              figures + summary from the bags
+  rig bag info|recover <bag>                              like `ros2 bag info`; repair a bag
+  rig config --write|--check                              config/*.yaml from the tables
+
+Its name is not `ros2`, so it never shadows a real ROS 2 install.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PACKAGE = "manipulator_rig"
+
+
+def _executables() -> dict[str, str]:
+    """Executable name -> module, from the installed package's console scripts."""
+    from importlib.metadata import entry_points
+
+    return {
+        ep.name: ep.value.split(":")[0]
+        for ep in entry_points(group="console_scripts")
+        if ep.value.split(".")[0] in ("wam_control", "octarm_control", "sim_bridge", "rig_common")
+    }
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    if args.package != PACKAGE:
+        print(f"Package '{args.package}' not found", file=sys.stderr)
+        return 1
+    exes = _executables()
+    if args.executable not in exes:
+        print(f"No executable found (known: {', '.join(sorted(exes))})", file=sys.stderr)
+        return 1
+    cmd = [sys.executable, "-m", exes[args.executable], *args.argv]
+    os.execv(sys.executable, cmd)
+    return 0  # not reached
+
+
+def _parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
+    """`node:name:=value` (YAML value) -> {node: {name: value}}."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        left, sep, value = item.partition(":=")
+        node, sep2, name = left.partition(":")
+        if not sep or not sep2 or not node or not name:
+            raise SystemExit(f"bad -p {item!r}: expected node:parameter:=value")
+        out.setdefault(node, {})[name] = yaml.safe_load(value)
+    return out
+
+
+def _launch(args: argparse.Namespace):
+    from rig_common.experiments import build_graph, get_experiment
+
+    experiment = get_experiment(args.experiment)
+    stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
+    output = Path(args.output or Path("runs") / f"{experiment.name}_{args.mode}_{stamp}")
+    if output.exists() and any(output.iterdir()):
+        raise SystemExit(f"{output} exists and is not empty: choose another --output")
+    graph = build_graph(
+        experiment,
+        output,
+        timing_mode=args.mode,
+        duration=args.duration,
+        overrides=_parse_overrides(args.param or []),
+        echo=args.echo,
+        params_file=Path(args.params_file) if args.params_file else None,
+    )
+    duration = args.duration if args.duration is not None else experiment.duration
+    print(f"{experiment.name}: {args.mode}, {duration:g} s of sim time -> {output}")
+    graph.start()
+    # Real time: the graph cannot outlast its duration by much; lockstep: generous bound.
+    limit = duration * (1.5 if args.mode == "realtime" else 20.0) + 60.0
+    result = graph.run(timeout_s=limit)
+    print(
+        f"graph ended ({result.reason}) after {result.wall_time:.1f} s; exit codes "
+        f"{result.returncodes}"
+    )
+    return experiment, output, result
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    _, _, result = _launch(args)
+    return 0 if result.ok else 1
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    _, output, result = _launch(args)
+    if not result.ok:
+        print(f"the graph failed: see {output / 'logs'}", file=sys.stderr)
+        return 1
+    from rig_common.reports import report_run
+
+    report_run(output, wall_time=result.wall_time)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from rig_common.reports import report_run
+
+    report_run(Path(args.run))
+    return 0
+
+
+def cmd_bag(args: argparse.Namespace) -> int:
+    from rig_common.bag import info as bag_info
+    from rig_common.bag.reader import BagReadError
+
+    try:
+        if args.verb == "info":
+            print(bag_info.format_info(bag_info.bag_info(Path(args.bag))))
+        else:
+            from rig_common.bag.recover import recover
+
+            print(f"recovered bag: {recover(Path(args.bag))}")
+    except (BagReadError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    from rig_common.experiments import EXPERIMENTS, config_dir
+
+    stale = []
+    for exp in EXPERIMENTS.values():
+        path = config_dir() / f"{exp.name}.yaml"
+        text = exp.config_yaml()
+        if args.write:
+            path.write_text(text)
+            print(f"wrote {path}")
+        elif not path.is_file() or path.read_text() != text:
+            stale.append(str(path))
+    if stale:
+        print("out of date (run `rig config --write`): " + ", ".join(stale), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _add_launch_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("experiment", help="experiment name, e.g. chapter2")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--duration", type=float, help="sim seconds (default: the experiment's)")
+    p.add_argument("--output", help="run directory (default: runs/<experiment>_<mode>_<time>)")
+    p.add_argument("--params-file", help="parameters file (default: config/<experiment>.yaml)")
+    p.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        metavar="NODE:NAME:=VALUE",
+        help="override one parameter of one node (YAML value)",
+    )
+    p.add_argument("--echo", action="store_true", help="show the nodes' output here too")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rig", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="run one executable of the package (like ros2 run)")
+    p.add_argument("package")
+    p.add_argument("executable")
+    p.add_argument("argv", nargs=argparse.REMAINDER, help="e.g. --ros-args -p k1:=[3.0,2.0]")
+    p.set_defaults(func=cmd_run)
+
+    from rig_common.cli import param
+
+    param.add_arguments(sub)
+
+    p = sub.add_parser("launch", help="run an experiment's node graph")
+    _add_launch_args(p)
+    p.set_defaults(func=cmd_launch)
+
+    p = sub.add_parser("experiment", help="launch an experiment, then write its report")
+    _add_launch_args(p)
+    p.set_defaults(func=cmd_experiment)
+
+    p = sub.add_parser("report", help="figures and summary of a run directory")
+    p.add_argument("run")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("bag", help="bag tools")
+    p.add_argument("verb", choices=("info", "recover"))
+    p.add_argument("bag")
+    p.set_defaults(func=cmd_bag)
+
+    p = sub.add_parser("config", help="generate or check config/*.yaml")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--write", action="store_true")
+    g.add_argument("--check", action="store_true")
+    p.set_defaults(func=cmd_config)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

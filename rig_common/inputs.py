@@ -1,0 +1,52 @@
+"""Validation of incoming messages: a bad message is refused with a reason, never computed on."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class InvalidMessage(ValueError):
+    """A message that must not be used; the text says why."""
+
+
+def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
+    """`values` as a float64 array of length n, all finite, or InvalidMessage."""
+    a = np.asarray(values, dtype=float)
+    if a.shape != (n,):
+        raise InvalidMessage(f"{what}: expected {n} values, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidMessage(f"{what}: contains NaN or inf")
+    return a
+
+
+class JointStateReader:
+    """Reads sensor_msgs/JointState for a fixed joint order, whatever order the sender uses."""
+
+    def __init__(self, joint_names: Sequence[str]) -> None:
+        self.joint_names = tuple(joint_names)
+        self._order_for: dict[tuple[str, ...], np.ndarray] = {}
+
+    def _order(self, names: Sequence[str]) -> np.ndarray:
+        key = tuple(names)
+        order = self._order_for.get(key)
+        if order is None:
+            missing = [j for j in self.joint_names if j not in key]
+            if missing:
+                raise InvalidMessage(f"joint_states: missing joints {missing} (got {list(key)})")
+            if len(set(key)) != len(key):
+                raise InvalidMessage(f"joint_states: repeated joint names {list(key)}")
+            order = np.array([key.index(j) for j in self.joint_names])
+            self._order_for[key] = order
+        return order
+
+    def positions_velocities(self, msg) -> tuple[np.ndarray, np.ndarray | None]:
+        """(q, qd) in this reader's joint order; qd is None when the message has none."""
+        order = self._order(msg.name)
+        n = len(msg.name)
+        q = finite_array(msg.position, n, "joint_states.position")[order]
+        qd = None
+        if len(msg.velocity):
+            qd = finite_array(msg.velocity, n, "joint_states.velocity")[order]
+        return q, qd

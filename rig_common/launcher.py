@@ -1,0 +1,152 @@
+"""Start a graph of nodes as separate processes and stop them all cleanly (no ROS import).
+
+What `ros2 launch` does for the experiments, for a plain venv: each node runs as
+`python -m <module> --ros-args ...` with the same interpreter, its output goes to a log file
+(and, with `echo`, to the terminal). The graph ends when its main process exits (the bridge,
+once the experiment's duration is over), when a process fails, on a wall-clock limit, or on
+Ctrl-C / SIGTERM; then every other process gets SIGINT, and SIGTERM / SIGKILL if it lingers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+@dataclass
+class NodeProcess:
+    """One node to start: module to run and its ROS arguments."""
+
+    name: str
+    module: str
+    params_file: Path | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    remaps: Sequence[str] = ()
+
+    def command(self) -> list[str]:
+        cmd = [sys.executable, "-m", self.module, "--ros-args", "-r", f"__node:={self.name}"]
+        if self.params_file is not None:
+            cmd += ["--params-file", str(self.params_file)]
+        for key, value in self.overrides.items():
+            cmd += ["-p", f"{key}:={_yaml_value(value)}"]
+        for remap in self.remaps:
+            cmd += ["-r", remap]
+        return cmd
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, tuple):
+        value = list(value)
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
+
+
+@dataclass
+class GraphResult:
+    returncodes: dict[str, int | None]
+    reason: str
+    wall_time: float
+
+    @property
+    def ok(self) -> bool:
+        return self.reason in ("finished", "duration") and all(
+            rc in (0, -signal.SIGINT, 130) for rc in self.returncodes.values()
+        )
+
+
+class ProcessGraph:
+    """Processes started in order; `run()` blocks until the graph ends and everything exited."""
+
+    def __init__(
+        self,
+        nodes: Sequence[NodeProcess],
+        log_dir: Path,
+        *,
+        main: str | None = None,
+        echo: bool = False,
+        env: Mapping[str, str] | None = None,
+    ) -> None:
+        self.nodes = list(nodes)
+        self.log_dir = Path(log_dir)
+        self.main = main
+        self.echo = echo
+        self.env = dict(os.environ if env is None else env)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._stop = threading.Event()
+        self._stop_reason = "interrupted"
+
+    def start(self, settle_s: float = 0.0) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        for node in self.nodes:
+            log = open(self.log_dir / f"{node.name}.log", "wb")  # noqa: SIM115 - closed by the child
+            out = None if self.echo else log
+            self.procs[node.name] = subprocess.Popen(
+                node.command(),
+                stdout=out,
+                stderr=subprocess.STDOUT if not self.echo else None,
+                env=self.env,
+                start_new_session=True,  # Ctrl-C reaches us only; we forward it in order
+            )
+            log.close()
+            if settle_s:
+                time.sleep(settle_s)
+
+    def request_stop(self, reason: str = "interrupted") -> None:
+        self._stop_reason = reason
+        self._stop.set()
+
+    def run(self, timeout_s: float | None = None, grace_s: float = 10.0) -> GraphResult:
+        """Wait for the end of the graph, then stop every process; returns their exit codes."""
+        t0 = time.monotonic()
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, lambda *_: self.request_stop("interrupted"))
+        reason = "interrupted"
+        try:
+            while not self._stop.is_set():
+                if self.main is not None and self.procs[self.main].poll() is not None:
+                    rc = self.procs[self.main].returncode
+                    reason = "finished" if rc == 0 else f"{self.main} exited with {rc}"
+                    break
+                failed = [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
+                if failed:
+                    reason = f"{failed[0]} exited with {self.procs[failed[0]].returncode}"
+                    break
+                if timeout_s is not None and time.monotonic() - t0 > timeout_s:
+                    reason = "duration" if self.main is None else "wall-clock limit reached"
+                    break
+                self._stop.wait(0.05)
+            else:
+                reason = self._stop_reason
+            self.stop(grace_s)
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        return GraphResult(
+            {n: p.returncode for n, p in self.procs.items()}, reason, time.monotonic() - t0
+        )
+
+    def stop(self, grace_s: float = 10.0) -> None:
+        """SIGINT to all (reverse start order), then SIGTERM, then SIGKILL, each after grace_s."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [p for p in reversed(list(self.procs.values())) if p.poll() is None]
+            if not alive:
+                return
+            for p in alive:
+                with contextlib.suppress(ProcessLookupError):
+                    p.send_signal(sig)
+            deadline = time.monotonic() + grace_s
+            for p in alive:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(max(0.0, deadline - time.monotonic()))

@@ -1,0 +1,165 @@
+"""ROS 2 node: record topics of the graph to a rosbag2-format MCAP bag (like `ros2 bag record`).
+
+Raw subscriptions give the exact wire bytes (no re-serialization), written with the reception
+time in the node's clock (sim time under use_sim_time) as log time and the sender's source
+timestamp as publish time. Each topic is subscribed with the QoS its publishers offer, and
+their QoS goes into the bag. Topics that appear late are picked up when they appear.
+SIGINT/SIGTERM finish the bag (metadata.yaml written); a SIGKILL loses at most one flush period.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from rig_common.bag.writer import BackgroundBagWriter
+from rig_common.parameters import Param, ParamTable
+from rig_common.ros_node import run_node
+from rig_common.ros_parameters import NodeParameters
+
+NODE_NAME = "bag_recorder"
+
+RECORDER_PARAMS = ParamTable(
+    [
+        Param(
+            "topics",
+            (str,),
+            ("joint_states",),
+            "topics to record (relative names resolve in the node's namespace)",
+            read_only=True,
+        ),
+        Param("output", str, "bag", "bag directory to create", read_only=True),
+        Param(
+            "depth",
+            int,
+            1000,
+            "subscription queue depth (reliable topics)",
+            (1, 100000),
+            read_only=True,
+        ),
+        Param(
+            "flush_period",
+            float,
+            0.5,
+            "flush + fsync period: the most a SIGKILL can lose",
+            (0.01, 10.0),
+            read_only=True,
+            unit="s",
+        ),
+        Param(
+            "experiment", str, "", "experiment name stored in the bag's metadata", read_only=True
+        ),
+    ]
+)
+
+
+def qos_dict(qos) -> dict[str, Any]:
+    """rclpy QoSProfile -> rosbag2 (version 9) offered_qos_profiles entry."""
+
+    def duration(d) -> dict[str, int]:
+        ns = d.nanoseconds
+        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+    return {
+        "history": qos.history.name.lower(),
+        "depth": qos.depth,
+        "reliability": qos.reliability.name.lower(),
+        "durability": qos.durability.name.lower(),
+        "deadline": duration(qos.deadline),
+        "lifespan": duration(qos.lifespan),
+        "liveliness": qos.liveliness.name.lower(),
+        "liveliness_lease_duration": duration(qos.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = NodeParameters(self, RECORDER_PARAMS)
+        snap = self.params.snapshot
+        meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
+        self.writer = BackgroundBagWriter(
+            snap["output"], flush_period_s=snap["flush_period"], custom_metadata=meta
+        )
+        self.wanted = [self.resolve_topic_name(t) for t in snap["topics"]]
+        self.subscribed: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        self._discover()
+        self.create_timer(0.1, self._discover)
+        self.get_logger().info(f"recording {self.wanted} to {snap['output']}")
+
+    def _discover(self) -> None:
+        missing = [t for t in self.wanted if t not in self.subscribed]
+        if not missing:
+            return
+        types = dict(self.get_topic_names_and_types())
+        for topic in missing:
+            if topic not in types:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            msgtype = types[topic][0]
+            offered = [qos_dict(p.qos_profile) for p in publishers]
+            reliable = all(
+                p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers
+            )
+            transient = all(
+                p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers
+            )
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=self.params.snapshot["depth"],
+                reliability=ReliabilityPolicy.RELIABLE
+                if reliable
+                else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if transient
+                else DurabilityPolicy.VOLATILE,
+            )
+            self.writer.add_topic(topic, msgtype, qos_profiles=offered)
+            self.counts[topic] = 0
+            self.subscribed[topic] = self.create_subscription(
+                _msg_class(msgtype), topic, self._callback(topic), qos, raw=True
+            )
+            self.get_logger().info(f"recording {topic} [{msgtype}]")
+
+    def _callback(self, topic: str):
+        def on_message(data: bytes, info: Any = None) -> None:
+            now = self.get_clock().now().nanoseconds
+            source = _source_ns(info, now)
+            self.writer.write(topic, data, now, source)
+            self.counts[topic] += 1
+
+        return on_message
+
+    def close(self) -> None:
+        self.writer.close()
+        self.get_logger().info(f"bag closed: {self.counts}")
+
+
+def _source_ns(info: Any, default: int) -> int:
+    if info is None:
+        return default
+    try:
+        return int(info["source_timestamp"])
+    except (KeyError, TypeError):
+        return int(getattr(info, "source_timestamp", default))
+
+
+def _msg_class(msgtype: str):
+    """'pkg/msg/Type' -> the rclpy message class."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

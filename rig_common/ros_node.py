@@ -1,0 +1,74 @@
+"""What every node's main() shares: init, the executor, spin, clean shutdown, stamps."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+
+from rig_common.parameters import ParameterError
+
+
+def make_executor():
+    """The events executor where this rclpy has it (~1 us per callback), else single-threaded.
+
+    RIG_EXECUTOR=single selects SingleThreadedExecutor.
+    MultiThreadedExecutor is unusable for control loops in this rclpy (facts/ros2-python.md).
+    """
+    if os.environ.get("RIG_EXECUTOR", "events") == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor()
+        except ImportError:  # pragma: no cover - older rclpy
+            pass
+    return SingleThreadedExecutor()
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, spin until Ctrl-C, SIGTERM or the node finishes.
+
+    A node that finishes by itself (an experiment's duration is over) sets `node.done`
+    (an rclpy Future). The node's `close()` (if any) runs in every case, so recordings are
+    finished on SIGINT and SIGTERM (rclpy turns both into a context shutdown).
+    """
+    rclpy.init(args=list(sys.argv if args is None else args))
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        done = getattr(node, "done", None) or Future()
+        # Bounded spins in a loop: rclpy 7.1's EventsExecutor never returns from an unbounded
+        # spin_until_future_complete (and busy-loops), so never spin without a timeout.
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
+        code = int(done.result() or 0) if done.done() else 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as exc:
+        print(f"invalid parameters: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

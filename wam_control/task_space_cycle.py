@@ -1,0 +1,120 @@
+"""One chapter 2 control cycle from a measurement: filter, trajectory, adaptive law.
+
+This is the piece that both the ROS node and the headless runner call, so that the two give
+identical numbers for identical inputs. Time comes from measurement stamps (integer ns).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from rig_common.signals import SignalLayout
+from wam_control.filters import FilteredBackwardDifference
+from wam_control.planar2_structure import phi_y_names
+from wam_control.task_space_adaptive import (
+    TaskSpaceAdaptiveController,
+    TaskSpaceGains,
+    TaskSpaceOutput,
+    planar2_structure,
+)
+from wam_control.trajectories import CircleTrajectory
+
+# The signals logged and published each cycle (~/state), in this order.
+SIGNALS = SignalLayout(
+    [
+        ("theta", ("1", "2")),
+        ("theta_dot", ("1", "2")),
+        ("p", ("x", "y")),
+        ("p_d", ("x", "y")),
+        ("e_p", ("x", "y")),
+        ("eta", ("1", "2")),
+        ("phi_j_hat", ("l1", "l2")),
+        ("phi_y_hat", phi_y_names()),
+        ("tau", ("1", "2")),
+    ]
+)
+
+# A gap between measurements longer than this many control periods is not integrated over.
+MAX_DT_PERIODS = 10.0
+
+
+def gains_from(params: Mapping[str, Any]) -> TaskSpaceGains:
+    return TaskSpaceGains(
+        k1=np.array(params["k1"]),
+        kr=np.array(params["kr"]),
+        gamma1=np.array(params["gamma1"]),
+        gamma2=np.array(params["gamma2"]),
+        phi_j_lower=np.array(params["phi_j_lower"]),
+        phi_j_upper=np.array(params["phi_j_upper"]),
+    )
+
+
+class TaskSpaceCycle:
+    """Chapter 2 planar controller driven by stamped measurements.
+
+    Estimates are integrated with the elapsed time between cycles (explicit Euler: the rates
+    computed at cycle k advance the estimates to cycle k + 1).
+    """
+
+    def __init__(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = gains_from(params)
+        self.core = TaskSpaceAdaptiveController(
+            planar2_structure(),
+            np.array(params["phi_j_initial"]),
+            np.array(params["phi_y_initial"]),
+        )
+        self.trajectory = CircleTrajectory(
+            tuple(params["trajectory.center"]),
+            params["trajectory.radius"],
+            params["trajectory.omega"],
+        )
+        self.velocity = FilteredBackwardDifference(2, params["velocity_filter.cutoff_hz"])
+        self.max_dt = MAX_DT_PERIODS / params["control_rate"]
+        self.t0_ns: int | None = None
+        self.last_ns: int | None = None
+        self._rates: tuple[np.ndarray, np.ndarray] | None = None
+        self.theta_dot = self.velocity.velocity
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        """Take a new (validated) snapshot; effective from the next update()."""
+        self.params = params
+        self.gains = gains_from(params)
+        self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
+
+    def time(self, stamp_ns: int) -> float:
+        """Experiment time (s) of a stamp: zero at the first measurement."""
+        return (stamp_ns - (self.t0_ns if self.t0_ns is not None else stamp_ns)) * 1e-9
+
+    def update(self, stamp_ns: int, theta: np.ndarray, p: np.ndarray) -> TaskSpaceOutput | None:
+        """Compute the torque for the measurement taken at stamp_ns; None if not newer."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return None
+        if self.t0_ns is None:
+            self.t0_ns = stamp_ns
+        dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
+        self.last_ns = stamp_ns
+        theta_dot = self.velocity.update(theta, dt)
+        if self._rates is not None and 0.0 < dt <= self.max_dt:
+            self.core.integrate(*self._rates, dt, self.gains)
+        pd = self.trajectory.derivatives(self.time(stamp_ns), order=2)
+        out, phi_j_dot, phi_y_dot = self.core.compute(theta, theta_dot, p, pd, self.gains)
+        self._rates = (phi_j_dot, phi_y_dot)
+        return out
+
+    def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
+        return SIGNALS.pack(
+            theta=theta,
+            theta_dot=self.theta_dot,
+            p=p,
+            p_d=out.p_d,
+            e_p=out.e_p,
+            eta=out.eta,
+            phi_j_hat=out.phi_j_hat,
+            phi_y_hat=out.phi_y_hat,
+            tau=out.tau,
+        )

@@ -1,0 +1,178 @@
+"""ROS 2 node: the chapter 2 task-space adaptive controller (thin shell around the core).
+
+Subscribes  joint_states (sensor_msgs/JointState), end_effector_pose (geometry_msgs/PoseStamped:
+            the virtual camera, Remark 4).
+Publishes   effort_commands (std_msgs/Float64MultiArray, joint order of `joints`),
+            ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py).
+Timing      realtime: a timer at control_rate computes from the newest measurement pair;
+            lockstep: each new measurement pair (same stamp) is computed at once, in sim time.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_parameters import NodeParameters
+from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
+from wam_control.task_space_params import TASK_SPACE_PARAMS
+
+NODE_NAME = "task_space_controller"
+JOINTS = ("wam_joint_1", "wam_joint_2")
+
+
+def command_message(n: int) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="joints", size=n, stride=n)]
+    msg.data = [0.0] * n
+    return msg
+
+
+class TaskSpaceControllerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.log_ = None
+        self.params = NodeParameters(self, TASK_SPACE_PARAMS, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.cycle = TaskSpaceCycle(snap)
+        self.reader = JointStateReader(JOINTS)
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
+        self._joint: tuple[int, np.ndarray] | None = None
+        self._pose: tuple[int, np.ndarray] | None = None
+        self._pose_fresh = False
+        self._last_computed_ns: int | None = None
+        self._cmd = command_message(len(JOINTS))
+        self._state = JointState()
+        self._state.name = list(SIGNALS.names)
+
+        depth = 100 if self.lockstep else 1
+        qos = QoSProfile(
+            depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+        )
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_commands", qos)
+        self.pub_state = self.create_publisher(JointState, "~/state", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(PoseStamped, "end_effector_pose", self._on_pose, qos)
+
+        if snap["log.directory"]:
+            from rig_common.cycle_log import CycleLog
+
+            self.log_ = CycleLog(
+                snap["log.directory"],
+                self.get_fully_qualified_name(),
+                [self.state_topic],
+                metadata={"experiment": "chapter2_planar", "node": NODE_NAME},
+                flush_period_s=snap["log.flush_period"],
+            )
+            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        if not self.lockstep:
+            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        self.get_logger().info(
+            f"chapter 2 controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz)"
+        )
+
+    @property
+    def state_topic(self) -> str:
+        return self.resolve_topic_name("~/state")
+
+    # --- inputs ------------------------------------------------------------------------
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, _ = self.reader.positions_velocities(msg)
+        except InvalidMessage as exc:
+            self._refuse(str(exc))
+            return
+        self._joint = (stamp_to_ns(msg.header.stamp), q)
+        if self.lockstep:
+            self._try_lockstep()
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        pos = msg.pose.position
+        try:
+            p = finite_array((pos.x, pos.y), 2, "end_effector_pose.position")
+        except InvalidMessage as exc:
+            self._refuse(str(exc))
+            return
+        self._pose = (stamp_to_ns(msg.header.stamp), p)
+        self._pose_fresh = True
+        if self.lockstep:
+            self._try_lockstep()
+
+    def _refuse(self, reason: str) -> None:
+        self.stats["invalid"] += 1
+        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
+
+    # --- cycles ------------------------------------------------------------------------
+    def _try_lockstep(self) -> None:
+        # One cycle per bridge step: a joint state newer than the last cycle, plus a pose that
+        # arrived since then (the bridge publishes one each step in lockstep; arrival order
+        # across the two topics does not matter).
+        if self._joint is None or not self._pose_fresh:
+            return
+        if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
+            return
+        self._compute(self._joint[0])
+
+    def _on_timer(self) -> None:
+        if self._joint is None or self._pose is None:
+            return
+        stamp = min(self._joint[0], self._pose[0])
+        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
+        if age > self.params.snapshot["stale_timeout"]:
+            self.stats["stale"] += 1
+            self.get_logger().warn(
+                f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
+            )
+            return
+        if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
+            self.stats["repeated"] += 1  # no new sample this period: hold the last command
+            self.pub_cmd.publish(self._cmd)
+            return
+        self._compute(self._joint[0])
+
+    def _compute(self, stamp_ns: int) -> None:
+        out = self.cycle.update(stamp_ns, self._joint[1], self._pose[1])
+        if out is None:
+            return
+        self._last_computed_ns = stamp_ns
+        self._pose_fresh = False
+        self._cmd.data = out.tau.tolist()
+        self.pub_cmd.publish(self._cmd)
+        values = self.cycle.signals(out, self._joint[1], self._pose[1])
+        self._state.header.stamp = ns_to_stamp(stamp_ns)
+        self._state.position = values.tolist()
+        self.pub_state.publish(self._state)
+        if self.log_ is not None:
+            self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
+        self.stats["cycles"] += 1
+
+    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+        self.cycle.set_params(snapshot)
+        if self.log_ is not None:
+            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+
+    def close(self) -> None:
+        if self.log_ is not None:
+            self.log_.close()
+            self.log_ = None
+        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TaskSpaceControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

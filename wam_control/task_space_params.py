@@ -1,0 +1,198 @@
+"""The chapter 2 controller's parameters, declared once (defaults: the experiment's gains)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from rig_common.parameters import Param, ParamTable
+from wam_control.planar2_structure import phi_y_names
+
+# Gamma_2 of the experiment, in the order of phi_y (wam_control/task_space_adaptive.py).
+GAMMA2_EXPERIMENT = (
+    20.0,
+    45.0,
+    10.0,
+    500.0,
+    1.0,
+    3.0,
+    8.0,
+    15.0,
+    20.0,
+    5.0,
+    500.0,
+    25.0,
+    20.0,
+    20.0,
+)
+N_PHI_Y = len(GAMMA2_EXPERIMENT)
+assert len(phi_y_names()) == N_PHI_Y
+
+TIMING_MODES = ("realtime", "lockstep")
+
+
+def _bounds_rule(values: Mapping[str, Any]) -> str | None:
+    lo, hi, init = values["phi_j_lower"], values["phi_j_upper"], values["phi_j_initial"]
+    for i, (a, b, c) in enumerate(zip(lo, hi, init, strict=True)):
+        if not a < b:
+            return f"phi_j_lower[{i}] = {a} must be below phi_j_upper[{i}] = {b}"
+        if not a <= c <= b:
+            return f"phi_j_initial[{i}] = {c} must lie within [{a}, {b}] (2.34)"
+    return None
+
+
+TASK_SPACE_PARAMS = ParamTable(
+    [
+        Param(
+            "control_rate",
+            float,
+            1000.0,
+            "control loop rate",
+            (1.0, 10000.0),
+            read_only=True,
+            unit="Hz",
+        ),
+        Param(
+            "timing_mode",
+            str,
+            "realtime",
+            "realtime: compute on a timer against the clock; lockstep: compute on each new "
+            "measurement, in sim time",
+            choices=TIMING_MODES,
+            read_only=True,
+        ),
+        Param(
+            "k1",
+            (float,),
+            (2.5, 2.0),
+            "position error gain k1 (2.29), diagonal",
+            (1e-3, 1e3),
+            length=2,
+            unit="1/s",
+        ),
+        Param(
+            "kr",
+            (float,),
+            (80.0, 40.0),
+            "eta gain k_r (2.39), diagonal",
+            (1e-3, 1e4),
+            length=2,
+            unit="N m s/rad",
+        ),
+        Param(
+            "gamma1",
+            (float,),
+            (8.0, 1.0),
+            "kinematic adaptation gain Gamma_1 (2.33), diagonal; 0 freezes an estimate",
+            (0.0, 1e4),
+            length=2,
+        ),
+        Param(
+            "gamma2",
+            (float,),
+            GAMMA2_EXPERIMENT,
+            "dynamic adaptation gain Gamma_2 (2.40), diagonal, in the order of phi_y; "
+            "0 freezes an estimate",
+            (0.0, 1e5),
+            length=N_PHI_Y,
+        ),
+        Param(
+            "phi_j_initial",
+            (float,),
+            (0.42, 0.22),
+            "initial link-length estimates (l1, l2): 75 % of the truth",
+            (0.0, 5.0),
+            length=2,
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "phi_j_lower",
+            (float,),
+            (0.1, 0.1),
+            "projection lower bounds of the link-length estimates (2.14)",
+            (1e-3, 5.0),
+            length=2,
+            unit="m",
+        ),
+        Param(
+            "phi_j_upper",
+            (float,),
+            (1.0, 1.0),
+            "projection upper bounds of the link-length estimates (2.14)",
+            (1e-3, 5.0),
+            length=2,
+            unit="m",
+        ),
+        Param(
+            "phi_y_initial",
+            (float,),
+            (0.0,) * N_PHI_Y,
+            "initial dynamic estimates, in the order of phi_y",
+            (-1e3, 1e3),
+            length=N_PHI_Y,
+            read_only=True,
+        ),
+        Param(
+            "trajectory.center",
+            (float,),
+            (0.55, 0.25),
+            "desired circle centre",
+            (-2.0, 2.0),
+            length=2,
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "trajectory.radius",
+            float,
+            0.2,
+            "desired circle radius",
+            (0.0, 1.0),
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "trajectory.omega",
+            float,
+            2.0,
+            "desired circle angular rate",
+            (-20.0, 20.0),
+            read_only=True,
+            unit="rad/s",
+        ),
+        Param(
+            "velocity_filter.cutoff_hz",
+            float,
+            200.0,
+            "cut-off of the filtered backward difference for joint velocity",
+            (1.0, 5000.0),
+            unit="Hz",
+        ),
+        Param(
+            "stale_timeout",
+            float,
+            0.05,
+            "measurements older than this stop the controller (it publishes nothing)",
+            (1e-3, 10.0),
+            unit="s",
+        ),
+        Param(
+            "log.directory",
+            str,
+            "",
+            "in-process log: bag directory to create ('' = no log)",
+            read_only=True,
+        ),
+        Param(
+            "log.flush_period",
+            float,
+            0.5,
+            "in-process log flush period",
+            (0.01, 10.0),
+            read_only=True,
+            unit="s",
+        ),
+    ],
+    rules=[_bounds_rule],
+)

@@ -1,0 +1,37 @@
+"""Desired task-space trajectories (chapter 2).
+
+Each trajectory gives p_d(t) and its time derivatives in closed form, so the controller never
+differentiates numerically what it can compute exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CircleTrajectory:
+    """p_d(t) = c + r (cos(w t), sin(w t)), the chapter 2 experiment's circle.
+
+    The experiment: c = (0.55, 0.25) m, r = 0.2 m, w = 2 rad/s, so p_d(0) = (0.75, 0.25) m.
+    """
+
+    center: tuple[float, float] = (0.55, 0.25)
+    radius: float = 0.2
+    omega: float = 2.0
+
+    def derivatives(self, t: float, order: int = 2) -> np.ndarray:
+        """Rows p_d, p_d', ..., p_d^(order) at time t (s); shape (order + 1, 2), units m/s^k."""
+        out = np.empty((order + 1, 2))
+        r, w = self.radius, self.omega
+        c, s = np.cos(w * t), np.sin(w * t)
+        # d^k/dt^k (cos, sin)(w t) = w^k (cos, sin)(w t + k pi / 2)
+        for k in range(order + 1):
+            phase = k * np.pi / 2.0
+            ck = c * np.cos(phase) - s * np.sin(phase)
+            sk = s * np.cos(phase) + c * np.sin(phase)
+            out[k] = (r * w**k * ck, r * w**k * sk)
+        out[0] += self.center
+        return out
