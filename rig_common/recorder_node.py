@@ -10,8 +10,10 @@ SIGINT/SIGTERM finish the bag (metadata.yaml written); a SIGKILL loses at most o
 from __future__ import annotations
 
 import importlib
+import sys
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -89,7 +91,9 @@ class RecorderNode(Node):
         self.subscribed: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self._discover()
-        self.create_timer(0.1, self._discover)
+        # Wall clock: under use_sim_time a sim-time timer would wait for /clock, which in
+        # lockstep only starts once this recorder has subscribed.
+        self.create_timer(0.1, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {self.wanted} to {snap['output']}")
 
     def _discover(self) -> None:
@@ -139,7 +143,7 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         self.writer.close()
-        self.get_logger().info(f"bag closed: {self.counts}")
+        print(f"[{NODE_NAME}] bag closed: {self.counts}", file=sys.stderr)
 
 
 def _source_ns(info: Any, default: int) -> int:

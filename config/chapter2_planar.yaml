@@ -1,0 +1,39 @@
+# chapter2_planar: chapter 2 task-space adaptive control of the planar 2-link WAM (Figs. 2.8-2.12)
+# Generated from the nodes' parameter tables by `rig config --write`; edit the
+# tables or the experiment definition (rig_common/experiments.py), not this file.
+bag_recorder:
+  ros__parameters:
+    topics: [/joint_states, /end_effector_pose, /effort_commands, /task_space_controller/state, /parameter_events]
+    output: bag
+    depth: 1000
+    flush_period: 0.5
+    experiment: chapter2_planar
+task_space_controller:
+  ros__parameters:
+    control_rate: 1000.0
+    timing_mode: realtime
+    k1: [2.5, 2.0]
+    kr: [80.0, 40.0]
+    gamma1: [8.0, 1.0]
+    gamma2: [20.0, 45.0, 10.0, 500.0, 1.0, 3.0, 8.0, 15.0, 20.0, 5.0, 500.0, 25.0, 20.0, 20.0]
+    phi_j_initial: [0.42, 0.22]
+    phi_j_lower: [0.1, 0.1]
+    phi_j_upper: [1.0, 1.0]
+    phi_y_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    trajectory:
+      center: [0.55, 0.25]
+      radius: 0.2
+      omega: 2.0
+    velocity_filter: {cutoff_hz: 200.0}
+    stale_timeout: 0.05
+    log: {directory: '', flush_period: 0.5}
+wam_bridge:
+  ros__parameters:
+    configuration: wam_planar2
+    timing_mode: realtime
+    physics_rate: 1000.0
+    initial_positions: [0.05759586531581287, 0.7871434926494426]
+    duration: 40.0
+    command_timeout: 0.1
+    lockstep: {step_timeout: 1.0, wait_for_subscribers: 1, start_timeout: 60.0}
+    camera: {rate: 0.0, noise_std: 0.0, delay: 0.0, seed: 0}

@@ -1,0 +1,159 @@
+"""Bridge safety (command validation, clamping, watchdog), the camera, live parameters."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from rig_common.inputs import InvalidMessage
+from rig_common.parameters import ParameterError
+from sim_bridge.camera import VirtualCamera
+from sim_bridge.command_hold import CommandHold
+
+
+def test_command_hold_keeps_last_good_and_goes_safe_when_stale():
+    hold = CommandHold(2, [0.0, 0.0], timeout=0.1)
+    np.testing.assert_array_equal(hold.current(0.0), [0.0, 0.0])  # nothing received yet
+    hold.accept([1.0, 2.0], now=1.0)
+    for bad in ([1.0], [np.nan, 1.0], [np.inf, 0.0], []):
+        with pytest.raises(InvalidMessage):
+            hold.accept(bad, now=1.01)
+    np.testing.assert_array_equal(hold.current(1.05), [1.0, 2.0])  # last good one kept
+    np.testing.assert_array_equal(hold.current(1.2), [0.0, 0.0])  # watchdog: safe command
+    assert hold.refused == 4 and hold.accepted == 1
+
+
+def test_camera_defaults_pass_the_true_pose_every_step():
+    cam = VirtualCamera(rate=0.0, delay=0.0, noise_std=0.0, seed=0, step_dt=1e-3)
+    p, q = np.array([0.75, 0.25, 0.0]), np.array([0, 0, 0, 1.0])
+    for k in range(5):
+        stamp, pp, qq = cam.sample(k * 1_000_000, p, q)
+        assert stamp == k * 1_000_000
+        np.testing.assert_array_equal(pp, p)
+
+
+def test_camera_delay_and_rate():
+    cam = VirtualCamera(rate=100.0, delay=0.005, noise_std=0.0, seed=0, step_dt=1e-3)
+    out = [cam.sample(k * 1_000_000, np.full(3, k), np.array([0, 0, 0, 1.0])) for k in range(30)]
+    published = [(k, o[0]) for k, o in enumerate(out) if o is not None]
+    assert published == [(5, 0), (15, 10_000_000), (25, 20_000_000)]
+
+
+@pytest.fixture(scope="module")
+def ros():
+    import rclpy
+
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.mark.timeout(120)
+def test_bridge_clamps_refuses_and_watchdogs(ros):
+    """Realtime bridge in-process: effort in joint_states shows what was applied."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from sim_bridge.wam_bridge_node import WamBridgeNode
+    from sim_bridge.wam_model import TORQUE_LIMITS
+
+    bridge = WamBridgeNode(parameter_overrides=[Parameter("command_timeout", value=0.3)])
+    probe = Node("probe")
+    pub = probe.create_publisher(Float64MultiArray, "effort_commands", 10)
+    efforts: list[tuple[float, list[float]]] = []
+    probe.create_subscription(
+        JointState, "joint_states", lambda m: efforts.append((time.monotonic(), list(m.effort))), 10
+    )
+    ex = SingleThreadedExecutor()
+    ex.add_node(bridge)
+    ex.add_node(probe)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [ex.spin_once(0.05) for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+
+        def send(values, hold_s):
+            t_end = time.monotonic() + hold_s
+            while time.monotonic() < t_end:
+                pub.publish(Float64MultiArray(data=values))
+                time.sleep(0.01)
+
+        send([1000.0, -1000.0], 0.5)  # beyond the limits: clamped
+        clamped = efforts[-1][1]
+        send([float("nan"), 1.0], 0.1)  # refused: last good command kept
+        kept = efforts[-1][1]
+        send([1.0, 2.0, 3.0], 0.1)  # wrong length: refused
+        kept2 = efforts[-1][1]
+        time.sleep(0.8)  # silence: watchdog
+        silent = efforts[-1][1]
+    finally:
+        stop.set()
+        spinner.join(5)
+        bridge.close()
+        bridge.destroy_node()
+        probe.destroy_node()
+    lim = [TORQUE_LIMITS[0], TORQUE_LIMITS[3]]
+    np.testing.assert_allclose(clamped, [lim[0], -lim[1]])
+    np.testing.assert_allclose(kept, clamped)
+    np.testing.assert_allclose(kept2, clamped)
+    np.testing.assert_allclose(silent, [0.0, 0.0])
+    assert bridge.stats["refused"] >= 2 and bridge.stats["watchdog"] >= 1
+
+
+def test_planar2_locked_joints_and_limits_from_the_model():
+    from sim_bridge.wam_sim import WamSim
+
+    with WamSim("wam_planar2") as sim:
+        assert sim.n_joints == 2
+        applied = sim.step(np.array([500.0, -500.0]))
+        np.testing.assert_allclose(np.abs(applied), sim.torque_limits)
+
+
+@pytest.mark.timeout(60)
+def test_controller_parameters_atomic_and_refused_with_reason(ros):
+    from rclpy.parameter import Parameter
+
+    from wam_control.task_space_node import TaskSpaceControllerNode
+
+    node = TaskSpaceControllerNode()
+    try:
+        before = node.params.snapshot
+        result = node.set_parameters_atomically(
+            [Parameter("k1", value=[3.0, 3.0]), Parameter("kr", value=[-5.0, 1.0])]
+        )
+        assert not result.successful and "kr[0]" in result.reason
+        assert node.params.snapshot is before  # nothing applied
+        assert list(node.get_parameter("k1").value) == [2.5, 2.0]
+        result = node.set_parameters([Parameter("phi_j_initial", value=[0.5, 0.3])])[0]
+        assert not result.successful and "read-only" in result.reason
+        result = node.set_parameters([Parameter("k1", value="fast")])[0]
+        assert not result.successful
+        result = node.set_parameters([Parameter("phi_j_lower", value=[0.9, 0.1])])[0]
+        assert not result.successful and "phi_j_initial" in result.reason
+        result = node.set_parameters([Parameter("k1", value=[4.0, 1.0])])[0]
+        assert result.successful
+        assert node.params.snapshot["k1"] == (4.0, 1.0)
+        assert node.cycle.gains.k1.tolist() == [4.0, 1.0]
+    finally:
+        node.close()
+        node.destroy_node()
+
+
+def test_startup_parameters_are_validated_too():
+    from rig_common.parameters import ParamTable  # noqa: F401 - the table is the one source
+    from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
+
+    with pytest.raises(ParameterError, match="has 7 joints"):
+        WAM_BRIDGE_PARAMS.snapshot({"configuration": "wam7"})
+
+
+def test_config_files_match_the_parameter_tables():
+    from rig_common.cli.main import main
+
+    assert main(["config", "--check"]) == 0

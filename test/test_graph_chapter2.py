@@ -1,0 +1,193 @@
+"""The chapter 2 experiment through the node graph over DDS (isolated domain, see conftest.py).
+
+Each test starts real processes (bridge, controller, recorder) through the project's launcher
+and checks what they wrote, read back with independent readers.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rig_common.experiments import CHAPTER2, build_graph
+from wam_control.chapter2_report import load_signals
+from wam_control.task_space_cycle import SIGNALS
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.timeout(240)
+
+
+def run_lockstep(out: Path, duration: float = 2.0):
+    graph = build_graph(CHAPTER2, out, timing_mode="lockstep", duration=duration)
+    graph.start()
+    result = graph.run(timeout_s=120)
+    assert result.ok, (result, _logs(out))
+    return result
+
+
+def _logs(out: Path) -> str:
+    return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in (out / "logs").glob("*.log"))
+
+
+def cli(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rig_common.cli", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture(scope="module")
+def lockstep_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("lockstep")
+    run_lockstep(base / "a")
+    run_lockstep(base / "b")
+    return base / "a", base / "b"
+
+
+def test_lockstep_log_has_every_cycle_and_matches_headless(lockstep_runs):
+    from wam_control.chapter2_headless import run_chapter2
+
+    a, _ = lockstep_runs
+    log = load_signals(a / "task_space_controller")
+    assert len(log.stamps_ns) == 2000
+    assert np.all(np.diff(log.stamps_ns) == 1_000_000)  # one record per 1 ms cycle, no gap
+    assert log.names == tuple(SIGNALS.names)
+    headless = run_chapter2(2.0)
+    # Same core, same inputs, same order: identical numbers, bit for bit.
+    np.testing.assert_array_equal(log.values, headless.values)
+
+
+def test_two_lockstep_runs_give_identical_recordings(lockstep_runs):
+    from rig_common.bag.reader import read_messages
+
+    a, b = lockstep_runs
+    for sub in ("task_space_controller", "recording"):
+        msgs_a = [(t, d) for t, _, _, _, d in read_messages(a / sub) if t != "/parameter_events"]
+        msgs_b = [(t, d) for t, _, _, _, d in read_messages(b / sub) if t != "/parameter_events"]
+        assert len(msgs_a) > 0
+        assert sorted(msgs_a) == sorted(msgs_b), sub
+
+
+def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    a, _ = lockstep_runs
+    with AnyReader([a / "recording"]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/joint_states"] == 2000
+        assert counts["/effort_commands"] == 2000
+        assert counts["/task_space_controller/state"] == 2000
+        conn = next(c for c in reader.connections if c.topic == "/joint_states")
+        first = None
+        for connection, _, raw in reader.messages(connections=[conn]):
+            first = reader.deserialize(raw, connection.msgtype)
+            ros = deserialize_message(bytes(raw), JointState)
+            break
+    assert list(first.name) == ["wam_joint_1", "wam_joint_2"]
+    np.testing.assert_allclose(first.position, np.radians([3.3, 45.1]))
+    assert list(ros.position) == list(first.position)
+    with AnyReader([a / "task_space_controller"]) as reader:
+        params = [c for c in reader.connections if c.topic == "/parameter_events"]
+        assert params and params[0].msgcount >= 1  # the parameters in force at start
+
+
+def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
+    out = tmp_path / "rt"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=6.0)
+    graph.start()
+    try:
+        node = "/task_space_controller"
+        deadline = time.monotonic() + 30
+        ok = None
+        time.sleep(3.0)
+        while time.monotonic() < deadline:
+            ok = cli("param", "set", node, "k1", "[6.0, 5.0]")
+            if "Set parameter successful" in ok.stdout:
+                break
+        assert "Set parameter successful" in ok.stdout, (ok.stdout, ok.stderr)
+        bad = cli("param", "set", node, "k1", "[-1.0, 2.0]")
+        assert "Setting parameter failed" in bad.stdout + bad.stderr
+        assert "k1[0]" in bad.stdout + bad.stderr and "outside" in bad.stdout + bad.stderr
+        got = cli("param", "get", node, "k1")
+        assert "6.0" in got.stdout and "5.0" in got.stdout, got.stdout
+        result = graph.run(timeout_s=60)
+    finally:
+        graph.stop(5.0)
+    assert result.reason == "finished", (result, _logs(out))
+    _check_k1_change_visible(out / "task_space_controller")
+
+
+def _check_k1_change_visible(bag: Path) -> None:
+    """Recompute eta from the logged signals with the old and the new k1: the cycles after the
+    change's time use the new gain, the ones before the old one (2.29)."""
+    from rig_common.bag.msgdefs import deserialize
+    from rig_common.bag.reader import read_messages
+    from wam_control import planar2_structure as s
+    from wam_control.trajectories import CircleTrajectory
+
+    change_ns = None
+    for _, msgtype, log_ns, _, data in read_messages(bag, topics=["/parameter_events"]):
+        ev = deserialize(data, msgtype)
+        if any(p.name == "k1" for p in ev.changed_parameters):
+            change_ns = log_ns
+    assert change_ns is not None, "the accepted change is in the bag with its time"
+    log = load_signals(bag)
+    pd_dot = np.array([CircleTrajectory().derivatives(t)[1] for t in log.t])
+
+    def eta_with(k1):
+        th, qd, e = log.group("theta"), log.group("theta_dot"), log.group("e_p")
+        est = log.group("phi_j_hat")
+        out = np.empty_like(qd)
+        for i in range(len(th)):
+            j = np.tensordot(est[i], s.jacobian_basis(th[i]), axes=1)
+            out[i] = qd[i] - np.linalg.solve(j, pd_dot[i] + np.asarray(k1) * e[i])
+        return out
+
+    eta = log.group("eta")
+    before = log.stamps_ns < change_ns
+    after = log.stamps_ns > change_ns + 2_000_000  # the next cycle after the change
+    np.testing.assert_allclose(eta_with([2.5, 2.0])[before], eta[before], atol=1e-9)
+    np.testing.assert_allclose(eta_with([6.0, 5.0])[after], eta[after], atol=1e-9)
+    assert before.sum() > 100 and after.sum() > 100
+
+
+def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
+    from mcap.stream_reader import StreamReader
+    from rosbags.highlevel import AnyReader
+
+    from rig_common.bag.recover import recover
+
+    out = tmp_path / "kill"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=30.0)
+    graph.start()
+    try:
+        time.sleep(5.0)
+        os.kill(graph.procs["bag_recorder"].pid, signal.SIGKILL)
+        time.sleep(0.5)
+    finally:
+        graph.stop(5.0)
+    mcap = out / "recording" / "recording_0.mcap"
+    assert not (out / "recording" / "metadata.yaml").exists()
+    with open(mcap, "rb") as f:
+        n = 0
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                n += type(record).__name__ == "Message"
+        except Exception:  # the torn tail after the last complete chunk
+            pass
+    assert n > 100, "messages up to the last flush are there"
+    recover(out / "recording")
+    with AnyReader([out / "recording"]) as reader:
+        assert sum(c.msgcount for c in reader.connections) >= n
