@@ -31,6 +31,7 @@ def test_camera_defaults_pass_the_true_pose_every_step():
     p, q = np.array([0.75, 0.25, 0.0]), np.array([0, 0, 0, 1.0])
     for k in range(5):
         stamp, pp, qq = cam.sample(k * 1_000_000, p, q)
+        np.testing.assert_array_equal(qq, q)
         assert stamp == k * 1_000_000
         np.testing.assert_array_equal(pp, p)
 
