@@ -156,11 +156,15 @@ def _check_k1_change_visible(bag: Path) -> None:
         return out
 
     eta = log.group("eta")
-    before = log.stamps_ns < change_ns
-    after = log.stamps_ns > change_ns + 2_000_000  # the next cycle after the change
-    np.testing.assert_allclose(eta_with([2.5, 2.0])[before], eta[before], atol=1e-9)
-    np.testing.assert_allclose(eta_with([6.0, 5.0])[after], eta[after], atol=1e-9)
-    assert before.sum() > 100 and after.sum() > 100
+    old_ok = np.all(np.isclose(eta_with([2.5, 2.0]), eta, rtol=0, atol=1e-9), axis=1)
+    new_ok = np.all(np.isclose(eta_with([6.0, 5.0]), eta, rtol=0, atol=1e-9), axis=1)
+    # One switch: every cycle before it used the old gain, every cycle from it the new one.
+    switch = int(np.argmax(new_ok & ~old_ok))
+    assert switch > 100 and len(eta) - switch > 100
+    assert old_ok[:switch].all() and new_ok[switch:].all()
+    # The switch is the first cycle computed after the change; cycles are stamped with their
+    # measurement time, which is at most one stale_timeout older than the computation.
+    assert change_ns - 50_000_000 < log.stamps_ns[switch] <= change_ns + 50_000_000
 
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
