@@ -22,6 +22,11 @@ PACKAGE = "manipulator_rig"
 EXECUTABLES = {
     "wam_bridge": "sim_bridge.wam_bridge_node:main",
     "task_space_controller": "wam_control.task_space_node:main",
+    "spatial_task_space_controller": "wam_control.spatial_task_space_node:main",
+    "grasp_planner": "wam_control.grasp_planner_node:main",
+    "rise_joint_controller": "wam_control.rise_joint_node:main",
+    "octarm_bridge": "sim_bridge.octarm_bridge_node:main",
+    "nn_rise_controller": "octarm_control.nn_rise_node:main",
     "bag_recorder": "rig_common.recorder_node:main",
     "rig": "rig_common.cli.main:main",
 }

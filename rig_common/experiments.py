@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import importlib
 import os
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -42,8 +44,9 @@ class Experiment:
     description: str
     nodes: tuple[NodeEntry, ...]
     main_node: str  # its exit ends the graph
-    record_topics: tuple[str, ...]
     duration: float  # s of sim time
+    report: str  # "module:function" (run_dir, wall_time) -> Report
+    aliases: tuple[str, ...] = ()
 
     def config_yaml(self) -> str:
         doc: dict[str, Any] = {}
@@ -61,6 +64,18 @@ class Experiment:
         return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
 
 
+@dataclass(frozen=True)
+class Report:
+    """What an experiment's report function returns (and has written under the run)."""
+
+    text: str  # the summary, as printed
+    summary: dict[str, Any]  # the same figures, as written to summary.json
+    figures: tuple[Path, ...]
+
+
+RUN_INFO = "run.yaml"
+
+
 def _set_nested(tree: dict, flat: Mapping[str, Any]) -> None:
     for name, value in flat.items():
         node = tree
@@ -72,53 +87,50 @@ def _set_nested(tree: dict, flat: Mapping[str, Any]) -> None:
 
 RECORDER = "rig_common.recorder_node"
 
-CHAPTER2 = Experiment(
-    name="chapter2_planar",
-    description="chapter 2 task-space adaptive control of the planar 2-link WAM (Figs. 2.8-2.12)",
-    nodes=(
-        NodeEntry(
-            "bag_recorder",
-            RECORDER,
-            "rig_common.recorder_node:RECORDER_PARAMS",
-            {
-                "topics": (
-                    "/joint_states",
-                    "/end_effector_pose",
-                    "/effort_commands",
-                    "/task_space_controller/state",
-                    "/parameter_events",
-                ),
-                "experiment": "chapter2_planar",
-            },
-        ),
-        NodeEntry(
-            "task_space_controller",
-            "wam_control.task_space_node",
-            "wam_control.task_space_params:TASK_SPACE_PARAMS",
-            log_in_process=True,
-        ),
-        NodeEntry(
-            "wam_bridge",
-            "sim_bridge.wam_bridge_node",
-            "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
-            {"configuration": "wam_planar2", "duration": 40.0},
-            sim_time_in_lockstep=False,
-        ),
-    ),
-    main_node="wam_bridge",
-    record_topics=(),
-    duration=40.0,
+# Every experiment, as "module:ATTRIBUTE" of its Experiment: each chapter defines its own next to
+# its nodes, so adding one touches only this list.
+REGISTRY = (
+    "wam_control.chapter2_experiment:CHAPTER2",
+    "wam_control.chapter2_spatial_experiment:CHAPTER2_SPATIAL",
+    "octarm_control.chapter3_experiment:CHAPTER3",
+    "wam_control.chapter4_experiment:CHAPTER4",
 )
 
-EXPERIMENTS = {e.name: e for e in (CHAPTER2,)}
-ALIASES = {"chapter2": "chapter2_planar"}
+
+def experiments() -> dict[str, Experiment]:
+    """Name -> Experiment, for every entry of REGISTRY."""
+    out = {}
+    for entry in REGISTRY:
+        module, attr = entry.split(":")
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:  # TODO(integration): strict once all chapters exist
+            if exc.name == module:
+                continue
+            raise
+        exp = getattr(mod, attr)
+        out[exp.name] = exp
+    return out
 
 
 def get_experiment(name: str) -> Experiment:
-    key = ALIASES.get(name, name)
-    if key not in EXPERIMENTS:
-        raise KeyError(f"no experiment {name!r}; known: {sorted(EXPERIMENTS) + sorted(ALIASES)}")
-    return EXPERIMENTS[key]
+    known = experiments()
+    for exp in known.values():
+        if name == exp.name or name in exp.aliases:
+            return exp
+    names = sorted([*known, *(a for e in known.values() for a in e.aliases)])
+    raise KeyError(f"no experiment {name!r}; known: {names}")
+
+
+def run_report(run_dir: Path, wall_time: float | None = None) -> Report:
+    """The report of a run directory, by the experiment named in its run.yaml."""
+    run_dir = Path(run_dir)
+    info = run_dir / RUN_INFO
+    if not info.is_file():
+        raise FileNotFoundError(f"{run_dir}: no {RUN_INFO} (not a run directory of `rig launch`)")
+    exp = get_experiment(yaml.safe_load(info.read_text())["experiment"])
+    module, attr = exp.report.split(":")
+    return getattr(importlib.import_module(module), attr)(run_dir, wall_time)
 
 
 def config_dir() -> Path:
@@ -127,8 +139,6 @@ def config_dir() -> Path:
     if here.is_dir():
         return here
     prefixes = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
-    import sys
-
     for prefix in [*filter(None, prefixes), sys.prefix]:
         d = Path(prefix) / "share" / PACKAGE / "config"
         if d.is_dir():
@@ -177,4 +187,24 @@ def build_graph(
             )
         o.update(overrides.get(node.name, {}))
         procs.append(NodeProcess(node.name, node.module, params_file, o))
+    output.mkdir(parents=True, exist_ok=True)
+    info = {
+        "experiment": experiment.name,
+        "timing_mode": timing_mode,
+        "duration": float(duration if duration is not None else experiment.duration),
+        "params_file": str(params_file),
+        "overrides": {k: dict(v) for k, v in overrides.items()},
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "software": f"{PACKAGE} {_version()}",
+    }
+    (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
     return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo)
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(PACKAGE)
+    except PackageNotFoundError:
+        return "source"

@@ -190,3 +190,13 @@ def figures(log: SignalLog, out_dir: Path) -> list[Path]:
     axes[1].set(xlabel="time [s]")
     save(fig, "fig2_12_torques.png")
     return paths
+
+
+def report(run_dir: Path, wall_time: float | None = None):
+    """The experiment's report function (see rig_common.experiments.Experiment.report)."""
+    from rig_common.experiments import Report
+
+    log = load_signals(Path(run_dir) / "task_space_controller")
+    summary = summarize(log)
+    figs = figures(log, Path(run_dir) / "figures")
+    return Report(summary.text(wall_time), summary.as_dict(), tuple(figs))

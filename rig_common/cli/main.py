@@ -65,7 +65,10 @@ def _parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
 def _launch(args: argparse.Namespace):
     from rig_common.experiments import build_graph, get_experiment
 
-    experiment = get_experiment(args.experiment)
+    try:
+        experiment = get_experiment(args.experiment)
+    except KeyError as exc:
+        raise SystemExit(f"error: {exc.args[0]}") from None
     stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
     output = Path(args.output or Path("runs") / f"{experiment.name}_{args.mode}_{stamp}")
     if output.exists() and any(output.iterdir()):
@@ -134,7 +137,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
 
 def parameters_markdown() -> str:
     """docs/parameters.md: every node's parameter table, from the tables themselves."""
-    from rig_common.experiments import EXPERIMENTS
+    from rig_common.experiments import experiments
 
     parts = [
         "# Parameters of each node",
@@ -144,7 +147,7 @@ def parameters_markdown() -> str:
         "Read-only parameters can only be set at start-up (`--ros-args -p`, a parameters file).",
     ]
     seen = set()
-    for exp in EXPERIMENTS.values():
+    for exp in experiments().values():
         for node in exp.nodes:
             if node.name in seen:
                 continue
@@ -154,9 +157,9 @@ def parameters_markdown() -> str:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    from rig_common.experiments import EXPERIMENTS, config_dir
+    from rig_common.experiments import config_dir, experiments
 
-    files = {config_dir() / f"{e.name}.yaml": e.config_yaml() for e in EXPERIMENTS.values()}
+    files = {config_dir() / f"{e.name}.yaml": e.config_yaml() for e in experiments().values()}
     files[config_dir().parent / "docs" / "parameters.md"] = parameters_markdown()
     stale = []
     for path, text in files.items():

@@ -1,0 +1,42 @@
+"""The chapter 2 planar experiment as a node graph: recorder, controller, WAM bridge."""
+
+from rig_common.experiments import RECORDER, Experiment, NodeEntry
+
+CHAPTER2 = Experiment(
+    name="chapter2_planar",
+    description="chapter 2 task-space adaptive control of the planar 2-link WAM (Figs. 2.8-2.12)",
+    nodes=(
+        NodeEntry(
+            "bag_recorder",
+            RECORDER,
+            "rig_common.recorder_node:RECORDER_PARAMS",
+            {
+                "topics": (
+                    "/joint_states",
+                    "/end_effector_pose",
+                    "/effort_commands",
+                    "/task_space_controller/state",
+                    "/parameter_events",
+                ),
+                "experiment": "chapter2_planar",
+            },
+        ),
+        NodeEntry(
+            "task_space_controller",
+            "wam_control.task_space_node",
+            "wam_control.task_space_params:TASK_SPACE_PARAMS",
+            log_in_process=True,
+        ),
+        NodeEntry(
+            "wam_bridge",
+            "sim_bridge.wam_bridge_node",
+            "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
+            {"configuration": "wam_planar2", "duration": 40.0},
+            sim_time_in_lockstep=False,
+        ),
+    ),
+    main_node="wam_bridge",
+    duration=40.0,
+    report="wam_control.chapter2_report:report",
+    aliases=("chapter2",),
+)
