@@ -47,6 +47,17 @@ class Experiment:
     duration: float  # s of sim time
     report: str  # "module:function" (run_dir, wall_time) -> Report
     aliases: tuple[str, ...] = ()
+    control_rate: float = 1000.0  # Hz of the rig's loop (the bridge's step in lockstep)
+    headless: str = ""  # "module:function" (duration_s) -> the run without ROS, for benchmarks
+    core_benchmark: str = ""  # "module:function" () -> per-cycle compute times (s) of the core
+
+    @property
+    def control_period(self) -> float:
+        return 1.0 / self.control_rate
+
+    @property
+    def benchmark(self) -> bool:
+        return bool(self.headless and self.core_benchmark)
 
     def config_yaml(self) -> str:
         doc: dict[str, Any] = {}
@@ -153,21 +164,17 @@ def config_path(experiment: Experiment) -> Path:
     return path
 
 
-def build_graph(
+def node_overrides(
     experiment: Experiment,
     output: Path,
     *,
     timing_mode: str = "lockstep",
     duration: float | None = None,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
-    echo: bool = False,
-    params_file: Path | None = None,
-) -> ProcessGraph:
-    """The experiment's processes, writing bags and logs under `output`."""
-    output = Path(output)
-    params_file = params_file or config_path(experiment)
+) -> dict[str, dict[str, Any]]:
+    """Node name -> the parameters the launcher sets on top of the parameters file."""
+    out: dict[str, dict[str, Any]] = {}
     overrides = overrides or {}
-    procs = []
     for node in experiment.nodes:
         table = node.param_table()
         o: dict[str, Any] = {}
@@ -186,11 +193,37 @@ def build_graph(
                 1 for n in experiment.nodes if n.name != experiment.main_node
             )
         o.update(overrides.get(node.name, {}))
-        procs.append(NodeProcess(node.name, node.module, params_file, o))
+        out[node.name] = o
+    return out
+
+
+def build_graph(
+    experiment: Experiment,
+    output: Path,
+    *,
+    timing_mode: str = "lockstep",
+    duration: float | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    echo: bool = False,
+    params_file: Path | None = None,
+    composed: bool = False,
+) -> ProcessGraph:
+    """The experiment's processes, writing bags and logs under `output`.
+
+    composed=False: one process per node (like a launch file); composed=True: all nodes in one
+    process on one executor (like ROS 2 component composition), see rig_common/composed.py.
+    """
+    output = Path(output)
+    params_file = params_file or config_path(experiment)
+    overrides = overrides or {}
+    per_node = node_overrides(
+        experiment, output, timing_mode=timing_mode, duration=duration, overrides=overrides
+    )
     output.mkdir(parents=True, exist_ok=True)
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,
+        "composed": composed,
         "duration": float(duration if duration is not None else experiment.duration),
         "params_file": str(params_file),
         "overrides": {k: dict(v) for k, v in overrides.items()},
@@ -198,6 +231,27 @@ def build_graph(
         "software": f"{PACKAGE} {_version()}",
     }
     (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
+    if composed:
+        spec = output / "composed.yaml"
+        spec.write_text(
+            yaml.safe_dump(
+                {
+                    "experiment": experiment.name,
+                    "params_file": str(params_file),
+                    "nodes": {
+                        name: {k: list(v) if isinstance(v, tuple) else v for k, v in o.items()}
+                        for name, o in per_node.items()
+                    },
+                },
+                sort_keys=False,
+            )
+        )
+        proc = NodeProcess("composed", "rig_common.composed", args=(str(spec),))
+        return ProcessGraph([proc], output / "logs", main="composed", echo=echo)
+    procs = [
+        NodeProcess(node.name, node.module, params_file, per_node[node.name])
+        for node in experiment.nodes
+    ]
     return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -33,9 +34,11 @@ class NodeProcess:
     params_file: Path | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
     remaps: Sequence[str] = ()
+    args: Sequence[str] = ()  # the module's own arguments, before --ros-args
 
     def command(self) -> list[str]:
-        cmd = [sys.executable, "-m", self.module, "--ros-args", "-r", f"__node:={self.name}"]
+        cmd = [sys.executable, "-m", self.module, *self.args, "--ros-args"]
+        cmd += ["-r", f"__node:={self.name}"]
         if self.params_file is not None:
             cmd += ["--params-file", str(self.params_file)]
         for key, value in self.overrides.items():
@@ -51,11 +54,18 @@ def _yaml_value(value: Any) -> str:
     return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
 
 
+def _children_cpu() -> float:
+    """CPU seconds of this process's reaped children (the graph's, once they have exited)."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 @dataclass
 class GraphResult:
     returncodes: dict[str, int | None]
     reason: str
     wall_time: float
+    cpu_time: float = float("nan")  # user + system s of all the graph's processes
 
     @property
     def ok(self) -> bool:
@@ -87,6 +97,7 @@ class ProcessGraph:
 
     def start(self, settle_s: float = 0.0) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        self._cpu0 = _children_cpu()
         for node in self.nodes:
             log = open(self.log_dir / f"{node.name}.log", "wb")  # noqa: SIM115 - closed by the child
             out = None if self.echo else log
@@ -134,7 +145,10 @@ class ProcessGraph:
             for sig, handler in old.items():
                 signal.signal(sig, handler)
         return GraphResult(
-            {n: p.returncode for n, p in self.procs.items()}, reason, time.monotonic() - t0
+            {n: p.returncode for n, p in self.procs.items()},
+            reason,
+            time.monotonic() - t0,
+            _children_cpu() - getattr(self, "_cpu0", 0.0),
         )
 
     def stop(self, grace_s: float = 10.0) -> None:

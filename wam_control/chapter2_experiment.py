@@ -17,6 +17,7 @@ CHAPTER2 = Experiment(
                     "/effort_commands",
                     "/task_space_controller/state",
                     "/parameter_events",
+                    "/diagnostics",
                 ),
                 "experiment": "chapter2_planar",
             },
@@ -39,4 +40,6 @@ CHAPTER2 = Experiment(
     duration=40.0,
     report="wam_control.chapter2_report:report",
     aliases=("chapter2",),
+    headless="wam_control.chapter2_headless:run_chapter2",
+    core_benchmark="wam_control.chapter2_headless:core_cycle_times",
 )

@@ -43,6 +43,22 @@ def run_chapter2(
     return SignalLog(stamps, tuple(SIGNALS.names), rows)
 
 
+def core_cycle_times(duration: float = 5.0) -> np.ndarray:
+    """Per-cycle compute time (s) of the controller cycle on a recorded closed-loop input."""
+    import time
+
+    log = run_chapter2(duration)
+    theta, p = log.group("theta"), log.group("p")
+    cycle = TaskSpaceCycle(TASK_SPACE_PARAMS.snapshot())
+    out = np.empty(len(log.stamps_ns))
+    clock = time.perf_counter_ns
+    for k, stamp in enumerate(log.stamps_ns.tolist()):
+        t0 = clock()
+        cycle.update(stamp, theta[k], p[k])
+        out[k] = (clock() - t0) * 1e-9
+    return out
+
+
 def main() -> None:
     import argparse
 

@@ -11,6 +11,7 @@ Timing      realtime: a timer at control_rate computes from the newest measureme
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -21,7 +22,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
@@ -76,6 +79,10 @@ class TaskSpaceControllerNode(Node):
                 flush_period_s=snap["log.flush_period"],
             )
             self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        self.timing = LoopTiming(1.0 / snap["control_rate"])
+        self.diagnostics = NodeDiagnostics(
+            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
+        )
         if not self.lockstep:
             self.create_timer(1.0 / snap["control_rate"], self._on_timer)
         self.get_logger().info(
@@ -122,9 +129,19 @@ class TaskSpaceControllerNode(Node):
             return
         if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
             return
+        t = time.monotonic_ns()
+        self.timing.start(t)
         self._compute(self._joint[0])
+        self.timing.end(time.monotonic_ns())
 
     def _on_timer(self) -> None:
+        self.timing.start(time.monotonic_ns())
+        try:
+            self._timer_cycle()
+        finally:
+            self.timing.end(time.monotonic_ns())
+
+    def _timer_cycle(self) -> None:
         if self._joint is None or self._pose is None:
             return
         stamp = min(self._joint[0], self._pose[0])
@@ -149,6 +166,8 @@ class TaskSpaceControllerNode(Node):
         self._pose_fresh = False
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
+        if not self.lockstep:  # stamps are this machine's clock: measurement -> command sent
+            self.timing.latency(self.get_clock().now().nanoseconds - stamp_ns)
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
         self._state.header.stamp = ns_to_stamp(stamp_ns)
         self._state.position = values.tolist()
@@ -167,7 +186,8 @@ class TaskSpaceControllerNode(Node):
         if self.log_ is not None:
             self.log_.close()
             self.log_ = None
-        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+        totals = self.timing.totals()
+        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -81,6 +81,7 @@ def _launch(args: argparse.Namespace):
         overrides=_parse_overrides(args.param or []),
         echo=args.echo,
         params_file=Path(args.params_file) if args.params_file else None,
+        composed=args.composed,
     )
     duration = args.duration if args.duration is not None else experiment.duration
     print(f"{experiment.name}: {args.mode}, {duration:g} s of sim time -> {output}")
@@ -124,15 +125,46 @@ def cmd_bag(args: argparse.Namespace) -> int:
 
     try:
         if args.verb == "info":
-            print(bag_info.format_info(bag_info.bag_info(Path(args.bag))))
+            from rig_common.analysis.runs import format_bag_details
+
+            info = bag_info.bag_info(Path(args.bag))
+            print(bag_info.format_info(info))
+            print(format_bag_details(Path(args.bag), info))
+        elif args.verb == "play":
+            return _play(args)
         else:
             from rig_common.bag.recover import recover
 
             print(f"recovered bag: {recover(Path(args.bag))}")
-    except (BagReadError, FileNotFoundError) as exc:
+    except (BagReadError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     return 0
+
+
+def _play(args: argparse.Namespace) -> int:
+    from rig_common.replay import PlayOptions, play
+
+    opts = PlayOptions(
+        rate=args.rate,
+        start_offset=args.start_offset,
+        duration=args.duration,
+        topics=tuple(args.topics) if args.topics else None,
+        loop=args.loop,
+        clock=not args.no_clock,
+        wait_for=args.wait_for,
+        wait_timeout=args.wait_timeout,
+    )
+    try:
+        result = play(Path(args.bag), opts)
+    except KeyboardInterrupt:
+        return 130
+    print(
+        f"played {result.published} messages ({result.groups} time steps) in "
+        f"{result.wall_s:.2f} s" + (f", {result.handshake_timeouts} handshake timeouts"
+                                   if args.wait_for else "")
+    )
+    return 0 if not result.handshake_timeouts else 1
 
 
 def parameters_markdown() -> str:
@@ -188,6 +220,9 @@ def _add_launch_args(p: argparse.ArgumentParser) -> None:
         help="override one parameter of one node (YAML value)",
     )
     p.add_argument("--echo", action="store_true", help="show the nodes' output here too")
+    p.add_argument(
+        "--composed", action="store_true", help="all nodes in one process on one executor"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -219,9 +254,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bag", help="bag tools")
-    p.add_argument("verb", choices=("info", "recover"))
-    p.add_argument("bag")
-    p.set_defaults(func=cmd_bag)
+    bag_sub = p.add_subparsers(dest="verb", required=True)
+    for verb, text in (
+        ("info", "topics, times, QoS, experiment, software, parameters (like ros2 bag info)"),
+        ("recover", "rewrite an unfinished bag into a finished one"),
+    ):
+        b = bag_sub.add_parser(verb, help=text)
+        b.add_argument("bag")
+        b.set_defaults(func=cmd_bag)
+    b = bag_sub.add_parser("play", help="publish a bag into the graph with /clock (ros2 bag play)")
+    b.add_argument("bag")
+    b.add_argument("-r", "--rate", type=float, default=1.0, help="speed factor")
+    b.add_argument("--start-offset", type=float, default=0.0, help="s after the first message")
+    b.add_argument("--duration", type=float, help="s of bag time to play")
+    b.add_argument("--topics", nargs="+", help="only these topics")
+    b.add_argument("-l", "--loop", action="store_true")
+    b.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+    b.add_argument(
+        "--wait-for",
+        metavar="TOPIC",
+        help="handshake: after each time step wait for one message on TOPIC (exact re-runs)",
+    )
+    b.add_argument("--wait-timeout", type=float, default=2.0, help="s per step (handshake)")
+    b.set_defaults(func=cmd_bag)
 
     p = sub.add_parser("config", help="generate or check config/*.yaml")
     g = p.add_mutually_exclusive_group(required=True)

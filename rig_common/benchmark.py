@@ -1,0 +1,172 @@
+"""`rig benchmark`: the rig's timing figures, printed (a measurement, not a pass/fail test).
+
+Each figure comes from one run on this machine, so ratios hold on a noisy machine:
+  1. real time, full graph with recording: per control node the achieved rate, period
+     p50/p99/max, deadline misses, latency p50/p99 (from its /diagnostics totals in the bag),
+     and the graph's CPU use;
+  2. lockstep: sim seconds per wall second, one process per node and composed;
+  3. headless (cores + simulator, no ROS): sim seconds per wall second;
+  4. per-cycle compute time of each controller core;
+  5. the recorder's sustained message rate with zero loss.
+Experiments take part through Experiment.headless and Experiment.core_benchmark.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rig_common.experiments import Experiment, build_graph, experiments
+
+
+def _resolve(ref: str) -> Callable[..., Any]:
+    module, attr = ref.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def final_diagnostics(bag: Path) -> dict[str, dict[str, str]]:
+    """Status name -> key/values of the last /diagnostics message of each status in a bag."""
+    from rig_common.bag.msgdefs import deserialize
+    from rig_common.bag.reader import read_messages
+
+    out: dict[str, dict[str, str]] = {}
+    for _t, msgtype, _log, _pub, data in read_messages(bag, topics=["/diagnostics"]):
+        for status in deserialize(data, msgtype).status:
+            out[status.name] = {kv.key: kv.value for kv in status.values}
+    return out
+
+
+def _graph(exp: Experiment, out: Path, mode: str, duration: float, composed: bool = False):
+    graph = build_graph(exp, out, timing_mode=mode, duration=duration, composed=composed)
+    graph.start()
+    limit = duration * (1.5 if mode == "realtime" else 30.0) + 60.0
+    result = graph.run(timeout_s=limit)
+    if not result.ok:
+        raise RuntimeError(f"{exp.name} {mode}: graph failed ({result.reason}); see {out}/logs")
+    return result
+
+
+def bench_realtime(exp: Experiment, duration: float, work: Path) -> list[str]:
+    out = work / f"{exp.name}_realtime"
+    result = _graph(exp, out, "realtime", duration)
+    lines = []
+    for name, v in final_diagnostics(out / "recording").items():
+        cycles = int(v["total.cycles"])
+        misses = int(v["total.deadline_misses"])
+        period = float(v["total.period_mean_ms"])
+        lines.append(
+            f"  {name:<40} {1e3 / period:7.1f} Hz  period p50/p99/max "
+            f"{v['total.period_p50_ms']}/{v['total.period_p99_ms']}/"
+            f"{float(v['total.period_max_ms']):.2f} ms  misses {misses}/{cycles} "
+            f"({100.0 * (1 - misses / max(cycles, 1)):.2f} % on time)  latency p50/p99 "
+            f"{v['total.latency_p50_ms']}/{v['total.latency_p99_ms']} ms"
+        )
+    cores = result.cpu_time / result.wall_time
+    lines.append(
+        f"  graph CPU use: {result.cpu_time:.1f} s over {result.wall_time:.1f} s wall "
+        f"= {cores:.2f} cores of {os.cpu_count()}"
+    )
+    return lines
+
+
+def bench_lockstep(exp: Experiment, duration: float, work: Path) -> list[str]:
+    lines = []
+    for composed in (False, True):
+        label = "composed" if composed else "per process"
+        out = work / f"{exp.name}_lockstep_{'composed' if composed else 'processes'}"
+        result = _graph(exp, out, "lockstep", duration, composed)
+        steady = [
+            float(v["total.period_mean_ms"])
+            for v in final_diagnostics(out / "recording").values()
+            if "total.period_mean_ms" in v
+        ]
+        # Steady state: sim period / the slowest control node's mean wall period per cycle.
+        period = float(exp.control_period * 1e3)
+        speed = period / max(steady) if steady else float("nan")
+        lines.append(
+            f"  {label:<12} {speed:6.2f}x real time in steady state; "
+            f"{duration / result.wall_time:5.2f}x including start-up "
+            f"({duration:g} s sim in {result.wall_time:.1f} s wall)"
+        )
+    return lines
+
+
+def bench_headless(exp: Experiment, duration: float) -> list[str]:
+    run = _resolve(exp.headless)
+    t0 = time.perf_counter()
+    run(duration)
+    wall = time.perf_counter() - t0
+    return [f"  {duration / wall:6.1f}x real time ({duration:g} s sim in {wall:.2f} s wall)"]
+
+
+def bench_core(exp: Experiment) -> list[str]:
+    per_cycle_s = np.asarray(_resolve(exp.core_benchmark)())
+    us = per_cycle_s * 1e6
+    p50, p99 = np.percentile(us, (50, 99))
+    return [
+        f"  {len(us)} cycles: mean {us.mean():.1f} us, p50 {p50:.1f} us, p99 {p99:.1f} us, "
+        f"max {us.max():.1f} us"
+    ]
+
+
+def bench_recorder(rates: Sequence[int] = (1000, 2000, 5000, 10000, 20000), seconds: float = 2.0):
+    """Publish JointState at each rate to a bag_recorder process; count what it wrote."""
+    from rig_common.recorder_bench import recorder_rates
+
+    lines = []
+    best = 0
+    for rate, sent, got in recorder_rates(rates, seconds):
+        ok = got == sent
+        best = rate if ok and rate > best else best
+        lines.append(f"  {rate:6d} msg/s offered: {got}/{sent} recorded{'' if ok else '  LOSS'}")
+    lines.append(f"  sustained with zero loss: {best} msg/s")
+    return lines
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="rig benchmark", description=__doc__.split("\n")[0])
+    ap.add_argument("--realtime-s", type=float, default=60.0, help="real-time run length")
+    ap.add_argument("--lockstep-s", type=float, default=10.0, help="lockstep run length")
+    ap.add_argument("--headless-s", type=float, default=20.0, help="headless run length")
+    ap.add_argument("--only", nargs="*", help="experiments (default: all with a benchmark)")
+    ap.add_argument(
+        "--sections", default="12345", help="which of the five sections to run, e.g. 34"
+    )
+    ap.add_argument("--output", help="keep the runs here (default: a temporary directory)")
+    args = ap.parse_args(argv)
+    exps = [e for e in experiments().values() if e.benchmark]
+    if args.only:
+        exps = [e for e in exps if e.name in args.only or set(e.aliases) & set(args.only)]
+    with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
+        work = Path(args.output or tmp)
+        print(f"rig benchmark on {os.cpu_count()} cores; runs under {work}", flush=True)
+        for exp in exps:
+            sections = [
+                ("1", f"real time, {args.realtime_s:g} s with recording",
+                 lambda e=exp: bench_realtime(e, args.realtime_s, work)),
+                ("2", f"lockstep, {args.lockstep_s:g} s",
+                 lambda e=exp: bench_lockstep(e, args.lockstep_s, work)),
+                ("3", f"headless, {args.headless_s:g} s",
+                 lambda e=exp: bench_headless(e, args.headless_s)),
+                ("4", "controller core, per cycle", lambda e=exp: bench_core(e)),
+            ]  # fmt: skip
+            for key, title, fn in sections:
+                if key in args.sections:
+                    print(f"[{key}] {exp.name}: {title}", flush=True)
+                    print("\n".join(fn()), flush=True)
+        if "5" in args.sections:
+            print("[5] recorder: JointState (7 joints) over DDS into a bag", flush=True)
+            print("\n".join(bench_recorder()), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,111 @@
+"""All nodes of an experiment in one process on one executor (ROS 2 component composition).
+
+`python -m rig_common.composed <run>/composed.yaml` (written by experiments.build_graph with
+composed=True): the same node classes, parameters file and per-node overrides as the
+one-process-per-node graph, so both modes write the same recordings in lockstep. The messages
+still go through the middleware (rclpy has no intra-process transport), but there is no
+inter-process hop and one executor wakes for every callback.
+
+Ends when the experiment's main node sets its `done` future, on Ctrl-C or SIGTERM; every node's
+close() runs (the main node first, the recorders last, so they see everything).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import yaml
+
+DRAIN_S = 0.5
+_NAME = "composed"
+
+
+def node_class(module_name: str) -> type:
+    """The rclpy Node subclass that a node module defines (exactly one)."""
+    from rclpy.node import Node
+
+    module = importlib.import_module(module_name)
+    found = [
+        obj
+        for obj in vars(module).values()
+        if inspect.isclass(obj)
+        and issubclass(obj, Node)
+        and obj is not Node
+        and obj.__module__ == module.__name__
+    ]
+    if len(found) != 1:
+        raise RuntimeError(f"{module_name}: expected one Node subclass, found {found}")
+    return found[0]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from rig_common.experiments import RECORDER, get_experiment
+    from rig_common.parameters import ParameterError
+    from rig_common.ros_node import make_executor
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
+    # The launcher names its process "composed": that remap must not rename every node.
+    ros_args = [
+        a
+        for i, a in enumerate(ros_args)
+        if not a.startswith("__node:=")
+        and not (a in ("-r", "--remap") and ros_args[i + 1 : i + 2] == [f"__node:={_NAME}"])
+    ]
+    spec_path = Path(argv[0])
+    spec = yaml.safe_load(spec_path.read_text())
+    experiment = get_experiment(spec["experiment"])
+    # The parameters file applies to every node by name, as with one process per node.
+    rclpy.init(args=["composed", *ros_args, "--params-file", spec["params_file"]])
+    nodes: dict[str, object] = {}
+    code = 0
+    try:
+        for entry in experiment.nodes:
+            overrides = [Parameter(k, value=v) for k, v in spec["nodes"][entry.name].items()]
+            nodes[entry.name] = node_class(entry.module)(parameter_overrides=overrides)
+        executor = make_executor()
+        for node in nodes.values():
+            executor.add_node(node)
+        done = getattr(nodes[experiment.main_node], "done", None) or Future()
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
+        code = int(done.result() or 0) if done.done() else 0
+        # Let the recorders take what is still in flight (bounded), as the separate processes
+        # do between the main node's exit and their SIGINT.
+        deadline = time.monotonic() + DRAIN_S
+        while rclpy.ok() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as exc:
+        print(f"invalid parameters: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        order = sorted(
+            nodes,
+            key=lambda n: (
+                n != experiment.main_node,
+                next(e.module for e in experiment.nodes if e.name == n) == RECORDER,
+            ),
+        )
+        for name in order:
+            close = getattr(nodes[name], "close", None)
+            if close is not None:
+                close()
+            nodes[name].destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

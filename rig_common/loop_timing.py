@@ -1,0 +1,145 @@
+"""Timing statistics of a periodic control loop (no ROS): period, execution time, misses, latency.
+
+A loop calls `start(t_ns)` when a cycle begins and `end(t_ns)` when it is done; latencies (for
+example from a measurement's stamp to the command's arrival) go to `latency(ns)`. Samples go into
+preallocated ring buffers, so the hot path allocates nothing; `window()` summarises the samples
+since the previous call (what a 1 Hz diagnostics message reports), `totals()` the whole run.
+
+Deadline miss: a cycle that starts more than half a period later than one period after the
+previous cycle's start (period > 1.5 T), which includes every skipped tick.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+MISS_FACTOR = 1.5
+
+
+@dataclass(frozen=True)
+class TimingSummary:
+    cycles: int
+    period_mean_ms: float
+    period_p50_ms: float
+    period_p99_ms: float
+    period_max_ms: float
+    exec_mean_ms: float
+    exec_p99_ms: float
+    exec_max_ms: float
+    deadline_misses: int
+    latency_p50_ms: float
+    latency_p99_ms: float
+    latency_max_ms: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+class _Ring:
+    """Fixed-size sample buffer; overwrites the oldest when full."""
+
+    def __init__(self, size: int) -> None:
+        self.buf = np.zeros(size)
+        self.n = 0  # samples written since the last drain (capped at size on read)
+
+    def add(self, value: float) -> None:
+        self.buf[self.n % len(self.buf)] = value
+        self.n += 1
+
+    def drain(self) -> np.ndarray:
+        out = self.buf[: min(self.n, len(self.buf))].copy()
+        self.n = 0
+        return out
+
+
+def _stats(x: np.ndarray) -> tuple[float, float, float, float]:
+    if len(x) == 0:
+        return (float("nan"),) * 4
+    p50, p99 = np.percentile(x, (50, 99))
+    return float(x.mean()), float(p50), float(p99), float(x.max())
+
+
+class LoopTiming:
+    def __init__(self, period_s: float, window_s: float = 2.0) -> None:
+        self.period_ns = int(round(period_s * 1e9))
+        size = max(16, int(window_s / period_s))
+        self._periods, self._execs, self._lat = _Ring(size), _Ring(size), _Ring(size)
+        self._last_start: int | None = None
+        self._this_start: int | None = None
+        self.cycles = 0
+        self.misses = 0
+        self._window_misses = 0
+        self._window_cycles = 0
+        # Whole-run histograms (0.01 ms bins up to 50 ms) for run-level percentiles.
+        self._edges_ms = np.arange(0.0, 50.01, 0.01)
+        self._hist = {k: np.zeros(len(self._edges_ms) + 1, dtype=np.int64) for k in "pel"}
+        self._max = {k: 0.0 for k in "pel"}
+
+    def set_period(self, period_s: float) -> None:
+        self.period_ns = int(round(period_s * 1e9))
+
+    def start(self, t_ns: int) -> None:
+        if self._last_start is not None:
+            period = t_ns - self._last_start
+            self._periods.add(period * 1e-6)
+            self._bin("p", period * 1e-6)
+            if period > MISS_FACTOR * self.period_ns:
+                self.misses += 1
+                self._window_misses += 1
+        self._last_start = self._this_start = t_ns
+        self.cycles += 1
+        self._window_cycles += 1
+
+    def end(self, t_ns: int) -> None:
+        if self._this_start is not None:
+            ms = (t_ns - self._this_start) * 1e-6
+            self._execs.add(ms)
+            self._bin("e", ms)
+            self._this_start = None
+
+    def latency(self, ns: int) -> None:
+        self._lat.add(ns * 1e-6)
+        self._bin("l", ns * 1e-6)
+
+    def _bin(self, key: str, ms: float) -> None:
+        self._hist[key][int(np.searchsorted(self._edges_ms, ms))] += 1
+        if ms > self._max[key]:
+            self._max[key] = ms
+
+    def window(self) -> TimingSummary:
+        """Statistics of the samples since the previous window() call."""
+        p, e, lat = self._periods.drain(), self._execs.drain(), self._lat.drain()
+        pm, p50, p99, pmax = _stats(p)
+        em, _, e99, emax = _stats(e)
+        _, l50, l99, lmax = _stats(lat)
+        out = TimingSummary(
+            self._window_cycles, pm, p50, p99, pmax, em, e99, emax,
+            self._window_misses, l50, l99, lmax,
+        )  # fmt: skip
+        self._window_cycles = self._window_misses = 0
+        return out
+
+    def _hist_percentile(self, key: str, q: float) -> float:
+        h = self._hist[key]
+        total = h.sum()
+        if total == 0:
+            return float("nan")
+        i = int(np.searchsorted(np.cumsum(h), q / 100.0 * total))
+        return float(self._edges_ms[min(i, len(self._edges_ms) - 1)])
+
+    def totals(self) -> TimingSummary:
+        """Whole-run statistics (percentiles to 0.01 ms from histograms; exact maxima)."""
+
+        def mean(key: str) -> float:
+            h = self._hist[key]
+            centres = np.append(self._edges_ms, self._edges_ms[-1])
+            return float((h * centres).sum() / h.sum()) if h.sum() else float("nan")
+
+        q = self._hist_percentile
+        return TimingSummary(
+            self.cycles, mean("p"), q("p", 50), q("p", 99), self._max["p"],
+            mean("e"), q("e", 99), self._max["e"], self.misses,
+            q("l", 50), q("l", 99), self._max["l"],
+        )  # fmt: skip
