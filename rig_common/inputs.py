@@ -11,14 +11,33 @@ class InvalidMessage(ValueError):
     """A message that must not be used; the text says why."""
 
 
-def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
-    """`values` as a float64 array of length n, all finite, or InvalidMessage."""
+# Beyond this magnitude a measured position (rad, m) or velocity is a broken message, not a state.
+MAX_ABS = 1e3
+
+
+def finite_array(
+    values: Sequence[float], n: int, what: str, max_abs: float = MAX_ABS
+) -> np.ndarray:
+    """`values` as a float64 array of length n, all finite and within +-max_abs, or
+    InvalidMessage."""
     a = np.asarray(values, dtype=float)
     if a.shape != (n,):
         raise InvalidMessage(f"{what}: expected {n} values, got {a.size}")
     if not np.all(np.isfinite(a)):
         raise InvalidMessage(f"{what}: contains NaN or inf")
+    if np.any(np.abs(a) > max_abs):
+        raise InvalidMessage(f"{what}: |value| above {max_abs:g}")
     return a
+
+
+def check_stamp(stamp_ns: int, last_ns: int | None, now_ns: int, future_s: float) -> None:
+    """A measurement stamp must not go backwards, nor lie more than future_s ahead of now."""
+    if last_ns is not None and stamp_ns < last_ns:
+        raise InvalidMessage(f"stamp {stamp_ns * 1e-9:.6f} s is older than the last one")
+    if stamp_ns > now_ns + int(future_s * 1e9):
+        raise InvalidMessage(
+            f"stamp {stamp_ns * 1e-9:.6f} s is {(stamp_ns - now_ns) * 1e-9:.3f} s in the future"
+        )
 
 
 class JointStateReader:

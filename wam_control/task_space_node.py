@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rig_common.diagnostics import NodeDiagnostics
-from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.inputs import InvalidMessage, JointStateReader, check_stamp, finite_array
 from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
@@ -32,6 +32,7 @@ from wam_control.task_space_params import TASK_SPACE_PARAMS
 
 NODE_NAME = "task_space_controller"
 JOINTS = ("wam_joint_1", "wam_joint_2")
+FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def command_message(n: int) -> Float64MultiArray:
@@ -94,24 +95,33 @@ class TaskSpaceControllerNode(Node):
         return self.resolve_topic_name("~/state")
 
     # --- inputs ------------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
     def _on_joint_state(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             q, _ = self.reader.positions_velocities(msg)
+            last = None if self._joint is None else self._joint[0]
+            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
-            self._refuse(str(exc))
+            self._refuse(f"joint_states: {exc}")
             return
-        self._joint = (stamp_to_ns(msg.header.stamp), q)
+        self._joint = (stamp, q)
         if self.lockstep:
             self._try_lockstep()
 
     def _on_pose(self, msg: PoseStamped) -> None:
         pos = msg.pose.position
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             p = finite_array((pos.x, pos.y), 2, "end_effector_pose.position")
+            last = None if self._pose is None else self._pose[0]
+            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
-            self._refuse(str(exc))
+            self._refuse(f"end_effector_pose: {exc}")
             return
-        self._pose = (stamp_to_ns(msg.header.stamp), p)
+        self._pose = (stamp, p)
         self._pose_fresh = True
         if self.lockstep:
             self._try_lockstep()
