@@ -25,8 +25,8 @@ REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(240)
 
 
-def run_lockstep(out: Path, duration: float = 2.0):
-    graph = build_graph(CHAPTER2, out, timing_mode="lockstep", duration=duration)
+def run_lockstep(out: Path, duration: float = 2.0, composed: bool = False):
+    graph = build_graph(CHAPTER2, out, timing_mode="lockstep", duration=duration, composed=composed)
     graph.start()
     result = graph.run(timeout_s=120)
     assert result.ok, (result, _logs(out))
@@ -72,11 +72,32 @@ def test_two_lockstep_runs_give_identical_recordings(lockstep_runs):
     from rig_common.bag.reader import read_messages
 
     a, b = lockstep_runs
+    # Everything but the wall-clock side: parameter events (node start-up order) and the
+    # timing diagnostics.
+    skip = ("/parameter_events", "/diagnostics")
     for sub in ("task_space_controller", "recording"):
-        msgs_a = [(t, d) for t, _, _, _, d in read_messages(a / sub) if t != "/parameter_events"]
-        msgs_b = [(t, d) for t, _, _, _, d in read_messages(b / sub) if t != "/parameter_events"]
+        msgs_a = [(t, d) for t, _, _, _, d in read_messages(a / sub) if t not in skip]
+        msgs_b = [(t, d) for t, _, _, _, d in read_messages(b / sub) if t not in skip]
         assert len(msgs_a) > 0
         assert sorted(msgs_a) == sorted(msgs_b), sub
+
+
+def test_composed_mode_gives_the_same_log_and_recording(lockstep_runs, tmp_path):
+    """All nodes in one process on one executor: the same cycles, bit for bit."""
+    from rig_common.bag.reader import read_messages
+
+    run_lockstep(tmp_path / "c", composed=True)
+    a, _ = lockstep_runs
+    log_a = load_signals(a / "task_space_controller")
+    log_c = load_signals(tmp_path / "c" / "task_space_controller")
+    np.testing.assert_array_equal(log_c.stamps_ns, log_a.stamps_ns)
+    np.testing.assert_array_equal(log_c.values, log_a.values)
+    skip = ("/parameter_events", "/diagnostics")
+    rec_a = sorted((t, d) for t, _, _, _, d in read_messages(a / "recording") if t not in skip)
+    rec_c = sorted(
+        (t, d) for t, _, _, _, d in read_messages(tmp_path / "c" / "recording") if t not in skip
+    )
+    assert rec_c == rec_a
 
 
 def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
