@@ -23,9 +23,9 @@ def finite_array(
     a = np.asarray(values, dtype=float)
     if a.shape != (n,):
         raise InvalidMessage(f"{what}: expected {n} values, got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise InvalidMessage(f"{what}: contains NaN or inf")
-    if np.any(np.abs(a) > max_abs):
+    if n and not np.abs(a).max() <= max_abs:  # one reduction; NaN fails it too
+        if not np.isfinite(a).all():
+            raise InvalidMessage(f"{what}: contains NaN or inf")
         raise InvalidMessage(f"{what}: |value| above {max_abs:g}")
     return a
 

@@ -11,6 +11,7 @@ previous cycle's start (period > 1.5 T), which includes every skipped tick.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -104,7 +105,9 @@ class LoopTiming:
         self._bin("l", ns * 1e-6)
 
     def _bin(self, key: str, ms: float) -> None:
-        self._hist[key][int(np.searchsorted(self._edges_ms, ms))] += 1
+        # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
+        i = min(max(math.ceil(ms * 100.0 - 1e-9), 0), len(self._edges_ms))
+        self._hist[key][i] += 1
         if ms > self._max[key]:
             self._max[key] = ms
 
