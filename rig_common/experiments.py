@@ -50,6 +50,10 @@ class Experiment:
     control_rate: float = 1000.0  # Hz of the rig's loop (the bridge's step in lockstep)
     headless: str = ""  # "module:function" (duration_s) -> the run without ROS, for benchmarks
     core_benchmark: str = ""  # "module:function" () -> per-cycle compute times (s) of the core
+    # Sweeps: "module:function" (duration_s, {param: value} of sweep_node) -> {metric: value}
+    sweep_point: str = ""
+    sweep_node: str = ""
+    sweep_metric: str = ""  # the metric to rank points by (smaller is better)
 
     @property
     def control_period(self) -> float:

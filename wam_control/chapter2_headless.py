@@ -43,6 +43,19 @@ def run_chapter2(
     return SignalLog(stamps, tuple(SIGNALS.names), rows)
 
 
+def sweep_point(duration: float, controller: Mapping[str, Any]) -> dict[str, float]:
+    """One sweep point: the run's summary figures as flat numbers."""
+    from wam_control.chapter2_report import summarize
+
+    out: dict[str, float] = {}
+    for key, value in summarize(run_chapter2(duration, controller)).as_dict().items():
+        if isinstance(value, (tuple, list)):
+            out.update({f"{key}_{i + 1}": float(v) for i, v in enumerate(value)})
+        else:
+            out[key] = float(value)
+    return out
+
+
 def core_cycle_times(duration: float = 5.0) -> np.ndarray:
     """Per-cycle compute time (s) of the controller cycle on a recorded closed-loop input."""
     import time

@@ -1,0 +1,34 @@
+"""Headless sweeps: points from a grid or at random, any Executor, results in point order."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from rig_common.parameters import ParameterError
+from rig_common.sweep import grid_points, random_points, sweep
+from wam_control.chapter2_experiment import CHAPTER2
+from wam_control.chapter2_headless import sweep_point
+
+
+def test_grid_and_random_points():
+    pts = grid_points({"a": [1, 2], "b": [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]})
+    assert len(pts) == 6 and pts[0] == {"a": 1, "b": [1.0, 1.0]}
+    r1 = random_points({"k1": (5.0, 10.0)}, 4, seed=3, like={"k1": (1.0, 1.0)})
+    assert r1 == random_points({"k1": (5.0, 10.0)}, 4, seed=3, like={"k1": (1.0, 1.0)})
+    assert all(5.0 <= p["k1"][0] <= 10.0 and p["k1"][0] == p["k1"][1] for p in r1)
+
+
+def test_sweep_on_any_executor_matches_single_runs():
+    points = [{"kr": [30.0, 30.0]}, {"kr": [60.0, 60.0]}]
+    with ThreadPoolExecutor(max_workers=2) as ex:
+        rows = sweep(CHAPTER2, points, 0.5, ex, progress=False)
+    for point, row in zip(points, rows, strict=True):
+        single = sweep_point(0.5, point)
+        assert row["rms_error_after_10s_mm"] == single["rms_error_after_10s_mm"]
+        assert row["kr"] == "[" + ", ".join(str(v) for v in point["kr"]) + "]"
+    assert rows[0]["max_abs_torque_nm_2"] != rows[1]["max_abs_torque_nm_2"]
+
+
+def test_a_bad_point_is_refused_before_anything_runs():
+    with pytest.raises(ParameterError, match="kr"):
+        sweep(CHAPTER2, [{"kr": [1.0, 1.0]}, {"kr": [1.0]}], 0.5, progress=False)
