@@ -26,6 +26,17 @@ _NOT_SET, _BOOL, _INT, _DOUBLE, _STRING = 0, 1, 2, 3, 4
 _BOOL_ARRAY, _INT_ARRAY, _DOUBLE_ARRAY, _STRING_ARRAY = 6, 7, 8, 9
 
 
+def fresh_directory(directory: Path) -> Path:
+    """`directory`, or `directory_2`, `_3`, ... if it is taken (a node restarted within a run
+    writes its own bag next to the one it left)."""
+    if not directory.exists():
+        return directory
+    k = 2
+    while (candidate := directory.with_name(f"{directory.name}_{k}")).exists():
+        k += 1
+    return candidate
+
+
 class CycleLog:
     """One node's in-process bag: named-signal topics plus its parameter events."""
 
@@ -39,8 +50,9 @@ class CycleLog:
     ) -> None:
         self.ts = typestore()
         self.node_name = node_name
+        self.path = fresh_directory(Path(directory))
         self.writer = BackgroundBagWriter(
-            Path(directory), flush_period_s=flush_period_s, custom_metadata=dict(metadata or {})
+            self.path, flush_period_s=flush_period_s, custom_metadata=dict(metadata or {})
         )
         for topic in signal_topics:
             self.writer.add_topic(topic, SIGNALS_TYPE)

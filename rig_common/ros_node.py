@@ -68,7 +68,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
-                close()
+                try:
+                    close()
+                except Exception as exc:  # e.g. a log that could not be finished (disk full)
+                    print(f"error while closing: {exc}", file=sys.stderr)
+                    code = 1
             node.destroy_node()
         rclpy.try_shutdown()
     return code

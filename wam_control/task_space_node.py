@@ -80,6 +80,7 @@ class TaskSpaceControllerNode(Node):
                 flush_period_s=snap["log.flush_period"],
             )
             self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+            self.get_logger().info(f"logging every cycle to {self.log_.path}")
         self.timing = LoopTiming(1.0 / snap["control_rate"])
         self.diagnostics = NodeDiagnostics(
             self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}

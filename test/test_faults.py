@@ -1,0 +1,192 @@
+"""Faults in the running graph (real time, separate processes): what the rig does, measured.
+
+- a killed controller: the bridge's watchdog applies zero torque within command_timeout; a
+  restarted controller takes over again;
+- a killed bridge: the controller sees stale measurements, says so and stops commanding; a
+  restarted bridge brings it back;
+- SIGTERM to the launcher: every process exits and every bag is finished;
+- a full disk under the recordings: a clear error, the control loop keeps running, what was
+  written stays readable.
+Evidence comes from the recordings (the bridge publishes the applied torque in joint_states).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rig_common.experiments import build_graph
+from rig_common.launcher import ProcessGraph
+from wam_control.chapter2_experiment import CHAPTER2
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.timeout(240)
+
+
+def _joint_states(bag: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps s, applied efforts) of the recorded joint_states."""
+    from rig_common.bag.msgdefs import deserialize
+    from rig_common.bag.reader import read_messages
+
+    t, eff = [], []
+    for _, msgtype, _, _, data in read_messages(bag, topics=["/joint_states"]):
+        m = deserialize(data, msgtype)
+        t.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+        eff.append(list(m.effort))
+    return np.array(t), np.array(eff)
+
+
+def _wait_for(path: Path, text: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.is_file() and text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{path}: no {text!r} within {timeout} s")
+
+
+def _restart(graph: ProcessGraph, name: str) -> None:
+    node = next(n for n in graph.nodes if n.name == name)
+    with open(graph.log_dir / f"{name}.restarted.log", "wb") as log:
+        graph.procs[name] = subprocess.Popen(
+            node.command(), stdout=log, stderr=subprocess.STDOUT, env=graph.env,
+            start_new_session=True,
+        )  # fmt: skip
+
+
+def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
+    out = tmp_path / "kill_ctrl"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph.start()
+    try:
+        _wait_for(out / "logs" / "task_space_controller.log", "controller ready")
+        time.sleep(3.0)
+        t_kill = time.time()
+        os.kill(graph.procs["task_space_controller"].pid, signal.SIGKILL)
+        graph.procs["task_space_controller"].wait(10)
+        time.sleep(2.0)
+        _restart(graph, "task_space_controller")
+        time.sleep(4.0)
+    finally:
+        graph.stop(5.0)
+    t, eff = _joint_states(out / "recording")
+    before = (t > t_kill - 2.0) & (t < t_kill)
+    assert np.all(np.any(eff[before] != 0.0, axis=1)), "controller was not in charge before"
+    zero = (t > t_kill) & np.all(eff == 0.0, axis=1)
+    assert zero.any(), "the watchdog never applied the safe command"
+    t_safe = t[zero][0] - t_kill
+    print(f"time from controller kill to zero torque: {t_safe * 1e3:.0f} ms")
+    assert t_safe <= 0.1 + 0.15  # command_timeout + scheduling slack
+    resumed = (t > t[zero][0] + 1.0) & np.any(eff != 0.0, axis=1)
+    assert resumed.any(), "the restarted controller did not take over"
+
+
+def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
+    out = tmp_path / "kill_bridge"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph.start()
+    ctrl_log = out / "logs" / "task_space_controller.log"
+    try:
+        _wait_for(ctrl_log, "controller ready")
+        time.sleep(3.0)
+        os.kill(graph.procs["wam_bridge"].pid, signal.SIGKILL)
+        graph.procs["wam_bridge"].wait(10)
+        _wait_for(ctrl_log, "old: not computing", timeout=10.0)
+        _restart(graph, "wam_bridge")
+        _wait_for(out / "logs" / "wam_bridge.restarted.log", "ready")
+        time.sleep(3.0)
+    finally:
+        graph.stop(5.0)
+    from wam_control.chapter2_report import load_signals
+
+    log = load_signals(out / "task_space_controller")
+    gaps = np.diff(log.stamps_ns) * 1e-9
+    assert gaps.max() > 0.5, "no gap while the bridge was down"
+    resumed = log.stamps_ns > log.stamps_ns[int(np.argmax(gaps))]
+    assert resumed.sum() > 100, "the controller did not resume with the restarted bridge"
+
+
+def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    out = tmp_path / "term"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rig_common.cli", "launch", "chapter2", "--mode", "realtime",
+         "--duration", "60", "--output", str(out)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        _wait_for(out / "logs" / "wam_bridge.log", "ready")
+        time.sleep(3.0)
+        proc.send_signal(signal.SIGTERM)
+        text, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "interrupted" in text, text
+    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout
+    assert left.strip() == "", f"processes left behind: {left}"
+    for bag in (out / "recording", out / "task_space_controller"):
+        assert (bag / "metadata.yaml").is_file(), f"{bag} not finished"
+        with AnyReader([bag]) as reader:
+            assert sum(1 for _ in reader.messages()) > 100
+
+
+def _mount_tmpfs(path: Path, size: str) -> bool:
+    path.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True
+    )
+    return r.returncode == 0
+
+
+def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
+    from rig_common.bag.recover import recover
+    from wam_control.chapter2_report import load_signals
+
+    disk = tmp_path / "small_disk"
+    if not _mount_tmpfs(disk, "384k"):
+        pytest.skip("cannot mount a small tmpfs here (needs CAP_SYS_ADMIN)")
+    try:
+        out = tmp_path / "full"
+        graph = build_graph(
+            CHAPTER2, out, timing_mode="realtime", duration=8.0,
+            overrides={"task_space_controller": {"log.directory": str(disk / "ctrl")}},
+        )  # fmt: skip
+        graph.start()
+        result = graph.run(timeout_s=60)
+        ctrl_log = (out / "logs" / "task_space_controller.log").read_text()
+        bridge_log = (out / "logs" / "wam_bridge.log").read_text()
+        # The graph ran its course; the controller says, once, that its log is incomplete.
+        assert result.reason == "finished", (result, ctrl_log[-2000:])
+        assert result.returncodes["task_space_controller"] == 1
+        assert result.returncodes["wam_bridge"] == result.returncodes["bag_recorder"] == 0
+        assert "No space left on device" in ctrl_log and "rig bag recover" in ctrl_log
+        assert "Traceback" not in ctrl_log, ctrl_log[-2000:]
+        # The loop kept running to the end: commands kept coming in the last seconds.
+        from rig_common.bag.reader import read_messages
+
+        t, _ = _joint_states(out / "recording")
+        cmd_ns = np.array(
+            [pub for _, _, _, pub, _ in read_messages(out / "recording", ["/effort_commands"])]
+        )
+        assert t[-1] - t[0] > 7.0, bridge_log[-1000:]
+        assert np.sum(cmd_ns * 1e-9 > t[-1] - 2.0) > 100, bridge_log[-1000:]
+        # Recovering writes a new file: copy the bag off the full disk first (as a user would).
+        import shutil
+
+        bag = Path(shutil.copytree(disk / "ctrl", tmp_path / "ctrl"))
+        if not (bag / "metadata.yaml").is_file():
+            bag = recover(bag)
+        log = load_signals(bag)
+        assert len(log.stamps_ns) > 100
+        assert np.all(np.diff(log.stamps_ns) > 0)  # what was kept is a clean prefix
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)
