@@ -211,11 +211,15 @@ def build_graph(
     echo: bool = False,
     params_file: Path | None = None,
     composed: bool = False,
+    discovery: str | None = None,
 ) -> ProcessGraph:
     """The experiment's processes, writing bags and logs under `output`.
 
     composed=False: one process per node (like a launch file); composed=True: all nodes in one
     process on one executor (like ROS 2 component composition), see rig_common/composed.py.
+    discovery: ROS_AUTOMATIC_DISCOVERY_RANGE for the graph (LOCALHOST, SUBNET, OFF,
+    SYSTEM_DEFAULT); by default the environment's, else LOCALHOST: a graph never talks to
+    other hosts unless asked to.
     """
     output = Path(output)
     params_file = params_file or config_path(experiment)
@@ -224,10 +228,13 @@ def build_graph(
         experiment, output, timing_mode=timing_mode, duration=duration, overrides=overrides
     )
     output.mkdir(parents=True, exist_ok=True)
+    env = graph_environment(discovery)
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,
         "composed": composed,
+        "ros_domain_id": env.get("ROS_DOMAIN_ID", "0"),
+        "discovery_range": env["ROS_AUTOMATIC_DISCOVERY_RANGE"],
         "duration": float(duration if duration is not None else experiment.duration),
         "params_file": str(params_file),
         "overrides": {k: dict(v) for k, v in overrides.items()},
@@ -251,12 +258,22 @@ def build_graph(
             )
         )
         proc = NodeProcess("composed", "rig_common.composed", args=(str(spec),))
-        return ProcessGraph([proc], output / "logs", main="composed", echo=echo)
+        return ProcessGraph([proc], output / "logs", main="composed", echo=echo, env=env)
     procs = [
         NodeProcess(node.name, node.module, params_file, per_node[node.name])
         for node in experiment.nodes
     ]
-    return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo)
+    return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo, env=env)
+
+
+def graph_environment(discovery: str | None = None) -> dict[str, str]:
+    """The environment of a graph's processes: this one, with discovery limited to localhost
+    unless the environment or `discovery` says otherwise."""
+    env = dict(os.environ)
+    if discovery:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery.upper()
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return env
 
 
 def _version() -> str:

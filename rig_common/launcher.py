@@ -35,9 +35,10 @@ class NodeProcess:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     remaps: Sequence[str] = ()
     args: Sequence[str] = ()  # the module's own arguments, before --ros-args
+    prefix: Sequence[str] = ()  # a wrapper, e.g. ("ip", "netns", "exec", "host_a")
 
     def command(self) -> list[str]:
-        cmd = [sys.executable, "-m", self.module, *self.args, "--ros-args"]
+        cmd = [*self.prefix, sys.executable, "-m", self.module, *self.args, "--ros-args"]
         cmd += ["-r", f"__node:={self.name}"]
         if self.params_file is not None:
             cmd += ["--params-file", str(self.params_file)]

@@ -5,8 +5,12 @@
   rig launch <experiment> [--mode lockstep|realtime] ...  the experiment's graph, one process
                                                            per node (like `ros2 launch`)
   rig experiment <experiment>                             the main job: launch, then report
-  rig report <run-directory>                              figures + summary from the bags
-  rig bag info|recover <bag>                              like `ros2 bag info`; repair a bag
+  rig report <run-directory>                              figures + summary + report.html
+  rig compare <run> <run> ...                             metrics/parameters side by side
+  rig rerun <run> --set k1=[4.0,3.0]                      open-loop re-run with other gains
+  rig export <bag> <topic> [-o file.csv]                  a topic as CSV
+  rig live [--port 8765]                                  Foxglove bridge: live view + tuning
+  rig bag info|recover|play <bag>                         like `ros2 bag info|play`; repair
   rig config --write|--check                              config/*.yaml from the tables
 
 Its name is not `ros2`, so it never shadows a real ROS 2 install.
@@ -82,6 +86,7 @@ def _launch(args: argparse.Namespace):
         echo=args.echo,
         params_file=Path(args.params_file) if args.params_file else None,
         composed=args.composed,
+        discovery=args.discovery,
     )
     duration = args.duration if args.duration is not None else experiment.duration
     print(f"{experiment.name}: {args.mode}, {duration:g} s of sim time -> {output}")
@@ -113,10 +118,96 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from rig_common.analysis.runs import open_run
     from rig_common.reports import report_run
 
-    report_run(Path(args.run))
+    try:
+        run = open_run(args.run)  # a run directory or a bag inside one
+        if run.run_dir is None:
+            raise FileNotFoundError(f"{args.run}: not inside a run directory (no run.yaml)")
+        report_run(run.run_dir)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from rig_common.analysis.compare import compare
+
+    stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
+    out = Path(args.output or Path("runs") / f"compare_{stamp}")
+    try:
+        comp = compare(args.runs, out, plots=not args.no_plots)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(comp.text())
+    print(
+        f"  written                    {out / 'compare.html'}, {out / 'compare.txt'}, "
+        f"{len(comp.figures)} overlaid figures"
+    )
+    return 0
+
+
+def cmd_rerun(args: argparse.Namespace) -> int:
+    from rig_common.analysis.rerun import rerun
+    from rig_common.parameters import ParameterError
+
+    overrides = {}
+    for item in args.set or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            print(f"error: bad --set {item!r}: expected NAME=VALUE (YAML value)", file=sys.stderr)
+            return 1
+        overrides[name] = yaml.safe_load(value)
+    try:
+        result = rerun(
+            args.run,
+            overrides,
+            label=args.label,
+            apply_recorded_changes=not args.ignore_recorded_changes,
+        )
+    except (FileNotFoundError, ValueError, KeyError, ParameterError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(result.text())
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from rig_common.analysis.export import default_csv_name, export_csv
+    from rig_common.bag.reader import BagReadError
+
+    try:
+        out = export_csv(args.bag, args.topic, args.output or default_csv_name(args.topic))
+    except (BagReadError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_layout(args: argparse.Namespace) -> int:
+    from rig_common.analysis.layouts import layout_from_run, write_layout
+
+    try:
+        data = layout_from_run(args.run, args.groups)
+        out = write_layout(data, args.output or "foxglove_layout.json")
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {out} (Foxglove: Layouts > Import)")
+    return 0
+
+
+def cmd_live(args: argparse.Namespace) -> int:
+    from rig_common.foxglove_bridge import main as bridge_main
+
+    argv = ["--ros-args", "-p", f"port:={args.port}", "-p", f"host:={args.host}"]
+    if args.topics:
+        argv += ["-p", "topics:=[" + ",".join(f'"{t}"' for t in args.topics) + "]"]
+    return bridge_main(argv)
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
@@ -161,8 +252,8 @@ def _play(args: argparse.Namespace) -> int:
         return 130
     print(
         f"played {result.published} messages ({result.groups} time steps) in "
-        f"{result.wall_s:.2f} s" + (f", {result.handshake_timeouts} handshake timeouts"
-                                   if args.wait_for else "")
+        f"{result.wall_s:.2f} s"
+        + (f", {result.handshake_timeouts} handshake timeouts" if args.wait_for else "")
     )
     return 0 if not result.handshake_timeouts else 1
 
@@ -223,6 +314,12 @@ def _add_launch_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--composed", action="store_true", help="all nodes in one process on one executor"
     )
+    p.add_argument(
+        "--discovery",
+        choices=("localhost", "subnet", "off", "system_default"),
+        help="ROS_AUTOMATIC_DISCOVERY_RANGE of the graph (default: the environment's, else "
+        "localhost); subnet for a graph across hosts, with ROS_STATIC_PEERS if needed",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -252,6 +349,41 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="figures and summary of a run directory")
     p.add_argument("run")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("compare", help="metrics, parameter differences, overlaid plots of runs")
+    p.add_argument("runs", nargs="+", help="run directories (or bags inside them)")
+    p.add_argument("--output", help="directory (default: runs/compare_<time>)")
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("rerun", help="open-loop re-run of a run's controller with other gains")
+    p.add_argument("run", help="run directory")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="e.g. k1=[4.0,3.0]")
+    p.add_argument("--label", help="name of the new bag: <run>/rerun_<label>")
+    p.add_argument(
+        "--ignore-recorded-changes",
+        action="store_true",
+        help="do not apply the parameter changes recorded during the run",
+    )
+    p.set_defaults(func=cmd_rerun)
+
+    p = sub.add_parser("export", help="one topic of a bag to CSV (columns per field/signal)")
+    p.add_argument("bag")
+    p.add_argument("topic")
+    p.add_argument("-o", "--output", help="CSV path (default: <topic>.csv)")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("live", help="Foxglove WebSocket bridge: live topics and parameters")
+    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--topics", nargs="+", help="only these topics (default: all)")
+    p.set_defaults(func=cmd_live)
+
+    p = sub.add_parser("layout", help="a Foxglove layout for a run's signals and parameters")
+    p.add_argument("run")
+    p.add_argument("-o", "--output", help="JSON path (default: foxglove_layout.json)")
+    p.add_argument("--groups", nargs="+", help="signal groups to plot (default: the first 6)")
+    p.set_defaults(func=cmd_layout)
 
     p = sub.add_parser("bag", help="bag tools")
     bag_sub = p.add_subparsers(dest="verb", required=True)
