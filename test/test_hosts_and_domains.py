@@ -71,3 +71,27 @@ def test_launcher_limits_discovery_to_localhost_by_default(tmp_path, monkeypatch
     g = build_graph(CHAPTER2, tmp_path / "env2", duration=1.0, discovery="subnet")
     assert g.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
     assert Path(tmp_path / "env2" / "run.yaml").read_text().count("SUBNET") == 1
+
+
+def test_installed_fast_dds_has_no_dds_security(tmp_path):
+    """SROS2 needs Fast DDS built with -DSECURITY=ON; the PyPI wheels are not (checked here).
+
+    A tripwire: if a future wheel brings the security plugins, this fails, and the graph should
+    then be tested with enclaves (authentication + encryption), as docs/reliability.md says."""
+    import subprocess
+    import sys
+
+    (tmp_path / "keystore" / "enclaves" / "probe").mkdir(parents=True)
+    env = dict(
+        os.environ,
+        ROS_SECURITY_ENABLE="true",
+        ROS_SECURITY_STRATEGY="Enforce",
+        ROS_SECURITY_KEYSTORE=str(tmp_path / "keystore"),
+        ROS_SECURITY_ENCLAVE_OVERRIDE="/probe",
+    )
+    code = "import rclpy; rclpy.init(); rclpy.create_node('security_probe'); print('created')"
+    r = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert "created" not in r.stdout
+    assert "doesn't have the security libraries" in r.stderr, r.stderr[-2000:]
