@@ -222,7 +222,9 @@ def build_graph(
     other hosts unless asked to.
     """
     output = Path(output)
-    params_file = params_file or config_path(experiment)
+    params_file = Path(params_file) if params_file else config_path(experiment)
+    if not params_file.is_file():
+        raise FileNotFoundError(f"no parameters file {params_file}")
     overrides = overrides or {}
     per_node = node_overrides(
         experiment, output, timing_mode=timing_mode, duration=duration, overrides=overrides

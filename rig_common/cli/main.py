@@ -66,18 +66,10 @@ def _parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _launch(args: argparse.Namespace):
-    from rig_common.experiments import build_graph, get_experiment
+def _build(args: argparse.Namespace, experiment, output: Path):
+    from rig_common.experiments import build_graph
 
-    try:
-        experiment = get_experiment(args.experiment)
-    except KeyError as exc:
-        raise SystemExit(f"error: {exc.args[0]}") from None
-    stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
-    output = Path(args.output or Path("runs") / f"{experiment.name}_{args.mode}_{stamp}")
-    if output.exists() and any(output.iterdir()):
-        raise SystemExit(f"{output} exists and is not empty: choose another --output")
-    graph = build_graph(
+    return build_graph(
         experiment,
         output,
         timing_mode=args.mode,
@@ -88,6 +80,23 @@ def _launch(args: argparse.Namespace):
         composed=args.composed,
         discovery=args.discovery,
     )
+
+
+def _launch(args: argparse.Namespace):
+    from rig_common.experiments import get_experiment
+
+    try:
+        experiment = get_experiment(args.experiment)
+    except KeyError as exc:
+        raise SystemExit(f"error: {exc.args[0]}") from None
+    stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
+    output = Path(args.output or Path("runs") / f"{experiment.name}_{args.mode}_{stamp}")
+    if output.exists() and any(output.iterdir()):
+        raise SystemExit(f"{output} exists and is not empty: choose another --output")
+    try:
+        graph = _build(args, experiment, output)
+    except FileNotFoundError as exc:
+        raise SystemExit(f"error: {exc}") from None
     duration = args.duration if args.duration is not None else experiment.duration
     print(f"{experiment.name}: {args.mode}, {duration:g} s of sim time -> {output}")
     graph.start()

@@ -1,0 +1,115 @@
+"""Soak test: run an experiment's graph in real time for a long time, with recording, and check
+that memory stays flat and that every control cycle is in the in-process logs.
+
+    python -m rig_common.soak chapter2 --minutes 30 --output runs/soak_chapter2
+
+Samples every process's resident memory (VmRSS) every --sample-s seconds into rss.csv; at the
+end prints per process the RSS after warm-up, at the end, and the fitted growth in MiB per hour;
+per controller the cycles it computed (from its exit line) against the records in its log; and
+the deadline misses from its last /diagnostics totals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import re
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+WARMUP_S = 60.0
+
+
+def rss_kib(pid: int) -> int | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    return None
+
+
+def growth_mib_per_hour(t_s: np.ndarray, kib: np.ndarray) -> float:
+    keep = t_s >= min(WARMUP_S, t_s[-1] / 2)
+    if keep.sum() < 3:
+        return float("nan")
+    slope = np.polyfit(t_s[keep], kib[keep] / 1024.0, 1)[0]
+    return float(slope * 3600.0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from rig_common.benchmark import final_diagnostics
+    from rig_common.experiments import build_graph, get_experiment
+
+    ap = argparse.ArgumentParser(prog="python -m rig_common.soak", description=__doc__)
+    ap.add_argument("experiment")
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
+    ap.add_argument("--sample-s", type=float, default=10.0)
+    ap.add_argument("--output", required=True)
+    args = ap.parse_args(argv)
+    exp = get_experiment(args.experiment)
+    out = Path(args.output)
+    duration = args.minutes * 60.0
+    graph = build_graph(exp, out, timing_mode=args.mode, duration=duration)
+    graph.start()
+    t0 = time.monotonic()
+    rows: list[tuple[float, str, int]] = []
+    names = list(graph.procs)
+    try:
+        while all(graph.procs[n].poll() is None for n in names):
+            t = time.monotonic() - t0
+            for n in names:
+                kib = rss_kib(graph.procs[n].pid)
+                if kib is not None:
+                    rows.append((t, n, kib))
+            if t > duration * (1.5 if args.mode == "realtime" else 30.0) + 120:
+                break
+            time.sleep(args.sample_s)
+    finally:
+        result = graph.run(timeout_s=duration * 2 + 120)
+    with open(out / "rss.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t_s", "process", "rss_kib"])
+        w.writerows(rows)
+    print(
+        f"soak {exp.name} {args.mode} {args.minutes:g} min: {result.reason}, "
+        f"exit codes {result.returncodes}"
+    )
+    for n in names:
+        pts = [(t, k) for t, p, k in rows if p == n]
+        if len(pts) < 2:
+            continue
+        t, k = np.array(pts).T
+        after = k[t >= min(WARMUP_S, t[-1] / 2)]
+        print(
+            f"  {n:<24} RSS after warm-up {after[0] / 1024:7.1f} MiB, at the end "
+            f"{k[-1] / 1024:7.1f} MiB, growth {growth_mib_per_hour(t, k):+6.2f} MiB/h"
+        )
+    from rig_common.bag.reader import read_messages
+
+    for node in exp.nodes:
+        if not node.log_in_process:
+            continue
+        text = (out / "logs" / f"{node.name}.log").read_text(errors="replace")
+        m = re.search(r"stopped: \{'cycles': (\d+)", text)
+        logged = sum(1 for t, *_ in read_messages(out / node.name) if t != "/parameter_events")
+        computed = int(m.group(1)) if m else None
+        print(
+            f"  {node.name:<24} cycles computed {computed}, records in its log {logged}"
+            f"{'' if computed in (None, logged) else '  MISSING'}"
+        )
+    for name, v in final_diagnostics(out / "recording").items():
+        print(
+            f"  {name:<40} deadline misses {v.get('total.deadline_misses')} of "
+            f"{v.get('total.cycles')} cycles, period p99 {v.get('total.period_p99_ms')} ms"
+        )
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
