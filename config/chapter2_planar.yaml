@@ -13,6 +13,7 @@ task_space_controller:
   ros__parameters:
     control_rate: 1000.0
     timing_mode: realtime
+    realtime: {trigger: measurement}
     k1: [2.5, 2.0]
     kr: [80.0, 40.0]
     gamma1: [8.0, 1.0]
@@ -38,3 +39,8 @@ wam_bridge:
     command_timeout: 0.1
     lockstep: {step_timeout: 1.0, wait_for_subscribers: 1, start_timeout: 60.0}
     camera: {rate: 0.0, noise_std: 0.0, delay: 0.0, seed: 0}
+    object:
+      enabled: false
+      center: [0.307, -0.117]
+      radius: 0.12
+      friction: 0.5

@@ -4,8 +4,10 @@ Subscribes  joint_states (sensor_msgs/JointState), end_effector_pose (geometry_m
             the virtual camera, Remark 4).
 Publishes   effort_commands (std_msgs/Float64MultiArray, joint order of `joints`),
             ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py).
-Timing      realtime: a timer at control_rate computes from the newest measurement pair;
-            lockstep: each new measurement pair (same stamp) is computed at once, in sim time.
+Timing      realtime: each new joint state starts a cycle with the newest pose
+            (realtime.trigger = measurement), or a timer at control_rate computes from the newest
+            pair (timer); lockstep: each new measurement pair (same stamp) is computed at once,
+            in sim time.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ class TaskSpaceControllerNode(Node):
         self.cycle = TaskSpaceCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
+        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
         self._joint: tuple[int, np.ndarray] | None = None
         self._pose: tuple[int, np.ndarray] | None = None
@@ -111,6 +114,10 @@ class TaskSpaceControllerNode(Node):
         self._joint = (stamp, q)
         if self.lockstep:
             self._try_lockstep()
+        elif self.on_measurement and self._pose is not None:
+            self.timing.start(time.monotonic_ns())
+            self._compute(stamp)
+            self.timing.end(time.monotonic_ns())
 
     def _on_pose(self, msg: PoseStamped) -> None:
         pos = msg.pose.position
@@ -146,22 +153,32 @@ class TaskSpaceControllerNode(Node):
         self.timing.end(time.monotonic_ns())
 
     def _on_timer(self) -> None:
+        if self.on_measurement:  # cycles run on arrival; the timer only watches for staleness
+            if self._joint is not None and self._pose is not None:
+                self._stale()
+            return
         self.timing.start(time.monotonic_ns())
         try:
             self._timer_cycle()
         finally:
             self.timing.end(time.monotonic_ns())
 
+    def _stale(self) -> bool:
+        """Count and say so when the newest measurements are older than stale_timeout."""
+        stamp = min(self._joint[0], self._pose[0])
+        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
+        if age <= self.params.snapshot["stale_timeout"]:
+            return False
+        self.stats["stale"] += 1
+        self.get_logger().warn(
+            f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
+        )
+        return True
+
     def _timer_cycle(self) -> None:
         if self._joint is None or self._pose is None:
             return
-        stamp = min(self._joint[0], self._pose[0])
-        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
-        if age > self.params.snapshot["stale_timeout"]:
-            self.stats["stale"] += 1
-            self.get_logger().warn(
-                f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
-            )
+        if self._stale():
             return
         if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
             self.stats["repeated"] += 1  # no new sample this period: hold the last command

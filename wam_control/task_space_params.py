@@ -56,9 +56,19 @@ TASK_SPACE_PARAMS = ParamTable(
             "timing_mode",
             str,
             "realtime",
-            "realtime: compute on a timer against the clock; lockstep: compute on each new "
-            "measurement, in sim time",
+            "realtime: run against the clock (see realtime.trigger); lockstep: compute on each "
+            "new measurement, in sim time",
             choices=TIMING_MODES,
+            read_only=True,
+        ),
+        Param(
+            "realtime.trigger",
+            str,
+            "measurement",
+            "realtime: start a cycle when a new joint state arrives ('measurement': the "
+            "bridge's tick is the rig's clock, lowest latency) or on this node's own timer at "
+            "control_rate ('timer')",
+            choices=("measurement", "timer"),
             read_only=True,
         ),
         Param(
