@@ -146,3 +146,32 @@ class LoopTiming:
             mean("e"), q("e", 99), self._max["e"], self.misses,
             q("l", 50), q("l", 99), self._max["l"],
         )  # fmt: skip
+
+
+class StepTiming(LoopTiming):
+    """A simulator's step loop, seen from the bridge: step periods, plus for every published
+    state the end-to-end latency until the first command after it arrives, and the commands
+    that came late (a step taken before the command answering the previous state arrived)."""
+
+    def __init__(self, period_s: float, window_s: float = 2.0) -> None:
+        super().__init__(period_s, window_s)
+        self.late_commands = 0
+        self._published_ns: int | None = None
+        self._answered = True
+
+    def published(self, t_ns: int) -> None:
+        """A state went out at t_ns (monotonic)."""
+        self._published_ns = t_ns
+        self._answered = False
+
+    def command(self, t_ns: int) -> None:
+        """A command arrived at t_ns (monotonic)."""
+        if self._published_ns is not None and not self._answered:
+            self.latency(t_ns - self._published_ns)
+            self._answered = True
+
+    def step(self, t_ns: int) -> None:
+        """A physics step starts at t_ns (monotonic)."""
+        if self._published_ns is not None and not self._answered:
+            self.late_commands += 1
+        self.start(t_ns)

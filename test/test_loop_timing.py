@@ -44,3 +44,21 @@ def test_latency_percentiles_and_window_resets():
     empty = lt.window()
     assert empty.cycles == 0 and math.isnan(empty.period_mean_ms)
     assert lt.totals().cycles == 1000  # totals are kept
+
+
+def test_step_timing_latency_and_late_commands():
+    from rig_common.loop_timing import StepTiming
+
+    st = StepTiming(1e-3)
+    t = 0
+    for k in range(100):
+        st.step(t)
+        st.published(t + 50_000)
+        if k % 10 != 9:  # every tenth state gets no answer before the next step
+            st.command(t + 350_000)
+            st.command(t + 400_000)  # a second command for the same state is not latency
+        t += 1_000_000
+    tot = st.totals()
+    assert st.late_commands == 9  # the last unanswered state has no next step
+    assert tot.latency_p50_ms == pytest.approx(0.3, abs=0.011)
+    assert tot.latency_max_ms == pytest.approx(0.3)
