@@ -65,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec_path = Path(argv[0])
     spec = yaml.safe_load(spec_path.read_text())
     experiment = get_experiment(spec["experiment"])
+    from rig_common.ros_node import apply_realtime_priority
+
+    print(f"[composed] {apply_realtime_priority()}", file=sys.stderr)
     # The parameters file applies to every node by name, as with one process per node.
     rclpy.init(args=["composed", *ros_args, "--params-file", spec["params_file"]])
     nodes: dict[str, object] = {}

@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from rig_common.launcher import NodeProcess, ProcessGraph
+from rig_common.launcher import RT_PRIORITY_ENV, NodeProcess, ProcessGraph
 from rig_common.parameters import ParamTable
 
 PACKAGE = "manipulator_rig"
@@ -212,6 +212,7 @@ def build_graph(
     params_file: Path | None = None,
     composed: bool = False,
     discovery: str | None = None,
+    rt_priority: int = 40,
 ) -> ProcessGraph:
     """The experiment's processes, writing bags and logs under `output`.
 
@@ -220,6 +221,8 @@ def build_graph(
     discovery: ROS_AUTOMATIC_DISCOVERY_RANGE for the graph (LOCALHOST, SUBNET, OFF,
     SYSTEM_DEFAULT); by default the environment's, else LOCALHOST: a graph never talks to
     other hosts unless asked to.
+    rt_priority: in real time, the SCHED_FIFO priority of the bridge and controller processes
+    where permitted (0: normal scheduling); recorders keep normal scheduling.
     """
     output = Path(output)
     params_file = Path(params_file) if params_file else config_path(experiment)
@@ -231,10 +234,14 @@ def build_graph(
     )
     output.mkdir(parents=True, exist_ok=True)
     env = graph_environment(discovery)
+    rt_env = {}
+    if timing_mode == "realtime" and rt_priority > 0:
+        rt_env = {RT_PRIORITY_ENV: str(int(rt_priority))}
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,
         "composed": composed,
+        "rt_priority": int(rt_priority) if timing_mode == "realtime" else 0,
         "ros_domain_id": env.get("ROS_DOMAIN_ID", "0"),
         "discovery_range": env["ROS_AUTOMATIC_DISCOVERY_RANGE"],
         "duration": float(duration if duration is not None else experiment.duration),
@@ -259,10 +266,16 @@ def build_graph(
                 sort_keys=False,
             )
         )
-        proc = NodeProcess("composed", "rig_common.composed", args=(str(spec),))
+        proc = NodeProcess("composed", "rig_common.composed", args=(str(spec),), env=rt_env)
         return ProcessGraph([proc], output / "logs", main="composed", echo=echo, env=env)
     procs = [
-        NodeProcess(node.name, node.module, params_file, per_node[node.name])
+        NodeProcess(
+            node.name,
+            node.module,
+            params_file,
+            per_node[node.name],
+            env=rt_env if node.module != RECORDER else {},
+        )
         for node in experiment.nodes
     ]
     return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo, env=env)

@@ -24,6 +24,9 @@ from typing import Any
 
 import yaml
 
+# SCHED_FIFO priority a node process asks for (rig_common.ros_node.apply_realtime_priority).
+RT_PRIORITY_ENV = "RIG_RT_PRIORITY"
+
 
 @dataclass
 class NodeProcess:
@@ -36,6 +39,7 @@ class NodeProcess:
     remaps: Sequence[str] = ()
     args: Sequence[str] = ()  # the module's own arguments, before --ros-args
     prefix: Sequence[str] = ()  # a wrapper, e.g. ("ip", "netns", "exec", "host_a")
+    env: Mapping[str, str] = field(default_factory=dict)  # on top of the graph's
 
     def command(self) -> list[str]:
         cmd = [*self.prefix, sys.executable, "-m", self.module, *self.args, "--ros-args"]
@@ -106,7 +110,7 @@ class ProcessGraph:
                 node.command(),
                 stdout=out,
                 stderr=subprocess.STDOUT if not self.echo else None,
-                env=self.env,
+                env={**self.env, **node.env},
                 start_new_session=True,  # Ctrl-C reaches us only; we forward it in order
             )
             log.close()

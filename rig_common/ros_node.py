@@ -12,6 +12,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
+from rig_common.launcher import RT_PRIORITY_ENV
 from rig_common.parameters import ParameterError
 
 
@@ -31,6 +32,20 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+def apply_realtime_priority() -> str:
+    """SCHED_FIFO at the priority in $RIG_RT_PRIORITY (set by the launcher for real-time
+    control nodes), where permitted; threads created afterwards (DDS's, a loop thread) inherit
+    it. Linux's RT throttling keeps 5 % of each core for the rest. Returns what happened."""
+    value = os.environ.get(RT_PRIORITY_ENV, "")
+    if not value or int(value) <= 0:
+        return "normal scheduling"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(value)))
+    except (PermissionError, OSError, AttributeError) as exc:
+        return f"normal scheduling (SCHED_FIFO {value} not permitted: {exc})"
+    return f"SCHED_FIFO priority {value}"
+
+
 def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -46,6 +61,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     (an rclpy Future). The node's `close()` (if any) runs in every case, so recordings are
     finished on SIGINT and SIGTERM (rclpy turns both into a context shutdown).
     """
+    scheduling = apply_realtime_priority()
+    if scheduling != "normal scheduling":
+        print(f"[{sys.argv[0]}] {scheduling}", file=sys.stderr)
     rclpy.init(args=list(sys.argv if args is None else args))
     node = None
     code = 0

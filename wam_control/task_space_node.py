@@ -194,8 +194,6 @@ class TaskSpaceControllerNode(Node):
         self._pose_fresh = False
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
-        if not self.lockstep:  # stamps are this machine's clock: measurement -> command sent
-            self.timing.latency(self.get_clock().now().nanoseconds - stamp_ns)
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
         self._state.header.stamp = ns_to_stamp(stamp_ns)
         self._state.position = values.tolist()

@@ -79,6 +79,7 @@ def _build(args: argparse.Namespace, experiment, output: Path):
         params_file=Path(args.params_file) if args.params_file else None,
         composed=args.composed,
         discovery=args.discovery,
+        rt_priority=args.rt_priority,
     )
 
 
@@ -328,6 +329,14 @@ def _add_launch_args(p: argparse.ArgumentParser) -> None:
         choices=("localhost", "subnet", "off", "system_default"),
         help="ROS_AUTOMATIC_DISCOVERY_RANGE of the graph (default: the environment's, else "
         "localhost); subnet for a graph across hosts, with ROS_STATIC_PEERS if needed",
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=40,
+        metavar="N",
+        help="real time: SCHED_FIFO priority of bridge and controllers where permitted "
+        "(default 40; 0 = normal scheduling)",
     )
 
 
