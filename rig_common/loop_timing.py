@@ -63,7 +63,10 @@ def _stats(x: np.ndarray) -> tuple[float, float, float, float]:
 
 
 class LoopTiming:
-    def __init__(self, period_s: float, window_s: float = 2.0) -> None:
+    """periodic=False (lockstep: cycles run as fast as the graph allows): no deadline misses."""
+
+    def __init__(self, period_s: float, window_s: float = 2.0, periodic: bool = True) -> None:
+        self.periodic = periodic
         self.period_ns = int(round(period_s * 1e9))
         size = max(16, int(window_s / period_s))
         self._periods, self._execs, self._lat = _Ring(size), _Ring(size), _Ring(size)
@@ -86,7 +89,7 @@ class LoopTiming:
             period = t_ns - self._last_start
             self._periods.add(period * 1e-6)
             self._bin("p", period * 1e-6)
-            if period > MISS_FACTOR * self.period_ns:
+            if self.periodic and period > MISS_FACTOR * self.period_ns:
                 self.misses += 1
                 self._window_misses += 1
         self._last_start = self._this_start = t_ns
@@ -153,8 +156,8 @@ class StepTiming(LoopTiming):
     state the end-to-end latency until the first command after it arrives, and the commands
     that came late (a step taken before the command answering the previous state arrived)."""
 
-    def __init__(self, period_s: float, window_s: float = 2.0) -> None:
-        super().__init__(period_s, window_s)
+    def __init__(self, period_s: float, window_s: float = 2.0, periodic: bool = True) -> None:
+        super().__init__(period_s, window_s, periodic)
         self.late_commands = 0
         self._published_ns: int | None = None
         self._answered = True
@@ -172,6 +175,6 @@ class StepTiming(LoopTiming):
 
     def step(self, t_ns: int) -> None:
         """A physics step starts at t_ns (monotonic)."""
-        if self._published_ns is not None and not self._answered:
+        if self.periodic and self._published_ns is not None and not self._answered:
             self.late_commands += 1
         self.start(t_ns)

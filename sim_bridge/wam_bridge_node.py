@@ -4,7 +4,10 @@ It simulates; it never controls.
 
 Publishes   joint_states (sensor_msgs/JointState: positions, velocities, applied efforts),
             end_effector_pose (geometry_msgs/PoseStamped: the virtual camera, base frame),
-            /clock (rosgraph_msgs/Clock, lockstep only).
+            /clock (rosgraph_msgs/Clock, lockstep only),
+            contact_truth (sensor_msgs/JointState as named signals, see rig_common/signals.py:
+            per planar link in_contact, penetration m, normal_force N; only with object.enabled,
+            wam_planar3; ground truth for evaluation, never for a controller).
 Subscribes  effort_commands (std_msgs/Float64MultiArray, N m, in the order of joint_states'
             names), validated and clamped to the WAM's torque limits; the watchdog applies zero
             torque after command_timeout without a good command.
@@ -15,6 +18,7 @@ Timing      realtime: a wall-clock timer at physics_rate applies the newest comm
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -27,16 +31,21 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage
+from rig_common.loop_timing import StepTiming
 from rig_common.ros_node import ns_to_stamp, run_node
 from rig_common.ros_parameters import NodeParameters
+from rig_common.rt_loop import PeriodicThread
 from sim_bridge.camera import VirtualCamera
 from sim_bridge.command_hold import CommandHold
+from sim_bridge.grasp_object import CONTACT_SIGNALS, Cylinder, contact_signals
 from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 from sim_bridge.wam_sim import WamSim
 
 NODE_NAME = "wam_bridge"
 BASE_FRAME = "wam_base"
+REANCHOR_S = 0.02
 
 
 class WamBridgeNode(Node):
@@ -46,7 +55,19 @@ class WamBridgeNode(Node):
         snap = self.params.snapshot
         self.dt = 1.0 / snap["physics_rate"]
         self.dt_ns = int(round(1e9 * self.dt))
-        self.sim = WamSim(snap["configuration"], dt=self.dt, q0=snap["initial_positions"])
+        cylinder = None
+        if snap["object.enabled"]:  # chapter 4: the cylinder to grasp
+            cylinder = Cylinder(
+                center_D=tuple(snap["object.center"]),
+                radius=snap["object.radius"],
+                friction=snap["object.friction"],
+            )
+        self.sim = WamSim(
+            snap["configuration"],
+            dt=self.dt,
+            q0=snap["initial_positions"],
+            grasp_object=cylinder,
+        )
         self.hold = CommandHold(
             self.sim.n_joints, [0.0] * self.sim.n_joints, snap["command_timeout"]
         )
@@ -60,7 +81,8 @@ class WamBridgeNode(Node):
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.max_steps = int(round(snap["duration"] / self.dt)) if snap["duration"] > 0 else None
         self.done = Future()
-        self.stats = dict(steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0)
+        self.stats = dict(steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, overruns=0)
+        self.timing = StepTiming(self.dt, periodic=not self.lockstep)
         self._watchdog_active = True
 
         qos = QoSProfile(
@@ -77,6 +99,11 @@ class WamBridgeNode(Node):
         self._js.name = list(self.sim.joint_names)
         self._pose = PoseStamped()
         self._pose.header.frame_id = BASE_FRAME
+        self.pub_contacts = None
+        if cylinder is not None:
+            self.pub_contacts = self.create_publisher(JointState, "contact_truth", qos)
+            self._contacts = JointState()
+            self._contacts.name = list(CONTACT_SIGNALS.names)
 
         if self.lockstep:
             self.pub_clock = self.create_publisher(Clock, "/clock", 10)
@@ -85,8 +112,11 @@ class WamBridgeNode(Node):
             self._started = False
             self._start_wall = time.monotonic()
             self.create_timer(0.01, self._lockstep_supervise)
-        else:
-            self.create_timer(self.dt, self._realtime_step)
+        self.diagnostics = NodeDiagnostics(self, self.timing, self._fault_counts)
+        self.loop: PeriodicThread | None = None
+        if not self.lockstep:  # physics on its own thread, against absolute deadlines
+            self.loop = PeriodicThread(self.dt, self._realtime_step, name="wam_physics")
+            self.loop.start()
         self.get_logger().info(
             f"{snap['configuration']} ready ({snap['timing_mode']}, "
             f"{snap['physics_rate']:.0f} Hz, joints {list(self.sim.joint_names)})"
@@ -97,12 +127,29 @@ class WamBridgeNode(Node):
         return self.sim.step_count * self.dt_ns
 
     def _stamp_ns(self) -> int:
-        """Stamps: sim time in lockstep (it is the clock), the node's clock in real time."""
-        return self.sim_ns() if self.lockstep else self.get_clock().now().nanoseconds
+        """Stamps: sim time in lockstep (it is the clock); in real time, sim time anchored to
+        the node's clock, so that stamp differences are the simulated time between states
+        (a late tick must not look like a fast motion). If the simulation falls behind the
+        clock by more than REANCHOR_S it is re-anchored (counted as an overrun)."""
+        if self.lockstep:
+            return self.sim_ns()
+        now = self.get_clock().now().nanoseconds
+        anchor = getattr(self, "_anchor_ns", None)
+        if anchor is None or now - (anchor + self.sim_ns()) > REANCHOR_S * 1e9:
+            if anchor is not None:
+                self.stats["overruns"] += 1
+            anchor = self._anchor_ns = now - self.sim_ns()
+        return anchor + self.sim_ns()
 
     # --- commands ----------------------------------------------------------------------
+    def _fault_counts(self) -> dict[str, int]:
+        counts = {k: v for k, v in self.stats.items() if k not in ("steps", "commands")}
+        counts["late_commands"] = self.timing.late_commands
+        return counts
+
     def _on_command(self, msg: Float64MultiArray) -> None:
         now = time.monotonic()
+        self.timing.command(time.monotonic_ns())
         try:
             self.hold.accept(msg.data, now)
             self.stats["commands"] += 1
@@ -145,30 +192,46 @@ class WamBridgeNode(Node):
             pos.x, pos.y, pos.z = (float(v) for v in cam_p)
             ori.x, ori.y, ori.z, ori.w = (float(v) for v in cam_q)
             self.pub_pose.publish(self._pose)
+        if self.pub_contacts is not None:
+            self._contacts.header.stamp = stamp
+            self._contacts.position = contact_signals(self.sim.contacts()).tolist()
+            self.pub_contacts.publish(self._contacts)
         q, qd, tau = self.sim.joint_state()
         self._js.header.stamp = stamp
         self._js.position = q.tolist()
         self._js.velocity = qd.tolist()
         self._js.effort = tau.tolist()
         self.pub_joints.publish(self._js)
+        self.timing.published(time.monotonic_ns())
 
     def _advance(self, command) -> None:
         """Apply `command` for one physics step, then publish the new state (or finish)."""
+        self.timing.step(time.monotonic_ns())
         self.sim.step(command)
         self.stats["steps"] += 1
         if self.max_steps is not None and self.sim.step_count >= self.max_steps:
             self._finish()
             return
         self._publish_state()
+        self.timing.end(time.monotonic_ns())
         if self.lockstep:
             self._awaiting_since = time.monotonic()
 
     def _realtime_step(self) -> None:
+        """One tick of the physics thread: apply the held command, step, publish."""
         if self.done.done():
+            self.loop.stop()
             return
-        if self.sim.step_count == 0 and self.stats["steps"] == 0:
-            self._publish_state()
-        self._advance(self._applied_command())
+        try:
+            if self.stats["steps"] == 0:
+                self._publish_state()
+            snap = self.params.snapshot
+            if snap["realtime.hold_until_command"] and self.hold.received_at is None:
+                self.sim.reset(snap["initial_positions"])  # at rest until the controller is up
+            self._advance(self._applied_command())
+        except Exception as exc:  # the loop thread must not die silently
+            print(f"[{NODE_NAME}] physics loop failed: {exc!r}", file=sys.stderr)
+            self._finish(code=1)
 
     def _lockstep_supervise(self) -> None:
         """Wall-clock supervisor: start when subscribed, and bound each step's wait."""
@@ -227,7 +290,11 @@ class WamBridgeNode(Node):
         )
 
     def close(self) -> None:
+        if self.loop is not None:
+            self.loop.stop()
         self.sim.close()
+        totals = self.timing.totals()
+        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,6 +21,12 @@ def _initial_positions_rule(values: Mapping[str, Any]) -> str | None:
     return None
 
 
+def _object_rule(values: Mapping[str, Any]) -> str | None:
+    if values["object.enabled"] and values["configuration"] != "wam_planar3":
+        return "object.enabled: only the wam_planar3 configuration has link collision shapes"
+    return None
+
+
 WAM_BRIDGE_PARAMS = ParamTable(
     [
         Param(
@@ -76,6 +82,14 @@ WAM_BRIDGE_PARAMS = ParamTable(
             unit="s",
         ),
         Param(
+            "realtime.hold_until_command",
+            bool,
+            False,
+            "realtime: hold the arm at initial_positions (at rest) until the first valid command, "
+            "so that an arm under gravity does not fall before its controller is up",
+            read_only=True,
+        ),
+        Param(
             "lockstep.step_timeout",
             float,
             1.0,
@@ -125,6 +139,42 @@ WAM_BRIDGE_PARAMS = ParamTable(
             (0, 2**31 - 1),
             read_only=True,
         ),
+        Param(
+            "object.enabled",
+            bool,
+            False,
+            "chapter 4: a rigid cylinder fixed in the arm's plane, with arm-object contact "
+            "(wam_planar3 only); ground truth on contact_truth",
+            read_only=True,
+        ),
+        Param(
+            "object.center",
+            (float,),
+            (0.307, -0.117),
+            "cylinder centre (x_D, y_D) in the dissertation's plane D (x_D = x_W, "
+            "y_D = 0.346 m - z_W)",
+            (-3.0, 3.0),
+            length=2,
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "object.radius",
+            float,
+            0.12,
+            "cylinder radius",
+            (0.01, 1.0),
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "object.friction",
+            float,
+            0.5,
+            "Coulomb friction coefficient of the cylinder's surface",
+            (0.0, 10.0),
+            read_only=True,
+        ),
     ],
-    rules=[_initial_positions_rule],
+    rules=[_initial_positions_rule, _object_rule],
 )

@@ -83,6 +83,13 @@ PLANAR3_TOOL_FROM_WRIST = 0.28  # m, wrist centre to the chapter-4 end-effector 
 PLANAR3_NOMINAL_LENGTHS = (0.55, 0.30, 0.28)  # m, the offset-free chain of the dissertation
 PLANAR3_Q0_DISSERTATION_DEG = (98.0, 45.8, 31.0)  # q(0) as printed in chapter 4
 PLANAR3_P0_DISSERTATION = (0.368, -0.883)  # m, x_6(0), y_6(0) as printed in chapter 4
+# Collision capsules of the three planar links (wam_planar3 only): along the straight segments
+# J2 axis -> J4 axis, J4 axis -> J6 axis, J6 axis -> tool point, carried by the links of J2, J4,
+# J6. Radius: half the arm's width as the dissertation accounts for it (object radius 0.12 m
+# augmented to 0.16 m in the repulsion), so a link touches the object when its axis is 0.16 m
+# from the object's centre.
+PLANAR3_LINK_RADIUS = 0.04  # m
+PLANAR3_COLLISION_LINKS = (1, 3, 5)  # zero-based WAM link indices (wam_link_2, _4, _6)
 
 # ----------------------------------------------------------------------------------------------
 # Kinematics
@@ -435,15 +442,55 @@ def _base_link() -> str:
     return _link("base_link", BASE_MASS, (0.0, 0.0, 0.1), np.diag([0.1, 0.1, 0.05]))
 
 
-def _wam_chain(locked: dict[int, float], tool_from_wrist: float) -> str:
-    """base_link -> wam_link_1..7 -> wam_tool; joints in ``locked`` (index -> rad) are fixed."""
+def planar3_link_segments() -> list[tuple[np.ndarray, np.ndarray]]:
+    """End points (a, b) (3,) m of the three link axes in the URDF frames of wam_link_2, _4, _6.
+
+    Computed at q = 0 (the segments are rigid in those frames: J3, J5, J7 are locked).
+    """
+    F = wam_frames(np.zeros(7))
+    tool = F[7][:3, 3] + (PLANAR3_TOOL_FROM_WRIST - DH[6][2]) * F[7][:3, 2]
+    ends = (F[1][:3, 3], F[3][:3, 3], F[5][:3, 3], tool)  # J2, J4, J6 axes, tool point (in W)
+    out = []
+    for k, i in enumerate(PLANAR3_COLLISION_LINKS):
+        X_inv = np.linalg.inv(F[i])  # URDF frame of link i+1 at q = 0 is DH frame i
+        a, b = ((X_inv @ np.append(p, 1.0))[:3] for p in (ends[k], ends[k + 1]))
+        out.append((a, b))
+    return out
+
+
+def _capsule(a: np.ndarray, b: np.ndarray, radius: float) -> str:
+    """A collision capsule (radius m) whose axis runs from a to b (3,) m in the link frame."""
+    v = b - a
+    length = float(np.linalg.norm(v))
+    z = v / length
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    R = np.column_stack((x, np.cross(z, x), z))
+    return (
+        "    <collision>\n"
+        f'      <origin xyz="{_v((a + b) / 2)}" rpy="{_angles(_rpy(R))}"/>\n'
+        f'      <geometry><capsule radius="{_f(radius)}" length="{_f(length)}"/></geometry>\n'
+        "    </collision>\n"
+    )
+
+
+def _wam_chain(
+    locked: dict[int, float], tool_from_wrist: float, collisions: dict[int, str] | None = None
+) -> str:
+    """base_link -> wam_link_1..7 -> wam_tool; joints in ``locked`` (index -> rad) are fixed.
+
+    ``collisions``: link index -> <collision> XML to add to that link (none by default).
+    """
     body = _base_link()
     parent = "base_link"
     X_parent = _pose(np.eye(3), (0.0, 0.0, SHOULDER_HEIGHT))  # joint 1 frame = DH frame 0
     for i in range(7):
         child = f"wam_link_{i + 1}"
         com, inertia = link_inertial_in_urdf_frame(i)
-        body += _link(child, LINK_MASS[i], com, inertia)
+        link = _link(child, LINK_MASS[i], com, inertia)
+        if collisions and i in collisions:
+            link = link.replace("  </link>\n", collisions[i] + "  </link>\n")
+        body += link
         if i in locked:  # the locked angle is baked into the fixed joint's origin
             X = X_parent @ _pose(_rot_z(locked[i]), (0.0, 0.0, 0.0))
             body += _joint(f"wam_joint_{i + 1}", parent, child, X)
@@ -464,8 +511,16 @@ def urdf_wam7() -> str:
 
 def urdf_planar3() -> str:
     """URDF text of the chapter-4 arm: J1, J3, J5, J7 fixed at 0, J2, J4, J6 free."""
-    body = _wam_chain(PLANAR3_LOCKED, PLANAR3_TOOL_FROM_WRIST)
-    return _robot("wam_planar3", body, "Barrett WAM, J1=J3=J5=J7 locked (fixed) at 0.")
+    capsules = {
+        i: _capsule(a, b, PLANAR3_LINK_RADIUS)
+        for i, (a, b) in zip(PLANAR3_COLLISION_LINKS, planar3_link_segments(), strict=True)
+    }
+    body = _wam_chain(PLANAR3_LOCKED, PLANAR3_TOOL_FROM_WRIST, capsules)
+    return _robot(
+        "wam_planar3",
+        body,
+        "Barrett WAM, J1=J3=J5=J7 locked (fixed) at 0; capsules on the three planar links.",
+    )
 
 
 def urdf_planar2() -> str:

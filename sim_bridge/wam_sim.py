@@ -19,6 +19,7 @@ import numpy as np
 import pybullet as p
 from pybullet_utils import bullet_client
 
+from sim_bridge import grasp_object as grasp_object_mod
 from sim_bridge import wam_model
 
 CONFIGURATIONS = wam_model.CONFIGURATIONS
@@ -46,16 +47,23 @@ def _nonnegative(name: str, value, n: int, unit: str) -> np.ndarray:
     return arr
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of 3-vectors: np.cross's arithmetic, bit for bit, without its ~20 us overhead."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a b of quaternions (x, y, z, w)."""
     av, aw, bv, bw = a[:3], a[3], b[:3], b[3]
-    return np.append(aw * bv + bw * av + np.cross(av, bv), aw * bw - av @ bv)
+    return np.append(aw * bv + bw * av + _cross(av, bv), aw * bw - av @ bv)
 
 
 def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate the 3-vector v by the unit quaternion q (x, y, z, w)."""
     u, w = q[:3], q[3]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+    return v + 2.0 * _cross(u, _cross(u, v) + w * v)
 
 
 class WamSim:
@@ -72,6 +80,8 @@ class WamSim:
         armature: (n,) reflected motor inertias (kg m^2, >= 0); default
             wam_model.DEFAULT_ARMATURE[configuration] (the published values for wam7 and
             wam_planar3, zero for wam_planar2 so that it has exactly the structure of (2.48)).
+        grasp_object: a sim_bridge.grasp_object.Cylinder to add (chapter 4, wam_planar3 only:
+            its links carry collision capsules); contacts() then reports the arm-object contacts.
         joint_limits: "stop" (default) keeps PyBullet's joint-limit constraints, which it creates
             for every revolute URDF joint even under TORQUE_CONTROL: an inelastic hard stop at
             the published limit, like a mechanical stop (its reaction torque is not part of
@@ -91,6 +101,7 @@ class WamSim:
         gravity: float = 9.81,
         armature=None,
         joint_limits: str = "stop",
+        grasp_object: grasp_object_mod.Cylinder | None = None,
     ) -> None:
         path = wam_model.urdf_path(configuration)  # ValueError for an unknown configuration
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
@@ -104,9 +115,22 @@ class WamSim:
         self.gravity_acceleration = float(gravity)
         self.joint_limit_mode = joint_limits
         self.step_count = 0
+        self.grasp_object = grasp_object
+        if grasp_object is not None and configuration != "wam_planar3":
+            raise ValueError("grasp_object: only the wam_planar3 configuration has link shapes")
         self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         try:
             self._load(path)
+            self._object = None
+            if grasp_object is not None:  # chapter 4: the cylinder and the arm's contacts
+                self._object = grasp_object_mod.create(self._client, grasp_object)
+                names = {
+                    self._client.getJointInfo(self._body, j)[12].decode(): j
+                    for j in range(self._client.getNumJoints(self._body))
+                }
+                groups = (("wam_link_2", "wam_link_3"), ("wam_link_4", "wam_link_5"))
+                groups += (("wam_link_6", "wam_link_7", TOOL_LINK),)
+                self._link_to_planar = {names[n]: k for k, g in enumerate(groups) for n in g}
             n = self.n_joints
             f = wam_model.DEFAULT_FRICTION[configuration] if friction is None else friction
             self._f_d = _nonnegative("friction", f, n, "N m s/rad")
@@ -238,6 +262,22 @@ class WamSim:
             )
             for j in range(c.getNumJoints(self._body))
         }
+
+    def contacts(self) -> grasp_object_mod.Contacts:
+        """Ground truth of the arm-object contacts of the last step, per planar link (3,).
+
+        Only with a ``grasp_object`` (wam_planar3): links of J2 (+J3), J4 (+J5), J6 (+J7, tool)
+        are planar links 1, 2, 3. For evaluation, never for a controller.
+        """
+        if self._object is None:
+            raise RuntimeError("contacts(): this simulation has no grasp_object")
+        return grasp_object_mod.read_contacts(
+            self._client, self._body, self._object, self._link_to_planar
+        )
+
+    def _link_to_planar_index(self, k: int) -> int:
+        """PyBullet link index carrying planar link k's capsule (wam_link_2, _4, _6)."""
+        return next(j for j, kk in sorted(self._link_to_planar.items()) if kk == k)
 
     # ------------------------------------------------------------------ model terms
 

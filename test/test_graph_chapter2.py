@@ -127,7 +127,7 @@ def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
 
 def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
     out = tmp_path / "rt"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=6.0)
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=12.0)
     graph.start()
     try:
         node = "/task_space_controller"

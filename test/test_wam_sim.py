@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import xml.etree.ElementTree as ET
 
@@ -412,3 +413,77 @@ def test_close_is_idempotent_and_context_manager_closes() -> None:
         pass
     assert sim._client is None
     sim.close()
+
+
+# ------------------------------------------------------------------ chapter 4: cylinder, contacts
+
+
+def _segment_clearance(q3: np.ndarray, center_D, radius: float) -> np.ndarray:
+    """Distance (3,) m from each planar link's capsule surface to the cylinder's surface."""
+    from wam_control.grasp_planner import points_and_jacobians
+
+    X, _ = points_and_jacobians(q3)
+    ends = np.vstack(([0.0, 0.0], X[[1, 3, 5]]))
+    c = np.asarray(center_D)
+    out = []
+    for a, b in itertools.pairwise(ends):
+        v = b - a
+        t = np.clip((c - a) @ v / (v @ v), 0.0, 1.0)
+        out.append(np.linalg.norm(a + t * v - c) - radius - wm.PLANAR3_LINK_RADIUS)
+    return np.array(out)
+
+
+def test_planar3_capsules_and_cylinder_are_where_the_model_says(rng) -> None:
+    """Closest distances PyBullet reports equal the analytic capsule-cylinder clearances, and the
+    cylinder's centre maps to (0.307, 0, 0.463) m in W."""
+    from sim_bridge.grasp_object import Cylinder
+
+    cyl = Cylinder()
+    np.testing.assert_allclose(cyl.center_W, [0.307, 0.0, wm.SHOULDER_HEIGHT + 0.117])
+    with WamSim("wam_planar3", grasp_object=cyl) as sim:
+        c = sim._client
+        for q in [np.array(wm.DEFAULT_Q0["wam_planar3"]), *(_inside(sim, rng) for _ in range(8))]:
+            sim.reset(q)
+            expected = _segment_clearance(q, cyl.center_D, cyl.radius)
+            got = {}
+            for pt in c.getClosestPoints(sim._body, sim._object, 2.0):
+                got[pt[3]] = min(got.get(pt[3], np.inf), pt[8])
+            links = [sim._link_to_planar_index(k) for k in range(3)]
+            for k in range(3):
+                if expected[k] > 0.0:  # outside (inside, PyBullet has its own depth)
+                    assert abs(got[links[k]] - expected[k]) < 1e-4, (q, k)  # GJK tolerance
+
+
+def test_planar3_link_pushed_onto_the_cylinder_stops_at_its_surface() -> None:
+    """A link driven against the cylinder comes to rest on it: contact reported, the normal
+    force balances the joint torque, the penetration stays sub-millimetre."""
+    from sim_bridge.grasp_object import Cylinder
+
+    with WamSim("wam_planar3", gravity=0.0, grasp_object=Cylinder()) as sim:
+        q0 = np.array(wm.DEFAULT_Q0["wam_planar3"])
+        sim.reset(q0)
+        assert not sim.contacts().in_contact.any()
+        tau = np.array([10.0, 0.0, 0.0])  # J2 swings link 1 towards the object
+        for _ in range(3000):
+            sim.step(tau)
+        c = sim.contacts()
+        q, qd, _ = sim.joint_state()
+        assert c.in_contact[0]
+        assert np.abs(qd[0]) < 1e-2  # at rest on the object
+        assert _segment_clearance(q, (0.307, -0.117), 0.12)[0] > -1e-3
+        assert c.penetration.max() < 1e-3
+        assert c.normal_force[0] > 0.0
+        # moment balance about J2: 10 N m = F * (distance of the contact along link 1)
+        lever = 10.0 / c.normal_force.sum()
+        assert 0.1 < lever < 0.56
+
+
+def test_grasp_object_only_on_planar3_and_others_unchanged() -> None:
+    from sim_bridge.grasp_object import Cylinder
+
+    with pytest.raises(ValueError, match="wam_planar3"):
+        WamSim("wam_planar2", grasp_object=Cylinder())
+    with WamSim("wam_planar3") as sim, pytest.raises(RuntimeError):
+        sim.contacts()
+    for name in ("wam7", "wam_planar2"):
+        assert "<collision" not in wm.urdf_path(name).read_text()

@@ -84,7 +84,7 @@ class TaskSpaceControllerNode(Node):
             )
             self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
             self.get_logger().info(f"logging every cycle to {self.log_.path}")
-        self.timing = LoopTiming(1.0 / snap["control_rate"])
+        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
         self.diagnostics = NodeDiagnostics(
             self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
         )

@@ -1,0 +1,113 @@
+"""The OCTARM bridge's parameters, declared once."""
+
+from __future__ import annotations
+
+from rig_common.parameters import Param, ParamTable
+
+OCTARM_BRIDGE_PARAMS = ParamTable(
+    [
+        Param(
+            "timing_mode",
+            str,
+            "realtime",
+            "realtime: step against the wall clock, zero-order hold of commands; lockstep: "
+            "publish /clock and wait (bounded) for each step's command",
+            choices=("realtime", "lockstep"),
+            read_only=True,
+        ),
+        Param(
+            "physics_rate",
+            float,
+            500.0,
+            "step and publishing rate (the rig's 500 Hz)",
+            (10.0, 10000.0),
+            read_only=True,
+            unit="Hz",
+        ),
+        Param(
+            "physics_substeps",
+            int,
+            1,
+            "physics steps per bridge step (forces recomputed at each)",
+            (1, 100),
+            read_only=True,
+        ),
+        Param(
+            "segments",
+            int,
+            3,
+            "rigid segments per section of the pseudo-rigid-body chain",
+            (1, 20),
+            read_only=True,
+        ),
+        Param(
+            "regulator_time_constant",
+            float,
+            0.01,
+            "first-order lag of the pressure regulators",
+            (1e-4, 10.0),
+            read_only=True,
+            unit="s",
+        ),
+        Param(
+            "encoder_resolution",
+            float,
+            1e-4,
+            "string-encoder resolution (0: exact lengths)",
+            (0.0, 0.01),
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "duration",
+            float,
+            0.0,
+            "stop after this much simulated time and exit (0: run until stopped)",
+            (0.0, 1e6),
+            read_only=True,
+            unit="s",
+        ),
+        Param(
+            "command_timeout",
+            float,
+            0.1,
+            "watchdog: with no valid command for this long, apply safe_pressure",
+            (1e-3, 10.0),
+            unit="s",
+        ),
+        Param(
+            "safe_pressure",
+            float,
+            0.0,
+            "pressure of every actuator when commands are stale or absent (0: vented, the arm "
+            "hangs at its shortest)",
+            (0.0, 896318.0),
+            unit="Pa",
+        ),
+        Param(
+            "lockstep.step_timeout",
+            float,
+            1.0,
+            "lockstep: longest wait for the command of one step before stepping without it",
+            (1e-3, 60.0),
+            unit="s",
+        ),
+        Param(
+            "lockstep.wait_for_subscribers",
+            int,
+            1,
+            "lockstep: start stepping once joint_states has this many subscribers",
+            (0, 100),
+            read_only=True,
+        ),
+        Param(
+            "lockstep.start_timeout",
+            float,
+            60.0,
+            "lockstep: give up if the subscribers have not appeared by then",
+            (0.1, 3600.0),
+            read_only=True,
+            unit="s",
+        ),
+    ]
+)

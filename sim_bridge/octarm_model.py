@@ -1,0 +1,187 @@
+"""OCTARM VI model: parameters, constant-curvature kinematics, McKibben extensor force.
+
+Nothing here may reach a controller: octarm_control imports none of it (a test checks).
+Sources of every number: sim_bridge/README_octarm.md. Units: SI (m, kg, s, N, Pa) except
+where a name ends in _psi (the dissertation's and the regulators' pressure unit).
+
+Actuator placement (facts/octarm.md, Jones and Walker 2006): actuator i of a section sits at
+distance d from the backbone at angle psi_i = 90, 210, 330 deg; with that placement the
+constant-curvature maps below are exact inverses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+PSI = 6894.757293168  # Pa per psi
+P_MAX_PSI = 130.0  # regulator range 0..130 psi (dissertation, facts/octarm.md)
+N_SECTIONS = 3
+N_ACTUATORS = 9
+ACTUATOR_ANGLES = np.radians([90.0, 210.0, 330.0])  # psi_i, rad
+GRAVITY = 9.81
+
+# Length limits at 0 psi and at 130 psi (dissertation, Trajectory Tracking Experiment), m.
+L_MIN = (0.28, 0.265, 0.325)
+L_MAX = (0.42, 0.44, 0.54)
+
+ACTUATOR_NAMES = tuple(f"octarm_s{k + 1}_a{i + 1}" for k in range(3) for i in range(3))
+
+
+@dataclass(frozen=True)
+class OctarmParameters:
+    """The plant's parameters, per section (index 0 = section 1 at the base). See README."""
+
+    l_min: tuple[float, float, float] = L_MIN  # m, actuator length at 0 psi (static)
+    l_max: tuple[float, float, float] = L_MAX  # m, actuator length at 130 psi, all three
+    radius: tuple[float, float, float] = (0.08, 0.07, 0.07)  # m, actuator distance d
+    mass: tuple[float, float, float] = (2.0, 0.6, 0.25)  # kg per section
+    # Elasticity of bladder + braid per actuator, N/m: the static calibration (below) fixes
+    # the rest of the force law from it; axial modes of 5-9 Hz with the masses above.
+    stiffness: tuple[float, float, float] = (1164.0, 347.0, 120.0)
+    axial_damping: tuple[float, float, float] = (3.3, 1.0, 0.4)  # N s/m per actuator
+    bending_damping: tuple[float, float, float] = (0.1, 0.02, 0.005)  # N m s/rad per section
+    # N per actuator (smoothed Coulomb): braid-on-bladder friction, ~1 % of the force range.
+    coulomb_friction: tuple[float, float, float] = (2.0, 0.7, 0.3)
+    friction_velocity: float = 0.005  # m/s, smoothing of the Coulomb term (tanh)
+    braid_length_ratio: float = 1.2  # L_b / l_max: the braid's free length (F = 0 there)
+    regulator_time_constant: float = 0.01  # s, first-order lag of the pressure regulators
+    encoder_resolution: float = 1e-4  # m per count of the string encoders
+    segments: int = 3  # rigid segments per section (pseudo-rigid-body chain)
+
+    def __post_init__(self) -> None:
+        for k in range(3):
+            if not 0 < self.l_min[k] < self.l_max[k]:
+                raise ValueError(f"section {k + 1}: need 0 < l_min < l_max")
+        if self.braid_length_ratio <= 1.0:
+            raise ValueError("braid_length_ratio must exceed 1 (braid longer than l_max)")
+        if self.segments < 1:
+            raise ValueError("segments must be >= 1")
+
+
+@dataclass(frozen=True)
+class SectionForceLaw:
+    """Per-actuator McKibben extensor force (Chou and Hannaford form, facts/octarm.md).
+
+    F_push(P, L) = P a (1 - (L / L_b)^2)   [N, positive extends], P in Pa,
+    the ideal extensor law with b = sqrt(3) L_b: it pushes with a force that falls to zero as
+    the actuator nears the braid's free length L_b. a (m^2) is calibrated so that the static
+    length at 130 psi is l_max: a (1 - (l_max/L_b)^2) P_max = k (l_max - l_min).
+    """
+
+    k: float  # N/m
+    a: float  # m^2
+    L_b: float  # m
+
+    def push(self, p_pa: np.ndarray, L: np.ndarray) -> np.ndarray:
+        return p_pa * self.a * (1.0 - (L / self.L_b) ** 2)
+
+
+@dataclass(frozen=True)
+class DerivedModel:
+    """Per-section quantities derived from OctarmParameters (joint-space form of the chain)."""
+
+    params: OctarmParameters
+    laws: tuple[SectionForceLaw, ...]
+    rest_length: np.ndarray  # (3,) m: spring rest length of a section (with gravity sag)
+    k_prismatic: np.ndarray  # (3,) N/m per segment joint
+    k_bending: np.ndarray  # (3,) N m/rad per segment joint
+    c_prismatic: np.ndarray  # (3,)
+    c_bending: np.ndarray  # (3,)
+    segment_mass: np.ndarray  # (3,)
+    a: np.ndarray = field(repr=False)  # (9,) per actuator
+    L_b: np.ndarray = field(repr=False)  # (9,)
+
+
+def derive(params: OctarmParameters | None = None) -> DerivedModel:
+    """Joint stiffness, damping and the calibrated force law of each section.
+
+    Per-actuator elasticity k and damping c, with the three actuators at distance d, are
+    equivalent (same energy in a uniform, constant-curvature state) to per-section axial
+    stiffness 3 k and bending stiffness 1.5 k d^2; the chain of n segments has them n times
+    on each joint (springs in series). Rest lengths are set so that the arm hanging under
+    gravity at 0 psi has every actuator at l_min, and `a` so that at 130 psi (all three) it
+    has them at l_max: the dissertation's limits hold statically by construction.
+    """
+    params = params or OctarmParameters()
+    n = params.segments
+    m = np.array(params.mass)
+    seg_m = m / n
+    k = np.array(params.stiffness)
+    d = np.array(params.radius)
+    rest = np.empty(3)
+    laws = []
+    for s in range(3):
+        kp = n * 3.0 * k[s]
+        # Weight carried by segment j of section s: its own lumped mass and all distal ones.
+        distal = m[s + 1 :].sum()
+        w = GRAVITY * (distal + seg_m[s] * np.arange(n, 0, -1))
+        rest[s] = params.l_min[s] - w.sum() / kp
+        L_b = params.braid_length_ratio * params.l_max[s]
+        shape = 1.0 - (params.l_max[s] / L_b) ** 2
+        a = k[s] * (params.l_max[s] - params.l_min[s]) / (P_MAX_PSI * PSI * shape)
+        laws.append(SectionForceLaw(k[s], a, L_b))
+    return DerivedModel(
+        params=params,
+        laws=tuple(laws),
+        rest_length=rest,
+        k_prismatic=n * 3.0 * k,
+        k_bending=n * 1.5 * k * d**2,
+        c_prismatic=n * 3.0 * np.array(params.axial_damping),
+        c_bending=n * np.array(params.bending_damping),
+        segment_mass=seg_m,
+        a=np.repeat([lw.a for lw in laws], 3),
+        L_b=np.repeat([lw.L_b for lw in laws], 3),
+    )
+
+
+# --- constant-curvature kinematics (facts/octarm.md) -------------------------------------
+
+
+def cc_from_lengths(l1: float, l2: float, l3: float, d: float) -> tuple[float, float, float]:
+    """(s, kappa, phi) of one section from its three actuator lengths (m, 1/m, rad)."""
+    g = l1 * l1 + l2 * l2 + l3 * l3 - l1 * l2 - l1 * l3 - l2 * l3
+    total = l1 + l2 + l3
+    s = total / 3.0
+    kappa = 2.0 * math.sqrt(max(g, 0.0)) / (d * total)
+    phi = math.atan2(math.sqrt(3.0) * (l2 + l3 - 2.0 * l1), 3.0 * (l2 - l3))
+    return s, kappa, phi
+
+
+def lengths_from_cc(s: float, kappa: float, phi: float, d: float) -> np.ndarray:
+    """l_i = s (1 - kappa d cos(psi_i - phi)), i = 1..3 (m)."""
+    return s * (1.0 - kappa * d * np.cos(ACTUATOR_ANGLES - phi))
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def section_transform(s: float, kappa: float, phi: float) -> np.ndarray:
+    """4x4 transform of one section: Rz(phi) [Ry(kappa s), p] Rz(-phi) (no twist)."""
+    th = kappa * s
+    if abs(th) < 1e-6:  # series expansion as kappa -> 0
+        p = np.array([s * th / 2.0, 0.0, s * (1.0 - th * th / 6.0)])
+    else:
+        p = np.array([(1.0 - math.cos(th)) / kappa, 0.0, math.sin(th) / kappa])
+    T = np.eye(4)
+    T[:3, :3] = _rz(phi) @ _ry(th) @ _rz(-phi)
+    T[:3, 3] = _rz(phi) @ p
+    return T
+
+
+def cc_tip_transform(lengths: np.ndarray, radius=OctarmParameters().radius) -> np.ndarray:
+    """Tip frame in the base frame (arm along +z of its base) from the nine lengths."""
+    T = np.eye(4)
+    for k in range(3):
+        s, kappa, phi = cc_from_lengths(*lengths[3 * k : 3 * k + 3], radius[k])
+        T = T @ section_transform(s, kappa, phi)
+    return T

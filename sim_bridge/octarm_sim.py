@@ -1,0 +1,264 @@
+"""PyBullet simulation of the OCTARM VI continuum arm (no ROS, no controller).
+
+Nine pressure commands in (psi), nine actuator lengths out (m). The simulator only simulates.
+
+Pseudo-rigid-body chain (facts/octarm.md): each of the three sections is `segments` rigid
+segments; each segment has two revolute joints (bending about its x and y axes) and one
+prismatic joint (its length, along z), in that order, with the segment's mass lumped at its
+distal end. The arm hangs from its base (base z axis pointing down), so gravity extends the
+sections and pulls bent ones back toward the vertical.
+
+Actuator lengths from the segment geometry: for actuator i of section k at angle psi_i and
+distance d_k from the backbone,
+    L_i = sum_j z_j - d_k sum_j (y_j cos psi_i - x_j sin psi_i)
+(z_j, x_j, y_j: prismatic and bending coordinates of the section's segments), which for equal
+segments is the constant-curvature relation l_i = s (1 - kappa d cos(psi_i - phi)) with s the
+section length and kappa s the total bend. The map is linear, L = A q, and the actuator forces F
+act on the joints through its transpose (virtual work): Q = A^T F.
+
+Per joint: springs and light viscous damping (the material, derived in octarm_model.derive);
+per actuator: the McKibben push P a (1 - (L/L_b)^2) and a smoothed Coulomb friction (unmodelled
+by any controller). Regulators: first-order lag to the command clamped to 0..130 psi.
+Encoders: lengths quantised to encoder_resolution.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from pybullet_utils import bullet_client
+
+from sim_bridge.octarm_model import (
+    ACTUATOR_ANGLES,
+    ACTUATOR_NAMES,
+    GRAVITY,
+    N_ACTUATORS,
+    P_MAX_PSI,
+    PSI,
+    OctarmParameters,
+    derive,
+)
+
+
+class OctarmSim:
+    """The OCTARM in its own PyBullet DIRECT client.
+
+    Args:
+        dt: time of one step() (s); the physics runs `substeps` steps of dt / substeps in it.
+        params: OctarmParameters (the README's values by default).
+        substeps: physics steps per step() (forces recomputed at each).
+        gravity: m/s^2 along the world -z.
+    """
+
+    def __init__(
+        self,
+        dt: float = 0.002,
+        params: OctarmParameters | None = None,
+        substeps: int = 1,
+        gravity: float = GRAVITY,
+    ) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        if substeps < 1:
+            raise ValueError("substeps must be >= 1")
+        self.params = params or OctarmParameters()
+        self.model = derive(self.params)
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps
+        self.step_count = 0
+        self.actuator_names = ACTUATOR_NAMES
+        n = self.params.segments
+        self.n_joints = 9 * n
+        self._build_maps()
+        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        try:
+            self._load(gravity)
+        except Exception:
+            self.close()
+            raise
+        self.pressure_psi = np.zeros(N_ACTUATORS)  # regulator outputs
+        self.force = np.zeros(N_ACTUATORS)
+        self._alpha = 1.0 - math.exp(-self.h / self.params.regulator_time_constant)
+        self.reset()
+
+    # --- construction -------------------------------------------------------------------
+    def _build_maps(self) -> None:
+        """A (9, 3 n 3): actuator lengths from joint coordinates; per-joint spring data."""
+        n, mdl = self.params.segments, self.model
+        A = np.zeros((N_ACTUATORS, self.n_joints))
+        k = np.zeros(self.n_joints)
+        c = np.zeros(self.n_joints)
+        q_rest = np.zeros(self.n_joints)
+        for s in range(3):
+            d = self.params.radius[s]
+            for j in range(n):
+                base = 3 * (s * n + j)
+                ix, iy, iz = base, base + 1, base + 2
+                for i in range(3):
+                    row = 3 * s + i
+                    A[row, iz] = 1.0
+                    A[row, iy] = -d * math.cos(ACTUATOR_ANGLES[i])
+                    A[row, ix] = d * math.sin(ACTUATOR_ANGLES[i])
+                k[[ix, iy]] = mdl.k_bending[s]
+                c[[ix, iy]] = mdl.c_bending[s]
+                k[iz] = mdl.k_prismatic[s]
+                c[iz] = mdl.c_prismatic[s]
+                q_rest[iz] = mdl.rest_length[s] / n
+        self.A = A
+        self.AT = np.ascontiguousarray(A.T)
+        self._k, self._c, self._q_rest = k, c, q_rest
+        self._friction = np.repeat(np.asarray(self.params.coulomb_friction, dtype=float), 3)
+        self._v_s = self.params.friction_velocity
+
+    def _load(self, gravity: float) -> None:
+        c, n, prm = self._client, self.params.segments, self.params
+        c.setGravity(0.0, 0.0, -gravity)
+        c.setTimeStep(self.h)
+        c.setPhysicsEngineParameter(numSubSteps=0, deterministicOverlappingPairs=1)
+        masses, types, axes, inertias = [], [], [], []
+        for s in range(3):
+            m = self.model.segment_mass[s]
+            r = prm.radius[s] + 0.01
+            h = 0.5 * (prm.l_min[s] + prm.l_max[s]) / n
+            ixx = m * (3.0 * r * r + h * h) / 12.0
+            for _ in range(n):
+                masses += [1e-3, 1e-3, m]
+                types += [p.JOINT_REVOLUTE, p.JOINT_REVOLUTE, p.JOINT_PRISMATIC]
+                axes += [(1, 0, 0), (0, 1, 0), (0, 0, 1)]
+                inertias += [(1e-6,) * 3, (1e-6,) * 3, (ixx, ixx, m * r * r / 2.0)]
+        nl = len(masses)
+        down = c.getQuaternionFromEuler((math.pi, 0.0, 0.0))  # base z axis points down
+        self._body = c.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=-1,
+            basePosition=(0.0, 0.0, 1.5),
+            baseOrientation=down,
+            linkMasses=masses,
+            linkCollisionShapeIndices=[-1] * nl,
+            linkVisualShapeIndices=[-1] * nl,
+            linkPositions=[(0.0, 0.0, 0.0)] * nl,
+            linkOrientations=[(0.0, 0.0, 0.0, 1.0)] * nl,
+            linkInertialFramePositions=[(0.0, 0.0, 0.0)] * nl,
+            linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * nl,
+            linkParentIndices=list(range(nl)),
+            linkJointTypes=types,
+            linkJointAxis=axes,
+        )
+        self._joints = list(range(nl))
+        for j in [-1, *self._joints]:
+            c.changeDynamics(self._body, j, linearDamping=0.0, angularDamping=0.0)
+        for j in self._joints:
+            c.changeDynamics(self._body, j, jointDamping=0.0, localInertiaDiagonal=inertias[j])
+        c.setJointMotorControlArray(self._body, self._joints, p.VELOCITY_CONTROL, forces=[0.0] * nl)
+
+    # --- state --------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.step_count * self.dt
+
+    def equilibrium_q(self) -> np.ndarray:
+        """Joint coordinates of the straight arm hanging at rest at 0 psi."""
+        n, mdl = self.params.segments, self.model
+        q = np.zeros(self.n_joints)
+        m = np.array(self.params.mass)
+        for s in range(3):
+            distal = m[s + 1 :].sum()
+            for j in range(n):
+                w = GRAVITY * (distal + mdl.segment_mass[s] * (n - j))
+                q[3 * (s * n + j) + 2] = mdl.rest_length[s] / n + w / mdl.k_prismatic[s]
+        return q
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """Joint state q (default: hanging at rest at 0 psi), zero velocity, regulators at 0."""
+        q = self.equilibrium_q() if q is None else np.asarray(q, dtype=float)
+        for j, qj in zip(self._joints, q, strict=True):
+            self._client.resetJointState(self._body, j, float(qj), 0.0)
+        self.pressure_psi[:] = 0.0
+        self.force[:] = 0.0
+        self.step_count = 0
+
+    def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
+        states = self._client.getJointStates(self._body, self._joints)
+        q = np.fromiter((s[0] for s in states), float, self.n_joints)
+        qd = np.fromiter((s[1] for s in states), float, self.n_joints)
+        return q, qd
+
+    def step(self, command_psi: np.ndarray) -> None:
+        """Regulators follow `command_psi` (9,) (clamped to 0..130 psi) for dt; physics steps."""
+        cmd = np.clip(np.asarray(command_psi, dtype=float), 0.0, P_MAX_PSI)
+        mdl = self.model
+        for _ in range(self.substeps):
+            self.pressure_psi += self._alpha * (cmd - self.pressure_psi)  # first-order lag
+            q, qd = self._q_qd()
+            L = self.A @ q
+            Ld = self.A @ qd
+            # McKibben extensor push, per actuator; friction on the actuator's own velocity.
+            # (An extensor only pushes: the shape factor is held at 0 beyond the braid length.)
+            F = self.pressure_psi * PSI * mdl.a * np.maximum(1.0 - (L / mdl.L_b) ** 2, 0.0)
+            F -= self._friction * np.tanh(Ld / self._v_s)
+            self.force[:] = F
+            Q = self.AT @ F - self._k * (q - self._q_rest) - self._c * qd
+            self._client.setJointMotorControlArray(
+                self._body, self._joints, p.TORQUE_CONTROL, forces=Q.tolist()
+            )
+            self._client.stepSimulation()
+        self.step_count += 1
+
+    def step_pa(self, command_pa: np.ndarray) -> None:
+        """step() with the command in Pa (the ROS interface's unit)."""
+        self.step(np.asarray(command_pa, dtype=float) / PSI)
+
+    def joint_q_qd(self) -> tuple[np.ndarray, np.ndarray]:
+        """The chain's joint coordinates and rates (rad, m; rad/s, m/s)."""
+        return self._q_qd()
+
+    def true_lengths(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact actuator lengths (m) and rates (m/s) from the segment geometry."""
+        q, qd = self._q_qd()
+        return self.A @ q, self.A @ qd
+
+    def measured_lengths(self) -> np.ndarray:
+        """What the string encoders report: lengths quantised to encoder_resolution (m)."""
+        L, _ = self.true_lengths()
+        res = self.params.encoder_resolution
+        return np.round(L / res) * res if res > 0.0 else L
+
+    def tip_position(self) -> np.ndarray:
+        """Tip (end of the last segment) in the base frame (base z along the arm at rest)."""
+        c = self._client
+        state = c.getLinkState(self._body, self._joints[-1], computeForwardKinematics=True)
+        base_p, base_q = c.getBasePositionAndOrientation(self._body)
+        inv_p, inv_q = c.invertTransform(base_p, base_q)
+        local, _ = c.multiplyTransforms(inv_p, inv_q, state[4], state[5])
+        return np.array(local)
+
+    def close(self) -> None:
+        client = getattr(self, "_client", None)
+        if client is not None:
+            with contextlib.suppress(Exception):  # already disconnected
+                client.disconnect()
+            self._client = None
+
+    def __enter__(self) -> OctarmSim:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def make_sim(snap: Mapping[str, Any]) -> OctarmSim:
+    """The simulator as the bridge's parameters (OCTARM_BRIDGE_PARAMS) configure it; the bridge
+    node and the headless runner both build it here."""
+    params = OctarmParameters(
+        segments=snap["segments"],
+        regulator_time_constant=snap["regulator_time_constant"],
+        encoder_resolution=snap["encoder_resolution"],
+    )
+    return OctarmSim(1.0 / snap["physics_rate"], params, substeps=snap["physics_substeps"])
