@@ -28,6 +28,7 @@ task_space_controller:
       omega: 2.0
     velocity_filter: {cutoff_hz: 200.0}
     stale_timeout: 0.05
+    state_rate: 100.0
     log: {directory: '', flush_period: 0.5}
 wam_bridge:
   ros__parameters:
@@ -37,6 +38,7 @@ wam_bridge:
     initial_positions: [0.05759586531581287, 0.7871434926494426]
     duration: 40.0
     command_timeout: 0.1
+    realtime: {hold_until_command: false}
     lockstep: {step_timeout: 1.0, wait_for_subscribers: 1, start_timeout: 60.0}
     camera: {rate: 0.0, noise_std: 0.0, delay: 0.0, seed: 0}
     object:

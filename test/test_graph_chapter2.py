@@ -110,7 +110,7 @@ def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts["/joint_states"] == 2000
         assert counts["/effort_commands"] == 2000
-        assert counts["/task_space_controller/state"] == 2000
+        assert counts["/task_space_controller/state"] == 200  # state_rate 100 Hz
         conn = next(c for c in reader.connections if c.topic == "/joint_states")
         first = None
         for connection, _, raw in reader.messages(connections=[conn]):

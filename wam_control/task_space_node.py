@@ -3,7 +3,8 @@
 Subscribes  joint_states (sensor_msgs/JointState), end_effector_pose (geometry_msgs/PoseStamped:
             the virtual camera, Remark 4).
 Publishes   effort_commands (std_msgs/Float64MultiArray, joint order of `joints`),
-            ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py).
+            ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py)
+            at up to state_rate; the in-process log has every cycle.
 Timing      realtime: each new joint state starts a cycle with the newest pose
             (realtime.trigger = measurement), or a timer at control_rate computes from the newest
             pair (timer); lockstep: each new measurement pair (same stamp) is computed at once,
@@ -62,6 +63,7 @@ class TaskSpaceControllerNode(Node):
         self._cmd = command_message(len(JOINTS))
         self._state = JointState()
         self._state.name = list(SIGNALS.names)
+        self._last_state_ns = -(2**62)
 
         depth = 100 if self.lockstep else 1
         qos = QoSProfile(
@@ -195,9 +197,12 @@ class TaskSpaceControllerNode(Node):
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
-        self._state.header.stamp = ns_to_stamp(stamp_ns)
-        self._state.position = values.tolist()
-        self.pub_state.publish(self._state)
+        rate = self.params.snapshot["state_rate"]
+        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
+            self._last_state_ns = stamp_ns
+            self._state.header.stamp = ns_to_stamp(stamp_ns)
+            self._state.position = values.tolist()
+            self.pub_state.publish(self._state)
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
         self.stats["cycles"] += 1

@@ -188,6 +188,15 @@ TASK_SPACE_PARAMS = ParamTable(
             unit="s",
         ),
         Param(
+            "state_rate",
+            float,
+            100.0,
+            "rate of the ~/state topic (live view); 0 = every cycle. The in-process log "
+            "always has every cycle",
+            (0.0, 10000.0),
+            unit="Hz",
+        ),
+        Param(
             "log.directory",
             str,
             "",
