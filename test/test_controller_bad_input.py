@@ -56,7 +56,7 @@ def graph(ros):
     spinner = threading.Thread(target=lambda: [ex.spin_once(0.02) for _ in iter(stop.is_set, True)])
     spinner.start()
 
-    def send(names, position, pose=(0.5, 0.2), stamp_offset_s=0.0, n=20):
+    def send(names, position, pose=(0.5, 0.2), stamp_offset_s=0.0, n=20, period_s=0.005):
         for _ in range(n):
             stamp = probe.get_clock().now().nanoseconds + int(stamp_offset_s * 1e9)
             js = JointState(name=list(names), position=list(position))
@@ -66,7 +66,7 @@ def graph(ros):
             ps.pose.position.x, ps.pose.position.y = pose
             pub_pose.publish(ps)
             pub_js.publish(js)
-            time.sleep(0.005)
+            time.sleep(period_s)
         time.sleep(0.1)
 
     # wait (bounded) for discovery both ways
@@ -140,3 +140,11 @@ def test_reordered_names_are_read_by_name_and_stale_data_stops_commands(graph):
     last = len(commands)
     time.sleep(0.3)
     assert len(commands) == last, "commands kept coming from stale measurements"
+
+
+@pytest.mark.timeout(120)
+def test_the_wrong_message_rate_is_counted_and_still_computed_with_its_time_step(graph):
+    ctrl, send, commands = graph
+    send(JOINTS, Q, n=10, period_s=0.02)  # 50 Hz instead of 1 kHz (within stale_timeout)
+    assert ctrl.stats["off_rate"] >= 5
+    assert ctrl.stats["cycles"] >= 5 and len(commands) >= 5

@@ -55,7 +55,7 @@ class TaskSpaceControllerNode(Node):
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
-        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
         self._joint: tuple[int, np.ndarray] | None = None
         self._pose: tuple[int, np.ndarray] | None = None
         self._pose_fresh = False
@@ -192,10 +192,11 @@ class TaskSpaceControllerNode(Node):
         out = self.cycle.update(stamp_ns, self._joint[1], self._pose[1])
         if out is None:
             return
-        self._last_computed_ns = stamp_ns
-        self._pose_fresh = False
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
+        self._check_rate(stamp_ns)
+        self._last_computed_ns = stamp_ns
+        self._pose_fresh = False
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
         rate = self.params.snapshot["state_rate"]
         if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
@@ -206,6 +207,20 @@ class TaskSpaceControllerNode(Node):
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
         self.stats["cycles"] += 1
+
+    def _check_rate(self, stamp_ns: int) -> None:
+        """Measurements should come once per control period: count and say so otherwise (the
+        cycle still runs, with the measured time step)."""
+        if self._last_computed_ns is None:
+            return
+        dt = (stamp_ns - self._last_computed_ns) * 1e-9
+        nominal = 1.0 / self.params.snapshot["control_rate"]
+        if not 0.5 * nominal <= dt <= 1.5 * nominal and dt <= self.params.snapshot["stale_timeout"]:
+            self.stats["off_rate"] += 1
+            self.get_logger().warn(
+                f"measurements {dt * 1e3:.2f} ms apart, expected {nominal * 1e3:.2f} ms",
+                throttle_duration_sec=1.0,
+            )
 
     def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
         self.cycle.set_params(snapshot)
