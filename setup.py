@@ -28,6 +28,7 @@ EXECUTABLES = {
     "octarm_bridge": "sim_bridge.octarm_bridge_node:main",
     "nn_rise_controller": "octarm_control.nn_rise_node:main",
     "bag_recorder": "rig_common.recorder_node:main",
+    "foxglove_bridge": "rig_common.foxglove_bridge:main",
     "rig": "rig_common.cli.main:main",
 }
 
@@ -63,9 +64,20 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
         *_ament_lib_launchers(),
     ],
-    install_requires=["numpy", "pybullet", "mcap>=1.5", "rosbags", "pyyaml", "matplotlib"],
+    install_requires=[
+        "numpy",
+        "pybullet",
+        "mcap>=1.5",
+        "rosbags",
+        "pyyaml",
+        "matplotlib",
+        "foxglove-sdk>=0.30",  # rig live: the Foxglove WebSocket bridge
+        "pandas",  # rig export: topics as DataFrames / CSV
+        "tqdm",  # progress bars of the offline jobs
+    ],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "test": ["pytest", "pytest-timeout", "hypothesis", "ruff"],

@@ -3,7 +3,9 @@
 Raw subscriptions give the exact wire bytes (no re-serialization), written with the reception
 time in the node's clock (sim time under use_sim_time) as log time and the sender's source
 timestamp as publish time. Each topic is subscribed with the QoS its publishers offer, and
-their QoS goes into the bag. Topics that appear late are picked up when they appear.
+their QoS goes into the bag. Recording starts when every topic has a publisher (at most
+START_WAIT_S after start), so that a lockstep graph, which starts once its subscribers are
+there, loses no first messages; topics that appear later are picked up when they appear.
 SIGINT/SIGTERM finish the bag (metadata.yaml written); a SIGKILL loses at most one flush period.
 """
 
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+import time
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -23,6 +26,8 @@ from rig_common.ros_node import run_node
 from rig_common.ros_parameters import NodeParameters
 
 NODE_NAME = "bag_recorder"
+# Longest wait, from start, for every topic to have a publisher before recording begins.
+START_WAIT_S = 3.0
 
 RECORDER_PARAMS = ParamTable(
     [
@@ -84,12 +89,15 @@ class RecorderNode(Node):
         self.params = NodeParameters(self, RECORDER_PARAMS)
         snap = self.params.snapshot
         meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
+        meta["software"] = _software()
         self.writer = BackgroundBagWriter(
             snap["output"], flush_period_s=snap["flush_period"], custom_metadata=meta
         )
         self.wanted = [self.resolve_topic_name(t) for t in snap["topics"]]
         self.subscribed: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
+        self._t0 = time.monotonic()
+        self._all_seen = False
         self._discover()
         # Wall clock: under use_sim_time a sim-time timer would wait for /clock, which in
         # lockstep only starts once this recorder has subscribed.
@@ -101,6 +109,12 @@ class RecorderNode(Node):
         if not missing:
             return
         types = dict(self.get_topic_names_and_types())
+        # Subscribe to nothing until every topic has a publisher (bounded): a lockstep graph
+        # starts once its subscribers are there, so no topic misses its first steps.
+        waiting = not self._all_seen and time.monotonic() - self._t0 < START_WAIT_S
+        if waiting and not all(t in types and self.count_publishers(t) for t in self.wanted):
+            return
+        self._all_seen = True
         for topic in missing:
             if topic not in types:
                 continue
@@ -144,6 +158,16 @@ class RecorderNode(Node):
     def close(self) -> None:
         self.writer.close()
         print(f"[{NODE_NAME}] bag closed: {self.counts}", file=sys.stderr)
+
+
+def _software() -> str:
+    """'manipulator_rig <version>' of the code that records (for `rig bag info`)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"manipulator_rig {version('manipulator_rig')}"
+    except PackageNotFoundError:
+        return "manipulator_rig source"
 
 
 def _source_ns(info: Any, default: int) -> int:

@@ -255,6 +255,7 @@ def _play(args: argparse.Namespace) -> int:
         clock=not args.no_clock,
         wait_for=args.wait_for,
         wait_timeout=args.wait_timeout,
+        delay=args.delay,
     )
     try:
         result = play(Path(args.bag), opts)
@@ -426,6 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="handshake: after each time step wait for one message on TOPIC (exact re-runs)",
     )
     b.add_argument("--wait-timeout", type=float, default=2.0, help="s per step (handshake)")
+    b.add_argument("-d", "--delay", type=float, default=0.0, help="s to wait before playing")
     b.set_defaults(func=cmd_bag)
 
     p = sub.add_parser("config", help="generate or check config/*.yaml")
