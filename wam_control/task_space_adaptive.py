@@ -21,14 +21,30 @@ dynamic parameters phi_d, then the inertial ones multiplied by each kinematic pa
   phi_y = (P1..P4, l1 P1..l1 P4, l2 P1..l2 P4, f_d1, f_d2)     (14 for the planar arm)
   W_y   = -[Y(theta, theta_dot, theta_dot_r, a)[:, P], Y_M(theta, b_1), Y_M(theta, b_2),
             Y(...)[:, f]].
+
+Six degrees of freedom (task_dim 6: position and unit quaternion, wam_control/quaternion.py).
+The same law with Lambda = diag(-I, R_d^T) (2.26) and the quaternion error (2.22):
+  (Lambda J_hat)^-1 r = -theta_dot_r, r = (p_d' + k1 e_p, -R_d^T w_d + k2 e_v)        (2.29)
+  theta_dot_r = J_hat^-1 v_r,  v_r = (p_d' + k1 e_p, w_d - k2 R_d e_v),
+  eta = theta_dot - theta_dot_r,
+  y = Gamma_1 W_j^T Lambda^T (e_p, e_v),  Lambda^T (e_p, e_v) = (-e_p, R_d e_v)            (2.33)
+  tau = -W_y phi_y_hat - k_r eta - J_hat^T Lambda^T (e_p, e_v)                           (2.39)
+J_hat = J_0 + sum_i phi_j_hat[i] J_i, where J_0 (the joint axes in the orientation rows) carries
+no uncertain length (wam_control/serial_arm_regressors.py). In v_r' the orientation part
+  d/dt(w_d - k2 R_d e_v) = w_d' - k2 (w_d x R_d e_v + R_d e_v'),  e_v' from (2.23), (2.24),
+is measurable (w = J_0[3:] theta_dot, no length), and the position part is as in the plane, so
+a, b_i and W_y keep their form (b_i has zero orientation rows since J_i has).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+from wam_control import quaternion
 
 
 @dataclass(frozen=True)
@@ -43,7 +59,17 @@ class ArmStructure:
     jacobian_basis: Callable[[np.ndarray], np.ndarray]  # (n1, m, n)
     jacobian_basis_dot: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (n1, m, n)
     inertia_regressor: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (n, n_inertial)
-    dynamic_regressor: Callable[..., np.ndarray]  # (n, n_inertial + n_friction)
+    dynamic_regressor: Callable[..., np.ndarray] | None  # (n, n_inertial + n_friction)
+    # General serial arm (wam_control/serial_arm_regressors.py): one workspace per cycle,
+    # kinematics(theta, theta_dot) -> ArmKinematics (basis, basis_dot, j0, j0_dot), and
+    # regressor_batch(kin, theta_dot, v, w, bs) -> (Y, Y_M stack); None for hand-written arms.
+    kinematics: Callable[[np.ndarray, np.ndarray], Any] | None = None
+    regressor_batch: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
+
+    @property
+    def orientation(self) -> bool:
+        """Whether the task includes the unit-quaternion orientation (task_dim 6)."""
+        return self.task_dim == 6
 
     @property
     def n_dynamic(self) -> int:
@@ -71,12 +97,19 @@ def planar2_structure() -> ArmStructure:
 class TaskSpaceGains:
     """Gains and bounds; arrays are the diagonals of the dissertation's diagonal matrices."""
 
-    k1: np.ndarray  # (m,) 1/s, position error gain (2.29)
+    k1: np.ndarray  # (3,) or (2,) 1/s, position error gain (2.29)
     kr: np.ndarray  # (n,) N m s/rad, eta gain (2.39)
     gamma1: np.ndarray  # (n1,) kinematic adaptation gain (2.33)
     gamma2: np.ndarray  # (n2,) dynamic adaptation gain (2.40)
     phi_j_lower: np.ndarray  # (n1,) projection bounds (2.14), m
     phi_j_upper: np.ndarray  # (n1,)
+    k2: np.ndarray | None = None  # (3,) 1/s, orientation error gain (2.29); unused in the plane
+
+
+def _combine(phi: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """sum_i phi[i] basis[i] (np.tensordot(phi, basis, axes=1), without its overhead)."""
+    n1 = basis.shape[0]
+    return (phi @ basis.reshape(n1, -1)).reshape(basis.shape[1:])
 
 
 def projection(y: np.ndarray, phi: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -106,6 +139,9 @@ class TaskSpaceOutput:
     phi_j_hat: np.ndarray
     phi_y_hat: np.ndarray
     phi_j_hat_dot: np.ndarray = field(repr=False)
+    e_o: float | None = None  # quaternion error (2.22), 6-DOF only
+    e_v: np.ndarray | None = None
+    q_d: np.ndarray | None = None  # desired unit quaternion (q_o, q_v)
 
 
 class TaskSpaceAdaptiveController:
@@ -132,38 +168,80 @@ class TaskSpaceAdaptiveController:
         p: np.ndarray,
         pd_derivs: np.ndarray,
         gains: TaskSpaceGains,
+        q: np.ndarray | None = None,
+        qd_derivs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> tuple[TaskSpaceOutput, np.ndarray, np.ndarray]:
         """The command for the current state; returns (output, phi_j_hat', phi_y_hat').
 
         pd_derivs: rows p_d, p_d', p_d'' (m, m/s, m/s^2).
+        6-DOF only: q, the measured unit quaternion (q_o, q_v) of the end effector, and
+        qd_derivs = (q_d, w_d, w_d'), the desired quaternion and angular velocity and
+        acceleration in the base frame (rad/s, rad/s^2).
         """
         s, st = self.s, self.state
         p_d, pd_dot, pd_ddot = pd_derivs[0], pd_derivs[1], pd_derivs[2]
         e_p = p_d - p  # (2.16)
 
-        basis = s.jacobian_basis(theta)  # J_i
-        j_hat = np.tensordot(st.phi_j_hat, basis, axes=1)  # J_hat(theta, phi_j_hat)
-        w_j = np.einsum("imn,n->mi", basis, theta_dot)  # (2.13): J theta_dot = W_j phi_j
+        if s.kinematics is not None:
+            kin = s.kinematics(theta, theta_dot)
+            basis, basis_dot = kin.basis, kin.basis_dot
+        else:
+            kin = None
+            basis = s.jacobian_basis(theta)  # J_i
+        j_hat = _combine(st.phi_j_hat, basis)  # J_hat(theta, phi_j_hat)
+        if kin is not None:
+            j_hat = j_hat + kin.j0  # the length-free part (orientation rows)
+        w_j = np.einsum(
+            "imn,n->mi", basis, theta_dot
+        )  # (2.13): J theta_dot = J_0 theta_dot + W_j phi_j
 
-        # (2.33) with Lambda = -I, then the projection (2.32), (2.34)
-        y = gains.gamma1 * (w_j.T @ (-e_p))
+        e_o = e_v = None
+        if s.orientation:
+            e_o, e_v = quaternion.error(q, qd_derivs[0])  # (2.22)
+            q_d, w_d, w_d_dot = qd_derivs
+            R_d = quaternion.rotation(q_d)  # (2.17)
+            Rd_ev = R_d @ e_v
+            lam_t_e = np.concatenate((-e_p, Rd_ev))  # Lambda^T (e_p, e_v), (2.26)
+            u = np.concatenate((pd_dot + gains.k1 * e_p, w_d - gains.k2 * Rd_ev))  # v_r
+        else:
+            lam_t_e = -e_p  # Lambda = -I
+            u = pd_dot + gains.k1 * e_p
+
+        # (2.33), then the projection (2.32), (2.34)
+        y = gains.gamma1 * (w_j.T @ lam_t_e)
         phi_j_dot = projection(y, st.phi_j_hat, gains.phi_j_lower, gains.phi_j_upper)
 
-        u = pd_dot + gains.k1 * e_p
         j_inv = np.linalg.inv(j_hat)
         theta_dot_r = j_inv @ u
-        eta = theta_dot - theta_dot_r  # (2.29) with Lambda = -I
+        eta = theta_dot - theta_dot_r  # (2.29): eta = (Lambda J_hat)^-1 r + theta_dot
 
-        # d/dt J_hat = sum_i (phi_i J_i' + phi_i' J_i)
-        basis_dot = s.jacobian_basis_dot(theta, theta_dot)
-        j_hat_dot = np.tensordot(st.phi_j_hat, basis_dot, axes=1) + np.tensordot(
-            phi_j_dot, basis, axes=1
-        )
-        a = j_inv @ (pd_ddot + gains.k1 * pd_dot - j_hat_dot @ theta_dot_r)
-        w_y = self.regressor(theta, theta_dot, theta_dot_r, a, j_inv, w_j, gains.k1)
+        # d/dt J_hat = J_0' + sum_i (phi_i J_i' + phi_i' J_i)
+        if kin is None:
+            basis_dot = s.jacobian_basis_dot(theta, theta_dot)
+        j_hat_dot = _combine(st.phi_j_hat, basis_dot) + _combine(phi_j_dot, basis)
+        if s.orientation:
+            j_hat_dot = j_hat_dot + kin.j0_dot
+            omega = kin.j0[3:] @ theta_dot  # no uncertain length in omega
+            w_tilde = R_d.T @ (omega - w_d)  # (2.24)
+            _, e_v_dot = quaternion.error_rate(e_o, e_v, w_tilde)  # (2.23)
+            known = np.concatenate(
+                (
+                    pd_ddot + gains.k1 * pd_dot,
+                    w_d_dot - gains.k2 * (quaternion.cross(w_d, Rd_ev) + R_d @ e_v_dot),
+                )
+            )
+            a = j_inv @ (known - j_hat_dot @ theta_dot_r)
+            k_task = np.concatenate((gains.k1, np.zeros(3)))  # W_j has no orientation rows
+        else:
+            a = j_inv @ (pd_ddot + gains.k1 * pd_dot - j_hat_dot @ theta_dot_r)
+            k_task = gains.k1
+        w_y = self.regressor(theta, theta_dot, theta_dot_r, a, j_inv, w_j, k_task, kin)
 
-        # (2.39) with (Lambda J_hat)^T = -J_hat^T
-        tau = -w_y @ st.phi_y_hat - gains.kr * eta + j_hat.T @ e_p
+        # (2.39); in the plane (Lambda J_hat)^T = -J_hat^T
+        if s.orientation:
+            tau = -w_y @ st.phi_y_hat - gains.kr * eta - j_hat.T @ lam_t_e
+        else:
+            tau = -w_y @ st.phi_y_hat - gains.kr * eta + j_hat.T @ e_p
         phi_y_dot = gains.gamma2 * (w_y.T @ eta)  # (2.40)
 
         out = TaskSpaceOutput(
@@ -174,6 +252,9 @@ class TaskSpaceAdaptiveController:
             phi_j_hat=st.phi_j_hat.copy(),
             phi_y_hat=st.phi_y_hat.copy(),
             phi_j_hat_dot=phi_j_dot,
+            e_o=e_o,
+            e_v=e_v,
+            q_d=None if qd_derivs is None else qd_derivs[0].copy(),
         )
         return out, phi_j_dot, phi_y_dot
 
@@ -186,9 +267,18 @@ class TaskSpaceAdaptiveController:
         j_inv: np.ndarray,
         w_j: np.ndarray,
         k1: np.ndarray,
+        kin: Any = None,
     ) -> np.ndarray:
-        """W_y of (2.38), columns ordered as phi_y (module docstring)."""
+        """W_y of (2.38), columns ordered as phi_y (module docstring).
+
+        theta_ddot_r = a + sum_i phi_j[i] b_i with b_i = -J_hat^-1 (k1 W_j[:, i]); k1 is padded
+        with zeros in the orientation rows (where W_j is zero) in 6 DOF.
+        """
         s = self.s
+        if kin is not None:
+            bs = np.array([-j_inv @ (k1 * w_j[:, i]) for i in range(s.n_kinematic)])
+            y, y_m = s.regressor_batch(kin, theta_dot, theta_dot_r, a, bs)
+            return -np.hstack([y[:, : s.n_inertial], *y_m, y[:, s.n_inertial :]])
         y = s.dynamic_regressor(theta, theta_dot, theta_dot_r, a)
         cols = [y[:, : s.n_inertial]]
         for i in range(s.n_kinematic):
@@ -214,8 +304,12 @@ class TaskSpaceAdaptiveController:
         pd_derivs: np.ndarray,
         gains: TaskSpaceGains,
         dt: float,
+        q: np.ndarray | None = None,
+        qd_derivs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> TaskSpaceOutput:
         """compute() then integrate(): one control cycle of period dt (s)."""
-        out, phi_j_dot, phi_y_dot = self.compute(theta, theta_dot, p, pd_derivs, gains)
+        out, phi_j_dot, phi_y_dot = self.compute(
+            theta, theta_dot, p, pd_derivs, gains, q, qd_derivs
+        )
         self.integrate(phi_j_dot, phi_y_dot, dt, gains)
         return out

@@ -1,0 +1,42 @@
+# chapter3_octarm: chapter 3 neural-network + RISE control of the OCTARM (Tables 3.1-3.3)
+# Generated from the nodes' parameter tables by `rig config --write`; edit the
+# tables or the experiment definition (rig_common/experiments.py), not this file.
+bag_recorder:
+  ros__parameters:
+    topics: [/joint_states, /pressure_commands, /nn_rise_controller/state, /parameter_events]
+    output: bag
+    depth: 1000
+    flush_period: 0.5
+    experiment: chapter3_octarm
+nn_rise_controller:
+  ros__parameters:
+    control_rate: 500.0
+    timing_mode: realtime
+    ks: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    lambda_1: 12.0
+    lambda_2: 3.0
+    beta: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 10.0]
+    network: {enabled: true, hidden: 15, gamma_1: 10.0, gamma_2: 500.0, alpha_w: 0.001, alpha_v: 0.001,
+      epsilon: 0.01, xi_min: 0.05, xi_max: 0.05}
+    trajectory:
+      l_min: [0.28, 0.265, 0.325]
+      extension: [0.08, 0.07, 0.05]
+      amplitude: 0.03
+      omega_1: 0.09424777960769379
+      rate: 0.5
+    velocity_filter: {cutoff_hz: 150.0}
+    pressure_max: 130.0
+    stale_timeout: 0.05
+    log: {directory: '', flush_period: 0.5}
+octarm_bridge:
+  ros__parameters:
+    timing_mode: realtime
+    physics_rate: 500.0
+    physics_substeps: 1
+    segments: 3
+    regulator_time_constant: 0.01
+    encoder_resolution: 0.0001
+    duration: 60.0
+    command_timeout: 0.1
+    safe_pressure: 0.0
+    lockstep: {step_timeout: 1.0, wait_for_subscribers: 1, start_timeout: 60.0}

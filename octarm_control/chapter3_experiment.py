@@ -1,0 +1,47 @@
+"""The chapter 3 OCTARM experiment as a node graph: recorder, NN + RISE controller, bridge.
+
+The two configurations of Tables 3.1-3.3 differ in one parameter only:
+    rig experiment chapter3 -p nn_rise_controller:network.enabled:=false
+    rig experiment chapter3 -p nn_rise_controller:network.enabled:=true
+and `python -m octarm_control.chapter3_compare OFF_RUN ON_RUN` writes the tables and figures.
+"""
+
+from rig_common.experiments import RECORDER, Experiment, NodeEntry
+
+CHAPTER3 = Experiment(
+    name="chapter3_octarm",
+    description="chapter 3 neural-network + RISE control of the OCTARM (Tables 3.1-3.3)",
+    nodes=(
+        NodeEntry(
+            "bag_recorder",
+            RECORDER,
+            "rig_common.recorder_node:RECORDER_PARAMS",
+            {
+                "topics": (
+                    "/joint_states",
+                    "/pressure_commands",
+                    "/nn_rise_controller/state",
+                    "/parameter_events",
+                ),
+                "experiment": "chapter3_octarm",
+            },
+        ),
+        NodeEntry(
+            "nn_rise_controller",
+            "octarm_control.nn_rise_node",
+            "octarm_control.nn_rise_params:NN_RISE_PARAMS",
+            log_in_process=True,
+        ),
+        NodeEntry(
+            "octarm_bridge",
+            "sim_bridge.octarm_bridge_node",
+            "sim_bridge.octarm_bridge_params:OCTARM_BRIDGE_PARAMS",
+            {"duration": 60.0},
+            sim_time_in_lockstep=False,
+        ),
+    ),
+    main_node="octarm_bridge",
+    duration=60.0,
+    report="octarm_control.chapter3_report:report",
+    aliases=("chapter3",),
+)

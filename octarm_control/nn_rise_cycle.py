@@ -1,0 +1,145 @@
+"""One chapter 3 control cycle from a stamped length measurement.
+
+The piece that both the ROS node and the headless runner call, so that the two give identical
+numbers for identical inputs (time from measurement stamps, integer ns). Converts the SI
+measurement (m) into the rig's units (cm) for the core, and the core's psi into the command.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from octarm_control.neural_network import NetworkGains
+from octarm_control.nn_rise import NnRiseController, NnRiseGains
+from octarm_control.trajectory import OctarmTrajectory
+from octarm_control.velocity import FilteredDifference
+from rig_common.signals import SignalLayout
+
+CM_PER_M = 100.0
+PA_PER_PSI = 6894.757293168
+ACTUATORS = tuple(f"octarm_s{k + 1}_a{i + 1}" for k in range(3) for i in range(3))
+_A = tuple(f"s{k + 1}a{i + 1}" for k in range(3) for i in range(3))
+
+# The signals logged and published each cycle (~/state), in this order; rig units.
+SIGNALS = SignalLayout(
+    [
+        ("q_cm", _A),  # measured lengths
+        ("q_d_cm", _A),  # desired lengths
+        ("q_dot_cm_s", _A),  # filtered velocity estimate
+        ("e1_cm", _A),  # (3.6)
+        ("e2_cm_s", _A),  # (3.7)
+        ("u_psi", _A),  # (3.9) as computed
+        ("p_cmd_psi", _A),  # published command: u clamped to [0, pressure_max]
+        ("f_hat", _A),  # (3.10), psi/s
+        ("norm_W", ("",)),
+        ("norm_V", ("",)),
+        ("M_e", ("",)),  # (3.19) so far, cm^2 s
+        ("M_u", ("",)),  # (3.20) so far, psi^2 s
+    ]
+)
+
+# A gap between measurements longer than this many control periods is not integrated over.
+MAX_DT_PERIODS = 10.0
+
+
+def gains_from(params: Mapping[str, Any]) -> NnRiseGains:
+    return NnRiseGains(
+        ks=np.array(params["ks"]),
+        lambda_1=params["lambda_1"],
+        lambda_2=params["lambda_2"],
+        beta=np.array(params["beta"]),
+        network_enabled=params["network.enabled"],
+        network=NetworkGains(
+            gamma_1=params["network.gamma_1"],
+            gamma_2=params["network.gamma_2"],
+            alpha_w=params["network.alpha_w"],
+            alpha_v=params["network.alpha_v"],
+        ),
+        epsilon=params["network.epsilon"],
+        xi_min=params["network.xi_min"],
+        xi_max=params["network.xi_max"],
+    )
+
+
+def trajectory_from(params: Mapping[str, Any]) -> OctarmTrajectory:
+    return OctarmTrajectory(
+        l_min=tuple(CM_PER_M * v for v in params["trajectory.l_min"]),
+        extension=tuple(CM_PER_M * v for v in params["trajectory.extension"]),
+        amplitude=CM_PER_M * params["trajectory.amplitude"],
+        omega_1=params["trajectory.omega_1"],
+        rate=params["trajectory.rate"],
+    )
+
+
+class NnRiseCycle:
+    """The chapter 3 controller driven by stamped measurements (lengths in m)."""
+
+    def __init__(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = gains_from(params)
+        self.core = NnRiseController(params["network.hidden"], self.gains)
+        self.trajectory = trajectory_from(params)
+        self.velocity = FilteredDifference(9, params["velocity_filter.cutoff_hz"])
+        self.max_dt = MAX_DT_PERIODS / params["control_rate"]
+        self.p_max = params["pressure_max"]
+        self.t0_ns: int | None = None
+        self.last_ns: int | None = None
+        self._qd = np.zeros((4, 9))
+        self._q_cm = np.zeros(9)
+        self.command_psi = np.zeros(9)
+        self.command_pa = np.zeros(9)
+        self._computed = False
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        """Take a new (validated) snapshot; effective from the next update()."""
+        self.params = params
+        self.gains = gains_from(params)
+        self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
+        self.p_max = params["pressure_max"]
+
+    def time(self, stamp_ns: int) -> float:
+        """Experiment time (s) of a stamp: zero at the first measurement."""
+        return (stamp_ns - (self.t0_ns if self.t0_ns is not None else stamp_ns)) * 1e-9
+
+    def update(self, stamp_ns: int, lengths_m: np.ndarray) -> np.ndarray | None:
+        """Pressure command (psi, (9,), reused buffer) for the measurement at stamp_ns; None if
+        the stamp is not newer than the last one."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return None
+        if self.t0_ns is None:
+            self.t0_ns = stamp_ns
+        dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
+        self.last_ns = stamp_ns
+        np.multiply(lengths_m, CM_PER_M, out=self._q_cm)
+        q_dot = self.velocity.update(self._q_cm, dt)
+        if self._computed and 0.0 < dt <= self.max_dt:
+            self.core.integrate(dt, self.gains)
+        self.trajectory.derivatives(self.time(stamp_ns), out=self._qd)
+        u = self.core.compute(self._qd, self._q_cm, q_dot, self.gains)
+        self._computed = True
+        np.maximum(u, 0.0, out=self.command_psi)
+        np.minimum(self.command_psi, self.p_max, out=self.command_psi)
+        np.multiply(self.command_psi, PA_PER_PSI, out=self.command_pa)
+        return self.command_psi
+
+    def signals(self) -> np.ndarray:
+        """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
+        c = self.core
+        nw, nv = c.net.weight_norms()
+        return SIGNALS.pack(
+            q_cm=self._q_cm,
+            q_d_cm=self._qd[0],
+            q_dot_cm_s=self.velocity.velocity,
+            e1_cm=c.e1,
+            e2_cm_s=c.e2,
+            u_psi=c.u,
+            p_cmd_psi=self.command_psi,
+            f_hat=c.f_hat,
+            norm_W=nw,
+            norm_V=nv,
+            M_e=c.M_e,
+            M_u=c.M_u,
+        )

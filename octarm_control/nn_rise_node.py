@@ -1,0 +1,148 @@
+"""ROS 2 node: the chapter 3 neural-network + RISE controller (thin shell around the core).
+
+Subscribes  joint_states (sensor_msgs/JointState: the nine actuator lengths in m as position;
+            velocity and effort, if present, are ignored: the controller estimates the length
+            velocities itself from the encoder readings).
+Publishes   pressure_commands (std_msgs/Float64MultiArray, nine pressures in Pa in the order of
+            `actuators`, clamped to [0, pressure_max]),
+            ~/state (sensor_msgs/JointState used as named signals, rig units cm, psi: see
+            octarm_control/nn_rise_cycle.py SIGNALS).
+Timing      realtime: a timer at control_rate computes from the newest measurement;
+            lockstep: each new measurement is computed at once, in sim time.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
+from octarm_control.nn_rise_params import NN_RISE_PARAMS
+from rig_common.inputs import InvalidMessage, JointStateReader
+from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_parameters import NodeParameters
+
+NODE_NAME = "nn_rise_controller"
+
+
+def command_message(n: int) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="actuators", size=n, stride=n)]
+    msg.data = [0.0] * n
+    return msg
+
+
+class NnRiseControllerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.log_ = None
+        self.params = NodeParameters(self, NN_RISE_PARAMS, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.cycle = NnRiseCycle(snap)
+        self.reader = JointStateReader(ACTUATORS)
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
+        self._meas = None  # (stamp_ns, lengths m)
+        self._last_computed_ns: int | None = None
+        self._cmd = command_message(len(ACTUATORS))
+        self._state = JointState()
+        self._state.name = list(SIGNALS.names)
+
+        qos = QoSProfile(
+            depth=100 if self.lockstep else 1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+        )
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "pressure_commands", qos)
+        self.pub_state = self.create_publisher(JointState, "~/state", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+
+        if snap["log.directory"]:
+            from rig_common.cycle_log import CycleLog
+
+            self.log_ = CycleLog(
+                snap["log.directory"],
+                self.get_fully_qualified_name(),
+                [self.state_topic],
+                metadata={"experiment": "chapter3_octarm", "node": NODE_NAME},
+                flush_period_s=snap["log.flush_period"],
+            )
+            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        if not self.lockstep:
+            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        self.get_logger().info(
+            f"chapter 3 controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz,"
+            f" network {'on' if snap['network.enabled'] else 'off'})"
+        )
+
+    @property
+    def state_topic(self) -> str:
+        return self.resolve_topic_name("~/state")
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, _ = self.reader.positions_velocities(msg)
+        except InvalidMessage as exc:
+            self.stats["invalid"] += 1
+            self.get_logger().warn(f"ignored invalid input: {exc}", throttle_duration_sec=1.0)
+            return
+        self._meas = (stamp_to_ns(msg.header.stamp), q)
+        if self.lockstep:
+            self._compute()
+
+    def _on_timer(self) -> None:
+        if self._meas is None:
+            return
+        age = (self.get_clock().now().nanoseconds - self._meas[0]) * 1e-9
+        if age > self.params.snapshot["stale_timeout"]:
+            self.stats["stale"] += 1
+            self.get_logger().warn(
+                f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
+            )
+            return
+        if self._last_computed_ns is not None and self._meas[0] <= self._last_computed_ns:
+            self.stats["repeated"] += 1  # no new sample this period: hold the last command
+            self.pub_cmd.publish(self._cmd)
+            return
+        self._compute()
+
+    def _compute(self) -> None:
+        stamp_ns, q = self._meas
+        if self.cycle.update(stamp_ns, q) is None:
+            return
+        self._last_computed_ns = stamp_ns
+        self._cmd.data = self.cycle.command_pa.tolist()
+        self.pub_cmd.publish(self._cmd)
+        values = self.cycle.signals()
+        self._state.header.stamp = ns_to_stamp(stamp_ns)
+        self._state.position = values.tolist()
+        self.pub_state.publish(self._state)
+        if self.log_ is not None:
+            self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
+        self.stats["cycles"] += 1
+
+    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+        self.cycle.set_params(snapshot)
+        if self.log_ is not None:
+            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+
+    def close(self) -> None:
+        if self.log_ is not None:
+            self.log_.close()
+            self.log_ = None
+        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(NnRiseControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,173 @@
+"""The chapter 3 controller's parameters, declared once.
+
+Gains are in the rig's units (the dissertation's): lengths cm, pressures psi, time s; the ROS
+interfaces (joint_states, pressure_commands) stay in m and Pa. gamma_1, gamma_2, alpha_w,
+alpha_v, epsilon: the dissertation's values. K_s, lambda_1, lambda_2, beta: its values were lost
+(NOTES.md); these were tuned on the model with the network off (octarm_control/tuning.py,
+sim_bridge/README_octarm.md) and are kept unchanged with the network on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from rig_common.parameters import Param, ParamTable
+
+TIMING_MODES = ("realtime", "lockstep")
+
+# Feedback gains tuned with the network off (see tuning.py); section 3's beta is smaller.
+KS_TUNED = (1.0,) * 9
+LAMBDA_1_TUNED = 12.0
+LAMBDA_2_TUNED = 3.0
+BETA_TUNED = (20.0,) * 6 + (10.0,) * 3
+
+
+def _sat_rule(values: Mapping[str, Any]) -> str | None:
+    if values["network.xi_min"] <= 0.0 or values["network.xi_max"] <= 0.0:
+        return "network.xi_min and network.xi_max must be > 0"
+    return None
+
+
+NN_RISE_PARAMS = ParamTable(
+    [
+        Param(
+            "control_rate",
+            float,
+            500.0,
+            "control loop rate",
+            (1.0, 10000.0),
+            read_only=True,
+            unit="Hz",
+        ),
+        Param(
+            "timing_mode",
+            str,
+            "realtime",
+            "realtime: compute on a timer against the clock; lockstep: compute on each new "
+            "measurement, in sim time",
+            choices=TIMING_MODES,
+            read_only=True,
+        ),
+        Param("ks", (float,), KS_TUNED, "K_s of (3.9), diagonal (psi s/cm)", (0.0, 1e4), length=9),
+        Param("lambda_1", float, LAMBDA_1_TUNED, "lambda_1 of (3.7) (1/s)", (1e-3, 1e3)),
+        Param("lambda_2", float, LAMBDA_2_TUNED, "lambda_2 of (3.8)-(3.9) (1/s)", (1e-3, 1e3)),
+        Param(
+            "beta", (float,), BETA_TUNED, "beta of (3.9), diagonal (psi/s)", (0.0, 1e4), length=9
+        ),
+        Param(
+            "network.enabled",
+            bool,
+            True,
+            "neural-network feedforward on (f_hat of (3.10)); false: f_hat = 0, weights frozen",
+        ),
+        Param("network.hidden", int, 15, "hidden neurons (3.10)", (1, 200), read_only=True),
+        Param("network.gamma_1", float, 10.0, "gamma_1 of (3.15)", (0.0, 1e5)),
+        Param("network.gamma_2", float, 500.0, "gamma_2 of (3.16)", (0.0, 1e6)),
+        Param("network.alpha_w", float, 0.001, "alpha_w of (3.15) (1/s)", (0.0, 100.0)),
+        Param("network.alpha_v", float, 0.001, "alpha_v of (3.16) (1/s)", (0.0, 100.0)),
+        Param(
+            "network.epsilon",
+            float,
+            0.01,
+            "epsilon of the dirty derivative (3.17)-(3.18)",
+            (1e-4, 1.0),
+            unit="s",
+        ),
+        Param(
+            "network.xi_min", float, 0.05, "sat() lower magnitude xi_min (cm/s, as e_2)", (0.0, 1e3)
+        ),
+        Param(
+            "network.xi_max", float, 0.05, "sat() upper magnitude xi_max (cm/s, as e_2)", (0.0, 1e3)
+        ),
+        Param(
+            "trajectory.l_min",
+            (float,),
+            (0.28, 0.265, 0.325),
+            "l_min of each section (0 psi lengths)",
+            (0.0, 2.0),
+            length=3,
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "trajectory.extension",
+            (float,),
+            (0.08, 0.07, 0.05),
+            "initial extensions l_1, l_2, l_3",
+            (0.0, 1.0),
+            length=3,
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "trajectory.amplitude",
+            float,
+            0.03,
+            "sinusoid amplitude",
+            (0.0, 0.5),
+            read_only=True,
+            unit="m",
+        ),
+        Param(
+            "trajectory.omega_1",
+            float,
+            0.03 * math.pi,
+            "section 1 frequency; x2 per section",
+            (0.0, 100.0),
+            read_only=True,
+            unit="rad/s",
+        ),
+        Param(
+            "trajectory.rate",
+            float,
+            0.5,
+            "rate c of the ramp 1 - exp(-c t)",
+            (0.0, 100.0),
+            read_only=True,
+            unit="1/s",
+        ),
+        Param(
+            "velocity_filter.cutoff_hz",
+            float,
+            150.0,
+            "cut-off of the two-stage filtered difference giving the length velocities",
+            (0.1, 250.0),
+            unit="Hz",
+        ),
+        Param(
+            "pressure_max",
+            float,
+            130.0,
+            "published commands are clamped to [0, pressure_max] (the regulators' range)",
+            (0.0, 130.0),
+            unit="psi",
+        ),
+        Param(
+            "stale_timeout",
+            float,
+            0.05,
+            "measurements older than this stop the controller (it publishes nothing)",
+            (1e-3, 10.0),
+            unit="s",
+        ),
+        Param(
+            "log.directory",
+            str,
+            "",
+            "in-process log: bag directory to create ('' = no log)",
+            read_only=True,
+        ),
+        Param(
+            "log.flush_period",
+            float,
+            0.5,
+            "in-process log flush period",
+            (0.01, 10.0),
+            read_only=True,
+            unit="s",
+        ),
+    ],
+    rules=[_sat_rule],
+)

@@ -1,0 +1,69 @@
+"""The chapter 4 grasp through the node graph over DDS (isolated domain, see conftest.py).
+
+Bridge, planner, joint controller and recorder as real processes in lockstep; a short run must
+equal the headless run bit for bit (planner -> controller chain included) and every step must be
+computed once.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rig_common.experiments import build_graph
+from wam_control.chapter2_report import load_signals
+from wam_control.chapter4_cycle import PLANNER_SIGNALS, RISE_SIGNALS
+from wam_control.chapter4_experiment import CHAPTER4
+from wam_control.chapter4_report import CONTACT_TOPIC, CONTROLLER_TOPIC, PLANNER_TOPIC
+
+pytestmark = pytest.mark.timeout(240)
+DURATION = 1.5
+
+
+def _logs(out: Path) -> str:
+    return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in (out / "logs").glob("*.log"))
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("chapter4") / "run"
+    graph = build_graph(CHAPTER4, out, timing_mode="lockstep", duration=DURATION)
+    graph.start()
+    result = graph.run(timeout_s=150)
+    assert result.ok, (result, _logs(out))
+    return out
+
+
+def test_lockstep_graph_equals_headless_bit_for_bit(lockstep_run):
+    from wam_control.chapter4_headless import run_chapter4
+
+    planner = load_signals(lockstep_run / "grasp_planner", PLANNER_TOPIC)
+    controller = load_signals(lockstep_run / "rise_joint_controller", CONTROLLER_TOPIC)
+    steps = int(round(DURATION * 1000))
+    for log, layout in ((planner, PLANNER_SIGNALS), (controller, RISE_SIGNALS)):
+        assert len(log.stamps_ns) == steps
+        assert np.all(np.diff(log.stamps_ns) == 1_000_000)  # every 1 ms step, once
+        assert log.names == tuple(layout.names)
+    headless = run_chapter4(DURATION)
+    np.testing.assert_array_equal(planner.values, headless.planner.values)
+    np.testing.assert_array_equal(controller.values, headless.controller.values)
+    contacts = load_signals(lockstep_run / "recording", CONTACT_TOPIC)
+    np.testing.assert_array_equal(
+        contacts.values[:steps], headless.contacts.values[: len(contacts.t)]
+    )
+
+
+def test_closed_loop_tracks_from_q0_without_contact(lockstep_run):
+    """A short closed-loop run: q_d starts at q(0), the arm follows it within a few degrees."""
+    controller = load_signals(lockstep_run / "rise_joint_controller", CONTROLLER_TOPIC)
+    q, q_d, e1 = controller.group("q"), controller.group("q_d"), controller.group("e1")
+    np.testing.assert_array_equal(q_d[0], q[0])  # (4.29) starts at q(0)
+    assert np.degrees(np.abs(e1)).max() < 4.0
+    moved = np.abs(q_d[-1] - q_d[0]).max()
+    assert moved > np.radians(2.0)  # the planner is moving the arm
+    from rig_common.bag.reader import read_messages
+
+    topics = {t for t, *_ in read_messages(lockstep_run / "recording")}
+    assert {"/desired_joint_trajectory", "/contact_truth", "/effort_commands"} <= topics

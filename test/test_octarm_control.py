@@ -1,0 +1,126 @@
+"""The chapter 3 controller core against its equations, and a short closed loop on the model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octarm_control.neural_network import NetworkGains
+from octarm_control.nn_rise import NnRiseController, NnRiseGains
+from octarm_control.nn_rise_cycle import SIGNALS, NnRiseCycle
+from octarm_control.nn_rise_params import NN_RISE_PARAMS
+from octarm_control.trajectory import OctarmTrajectory
+from octarm_control.velocity import FilteredDifference
+
+
+def _gains(**kw) -> NnRiseGains:
+    base = dict(ks=np.full(9, 2.0), lambda_1=3.0, lambda_2=1.5, beta=np.full(9, 4.0))
+    base.update(kw)
+    return NnRiseGains(**base)
+
+
+def test_trajectory_derivatives_match_finite_differences():
+    traj = OctarmTrajectory()
+    h = 1e-4
+    for t in (0.0 + 2 * h, 1.3, 7.0, 40.0):
+        d = traj.derivatives(t)
+        for n in range(3):
+            fd = (traj.derivatives(t + h)[n] - traj.derivatives(t - h)[n]) / (2 * h)
+            np.testing.assert_allclose(d[n + 1], fd, rtol=1e-5, atol=1e-6)
+    d0 = traj.derivatives(0.0)
+    np.testing.assert_allclose(d0[0], np.repeat([28.0, 26.5, 32.5], 3))  # starts at l_min
+    # Phases 120 degrees apart within a section; section k+1 twice as fast as section k.
+    t = np.linspace(200, 400, 20001)
+    q = np.array([traj.derivatives(ti)[0] for ti in t[::50]])
+    assert np.allclose(q[:, :3].sum(axis=1), 3 * (28.0 + 8.0), atol=1e-6)
+    assert np.ptp(q[:, 0]) == pytest.approx(6.0, abs=0.05)
+
+
+def test_rise_law_3_9_and_its_integral():
+    """u = (Ks+1)(e2 - e2(t0)) + int f_hat + int [lambda_2 (Ks+1) e2 + beta sgn(e2)]."""
+    g = _gains(network_enabled=False)
+    c = NnRiseController(15, g)
+    qd = np.zeros((4, 9))
+    qd[0] = 30.0
+    dt, e2s = 0.002, []
+    q = np.full(9, 29.0)
+    q_dot = np.zeros(9)
+    rng = np.random.default_rng(0)
+    integral = np.zeros(9)
+    for _ in range(200):
+        q = q + rng.normal(scale=0.01, size=9)
+        q_dot = rng.normal(scale=0.1, size=9)
+        u = c.compute(qd, q, q_dot, g).copy()
+        e1 = 30.0 - q
+        e2 = -q_dot + g.lambda_1 * e1  # (3.6)-(3.7)
+        e2s.append(e2)
+        expected = (g.ks + 1) * (e2 - e2s[0]) + integral
+        np.testing.assert_allclose(u, expected, rtol=1e-12, atol=1e-12)
+        integral += dt * (g.lambda_2 * (g.ks + 1) * e2 + g.beta * np.sign(e2))
+        c.integrate(dt, g)
+    assert not c.f_hat.any() and not c.net.W.any()  # network off: f_hat = 0, weights frozen
+    assert c.M_e > 0 and c.M_u > 0
+
+
+def test_network_learns_from_sat_of_e2_plus_dirty_derivative():
+    g = _gains(network=NetworkGains(10.0, 500.0, 0.001, 0.001), xi_min=0.5, xi_max=0.5)
+    c = NnRiseController(15, g)
+    traj = OctarmTrajectory()
+    qd = traj.derivatives(1.0)
+    q = qd[0] - 2.0  # e1 = 2 cm: e2 = 2 lambda_1 > xi_max
+    c.compute(qd, q, qd[1], g)
+    np.testing.assert_allclose(c.learn, 0.5)  # saturated (zeta = 0 at the first sample)
+    assert not c.f_hat.any()  # weights start at zero
+    c.integrate(0.002, g)
+    # (3.15) from W = 0, V = 0: sigma = 1/2, so W' = gamma_1 / 2 sat(.)^T in every row.
+    np.testing.assert_allclose(c.net.W, 0.002 * 10.0 * 0.5 * 0.5, rtol=1e-12)
+    assert not c.net.V.any()  # (3.16): W was zero at the step
+    f = c.compute(qd, q, qd[1], g)
+    assert np.all(c.f_hat > 0) and np.all(np.isfinite(f))
+
+
+def test_velocity_filter_tracks_a_ramp_through_quantisation():
+    f = FilteredDifference(1, 150.0)
+    res, dt, v = 0.01, 0.002, 5.0  # cm counts, s, cm/s
+    out = [f.update(np.array([np.round(v * k * dt / res) * res]), dt)[0] for k in range(500)]
+    assert abs(np.mean(out[250:]) - v) < 0.05
+
+
+def test_cycle_network_switch_at_any_time():
+    p = NN_RISE_PARAMS.snapshot({"network.enabled": True})
+    c = NnRiseCycle(p)
+    q = np.repeat([0.28, 0.265, 0.325], 3)
+    for k in range(50):
+        c.update(k * 2_000_000, q)
+    assert c.core.f_hat.any()
+    c.set_params(NN_RISE_PARAMS.apply(p, {"network.enabled": False}))
+    c.update(50 * 2_000_000, q)  # applies the last enabled cycle's rates, then f_hat = 0
+    W = c.core.net.W.copy()
+    for k in range(51, 60):
+        c.update(k * 2_000_000, q)
+        assert not c.core.f_hat.any()
+    np.testing.assert_array_equal(c.core.net.W, W)  # frozen while off
+    assert c.update(59 * 2_000_000, q) is None  # not newer: nothing computed
+    assert len(c.signals()) == len(SIGNALS.names)
+
+
+def test_short_closed_loop_on_the_model_tracks_within_bounds():
+    from octarm_control.chapter3_headless import run_chapter3
+    from octarm_control.chapter3_report import measures
+
+    logs = {on: run_chapter3(6.0, {"network.enabled": on}) for on in (False, True)}
+    for log in logs.values():
+        p = log.group("p_cmd_psi")
+        assert np.all(np.isfinite(log.values))
+        assert p.min() >= 0.0 and p.max() <= 130.0
+        # The logged running M_e equals (3.19) recomputed from the logged e_1.
+        t_last = log.t[-1]
+        assert log.group("M_e")[-1, 0] == pytest.approx(
+            measures(log, (t_last,))[t_last][0], rel=1e-9
+        )
+    # Without the network the feedback follows the 8 cm ramp to within millimetres.
+    off = logs[False]
+    assert np.abs(off.group("e1_cm")[off.t > 4.0]).max() < 0.5
+    # With it, the weights have moved off zero and stay bounded: sat() bounds the forcing.
+    on = logs[True]
+    assert 0.0 < on.group("norm_W")[-1, 0] < 1e3

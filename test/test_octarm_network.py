@@ -1,0 +1,127 @@
+"""The chapter 3 network core against its equations (3.10)-(3.18)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octarm_control.neural_network import (
+    DirtyDerivative,
+    NetworkGains,
+    TwoLayerNetwork,
+    saturate,
+    sigmoid,
+    sigmoid_gradient,
+)
+
+
+def _random_net(rng, n_in=7, n_h=5, n_out=3, gains=None) -> TwoLayerNetwork:
+    net = TwoLayerNetwork(n_in, n_h, n_out, gains)
+    net.W[:] = rng.normal(size=net.W.shape)
+    net.V[:] = 0.3 * rng.normal(size=net.V.shape)
+    return net
+
+
+def test_output_is_3_10_and_weights_start_at_zero():
+    rng = np.random.default_rng(1)
+    net = TwoLayerNetwork(37, 15, 9)
+    assert net.W.shape == (15, 9) and net.V.shape == (37, 15)
+    assert not net.W.any() and not net.V.any()
+    x = rng.normal(size=37)
+    np.testing.assert_array_equal(net.output(x), np.zeros(9))
+    net = _random_net(rng)
+    x = rng.normal(size=7)
+    expected = net.W.T @ (1.0 / (1.0 + np.exp(-(net.V.T @ x))))
+    np.testing.assert_allclose(net.output(x), expected, rtol=1e-14)
+
+
+def test_sigmoid_and_its_gradient_3_14_match_finite_differences():
+    w = np.linspace(-6, 6, 13)
+    s = sigmoid(w)
+    h = 1e-6
+    fd = (sigmoid(w + h) - sigmoid(w - h)) / (2 * h)
+    np.testing.assert_allclose(np.diag(sigmoid_gradient(s)), fd, rtol=1e-6, atol=1e-10)
+    # Off-diagonal terms vanish: (3.14) is diagonal.
+    g = sigmoid_gradient(s)
+    assert np.all(g[~np.eye(13, dtype=bool)] == 0.0)
+    assert np.all(np.isfinite(sigmoid(np.array([-1e4, 1e4]))))
+
+
+def test_weight_laws_are_3_15_and_3_16():
+    rng = np.random.default_rng(2)
+    gains = NetworkGains(gamma_1=3.0, gamma_2=7.0, alpha_w=0.1, alpha_v=0.2)
+    net = _random_net(rng, gains=gains)
+    x, s = rng.normal(size=7), rng.normal(size=3)
+    net.output(x)
+    sig = 1.0 / (1.0 + np.exp(-(net.V.T @ x)))
+    dsig = np.diag(sig) @ (np.eye(5) - np.diag(sig))
+    w_dot = -0.1 * net.W + 3.0 * np.outer(sig, s)
+    v_dot = -0.2 * net.V + 7.0 * np.outer(x, dsig @ net.W @ s)
+    dW, dV = net.rates(s)
+    np.testing.assert_allclose(dW, w_dot, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(dV, v_dot, rtol=1e-12, atol=1e-14)
+    W, V = net.W.copy(), net.V.copy()
+    net.integrate(s, 0.01)
+    np.testing.assert_allclose(net.W, W + 0.01 * w_dot, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(net.V, V + 0.01 * v_dot, rtol=1e-12, atol=1e-14)
+
+
+def test_v_law_is_gradient_descent_direction_of_the_output():
+    """(3.16): the V_hat rate is gamma_2 times d(s^T f_hat)/dV_hat (the back-propagated error)."""
+    rng = np.random.default_rng(3)
+    net = _random_net(rng, gains=NetworkGains(gamma_1=1.0, gamma_2=1.0, alpha_w=0, alpha_v=0))
+    x, s = rng.normal(size=7), rng.normal(size=3)
+    net.output(x)
+    _, dV = net.rates(s)
+    dV = dV.copy()
+    grad = np.zeros_like(net.V)
+    h = 1e-6
+    for i in range(net.V.shape[0]):
+        for j in range(net.V.shape[1]):
+            V0 = net.V[i, j]
+            net.V[i, j] = V0 + h
+            fp = s @ net.output(x)
+            net.V[i, j] = V0 - h
+            fm = s @ net.output(x)
+            net.V[i, j] = V0
+            grad[i, j] = (fp - fm) / (2 * h)
+    np.testing.assert_allclose(dV, grad, rtol=1e-6, atol=1e-9)
+
+
+def test_saturation_is_a_clamp():
+    xi = np.array([-5.0, -0.5, 0.0, 0.3, 4.0])
+    np.testing.assert_array_equal(saturate(xi, 1.0, 2.0), [-1.0, -0.5, 0.0, 0.3, 2.0])
+    with pytest.raises(ValueError):
+        saturate(xi, -1.0, 1.0)
+
+
+def test_dirty_derivative_approximates_the_derivative():
+    eps, dt = 0.01, 0.002
+    f = DirtyDerivative(1, eps)
+    t = np.arange(0, 2.0, dt)
+    z = np.empty_like(t)
+    for k, tk in enumerate(t):
+        z[k] = f.update(np.array([np.sin(2 * tk)]))[0]
+        f.advance(dt)
+    assert z[0] == 0.0
+    late = t > 0.2
+    # A first-order filter of the derivative: lag eps, gain 1 at low frequency.
+    np.testing.assert_allclose(z[late], 2 * np.cos(2 * (t[late] - eps)), atol=0.02)
+
+
+def test_weights_stay_bounded_with_leakage_and_bounded_error():
+    rng = np.random.default_rng(4)
+    net = TwoLayerNetwork(5, 4, 2, NetworkGains(gamma_1=10, gamma_2=500, alpha_w=0.5, alpha_v=0.5))
+    norms = []
+    for k in range(20000):
+        x = np.array([1.0, *np.sin(0.01 * k + np.arange(4))])
+        net.output(x)
+        net.integrate(saturate(rng.normal(size=2), 1.0, 1.0), 0.002)
+        if k % 1000 == 0:
+            norms.append(net.weight_norms())
+    n = np.array(norms)
+    assert np.all(np.isfinite(n))
+    # sat() bounds the forcing, the leakage bounds the response: the norms level off.
+    assert n[-5:, 0].max() < 1.5 * n[5:15, 0].max() + 1.0
+    net.reset()
+    assert not net.W.any() and not net.V.any()

@@ -1,0 +1,68 @@
+"""The chapter 2 6-DOF experiment as a node graph: recorder, controller, WAM bridge (wam7).
+
+    rig experiment chapter2_spatial --mode lockstep          # the experiment (40 s)
+
+The default gains are tuned in lockstep (one physics step from measurement to torque). A
+real-time graph adds one to a few cycles of delay (transport, zero-order hold) and, on a loaded
+machine, stalls; the wrist loops (reflected inertias of 3e-4 to 4e-3 kg m^2) and the adaptation
+of the 380 product parameters are then too fast. These overrides tolerate two cycles of delay
+(checked headless with a delayed command):
+
+    rig experiment chapter2_spatial --mode realtime --duration 10 \
+        -p "spatial_task_space_controller:kr:=[80.0, 80.0, 30.0, 0.4, 0.4, 0.05]" \
+        -p spatial_task_space_controller:gamma2.inertial:=0.5 \
+        -p spatial_task_space_controller:gamma2.products:=0.05 \
+        -p spatial_task_space_controller:gamma2.friction:=0.5
+
+The bridge holds the arm at its start pose until the first command (realtime.hold_until_command):
+under gravity it would otherwise fall while the controller starts.
+"""
+
+from rig_common.experiments import RECORDER, Experiment, NodeEntry
+from wam_control.spatial_task_space_params import SPATIAL_START
+
+DURATION_S = 40.0
+
+CHAPTER2_SPATIAL = Experiment(
+    name="chapter2_spatial",
+    description="chapter 2 quaternion task-space adaptive control in 6 DOF, wam7 with J3 locked",
+    nodes=(
+        NodeEntry(
+            "bag_recorder",
+            RECORDER,
+            "rig_common.recorder_node:RECORDER_PARAMS",
+            {
+                "topics": (
+                    "/joint_states",
+                    "/end_effector_pose",
+                    "/effort_commands",
+                    "/spatial_task_space_controller/state",
+                    "/parameter_events",
+                ),
+                "experiment": "chapter2_spatial",
+            },
+        ),
+        NodeEntry(
+            "spatial_task_space_controller",
+            "wam_control.spatial_task_space_node",
+            "wam_control.spatial_task_space_params:SPATIAL_TASK_SPACE_PARAMS",
+            log_in_process=True,
+        ),
+        NodeEntry(
+            "wam_bridge",
+            "sim_bridge.wam_bridge_node",
+            "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
+            {
+                "configuration": "wam7",
+                "initial_positions": SPATIAL_START,
+                "duration": DURATION_S,
+                "realtime.hold_until_command": True,  # wam7 under gravity: no fall at start
+            },
+            sim_time_in_lockstep=False,
+        ),
+    ),
+    main_node="wam_bridge",
+    duration=DURATION_S,
+    report="wam_control.chapter2_spatial_report:report",
+    aliases=("chapter2_6dof",),
+)

@@ -1,0 +1,233 @@
+"""The chapter 4 cycles (planner and joint controller), driven by stamped measurements.
+
+Both the ROS nodes and the headless runner call these, so that they give identical numbers for
+identical inputs. Time comes from measurement stamps (integer ns). The chain per step k: the
+planner computes the desired trajectory of step k from joint state k; the joint controller
+computes the torque of step k from joint state k and that desired trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from octarm_control.neural_network import NetworkGains
+from rig_common.signals import SignalLayout
+from wam_control.filters import FilteredBackwardDifference
+from wam_control.grasp_planner import (
+    FieldGains,
+    GraspPlanner,
+    PlannerGains,
+    PlannerOutput,
+    RepulsionGains,
+)
+from wam_control.rise_joint import NetworkOptions, RiseGains, RiseJointController, RiseOutput
+
+JOINTS = ("wam_joint_2", "wam_joint_4", "wam_joint_6")
+J = ("1", "2", "3")
+POINTS = tuple(f"{i}.{c}" for i in range(1, 7) for c in "xy")
+
+# Planner signals (~/state of grasp_planner), in this order.
+PLANNER_SIGNALS = SignalLayout(
+    [
+        ("q", J),
+        ("q_d", J),
+        ("q_d_dot", J),
+        ("q_d_ddot", J),
+        ("q_d_dddot", J),
+        ("q_d_ddddot", J),
+        ("qdot_plan", J),  # RHS of (4.9)
+        ("qdot_sat", J),  # (4.27)
+        ("X", POINTS),  # the six points of (4.34) at the planner's joint angles
+        ("X_d", ("x", "y")),
+        ("e", ("x", "y")),
+        ("beta", ("1", "2", "3", "4", "5", "6")),
+        ("beta_norm", ("",)),
+        ("y_a", ("",)),
+        ("null_norm", ("",)),
+        ("stopped", ("",)),
+    ]
+)
+
+# Joint controller signals (~/state of rise_joint_controller), in this order.
+RISE_SIGNALS = SignalLayout(
+    [
+        ("q", J),
+        ("q_dot", J),
+        ("q_d", J),
+        ("q_d_dot", J),
+        ("e1", J),
+        ("e2", J),
+        ("tau_rise", J),
+        ("f_hat", J),
+        ("tau", J),
+    ]
+)
+
+MAX_DT_PERIODS = 10.0
+
+
+def planner_gains(params: Mapping[str, Any]) -> PlannerGains:
+    center = tuple(params["object.center"])
+    return PlannerGains(
+        K_e=tuple(params["K_e"]),
+        k_n=params["k_n"],
+        k_m=params["k_m"],
+        sat_limit=tuple(params["saturation"]),
+        eta0=params["stop.eta0"],
+        stop_mode=params["stop.mode"],
+        contact_stop=params["contact.stop"],
+        squeeze=params["contact.squeeze"],
+        field=FieldGains(
+            center=center,
+            radius=params["field.radius"],
+            k0=params["field.k0"],
+            c0=params["field.c0"],
+            mu0=params["field.mu0"],
+            eps0=params["field.eps0"],
+        ),
+        repulsion=RepulsionGains(
+            k_h=tuple(params["k_h"]),
+            alpha=tuple(params["alpha"]),
+            center=center,
+            radius=params["repulsion.radius"],
+        ),
+    )
+
+
+class PlannerCycle:
+    """The grasp planner driven by stamped joint states: one planner step (1/control_rate) per
+    new stamp; q(0) is the first joint state."""
+
+    def __init__(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = planner_gains(params)
+        self.planner: GraspPlanner | None = None
+        self.last_ns: int | None = None
+        self.t0_ns: int | None = None
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = planner_gains(params)
+        if self.planner is not None:
+            self.planner.gains = self.gains
+
+    def update(self, stamp_ns: int, q: np.ndarray) -> tuple[np.ndarray, PlannerOutput] | None:
+        """Desired (5, 3) (q_d and four derivatives) for the joint state at stamp_ns, or None
+        if it is not newer than the last one."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return None
+        if self.planner is None:
+            self.t0_ns = stamp_ns
+            p = self.params
+            self.planner = GraspPlanner(
+                q0=np.array(q, dtype=float),
+                gains=self.gains,
+                eps=p["filter.epsilon"],
+                kappa=p["filter.kappa"],
+                dt=1.0 / p["control_rate"],
+                feedback=p["feedback"],
+            )
+        self.last_ns = stamp_ns
+        return self.planner.update(q)
+
+    def signals(self, q: np.ndarray, desired: np.ndarray, out: PlannerOutput) -> np.ndarray:
+        return PLANNER_SIGNALS.pack(
+            q=q,
+            q_d=desired[0],
+            q_d_dot=desired[1],
+            q_d_ddot=desired[2],
+            q_d_dddot=desired[3],
+            q_d_ddddot=desired[4],
+            qdot_plan=out.qdot_raw,
+            qdot_sat=out.qdot_sat,
+            X=out.X.ravel(),
+            X_d=out.X_d,
+            e=out.e,
+            beta=out.beta,
+            beta_norm=out.beta_norm,
+            y_a=out.y_a,
+            null_norm=out.null_norm,
+            stopped=float(out.stopped),
+        )
+
+
+def rise_gains(params: Mapping[str, Any]) -> RiseGains:
+    return RiseGains(
+        K_s=np.array(params["K_s"]),
+        Gamma=np.array(params["Gamma"]),
+        gamma_1=np.array(params["gamma_1"]),
+        gamma_2=np.array(params["gamma_2"]),
+    )
+
+
+def network_options(params: Mapping[str, Any]) -> NetworkOptions | None:
+    if not params["network.enabled"]:
+        return None
+    return NetworkOptions(
+        n_hidden=params["network.hidden"],
+        gains=NetworkGains(
+            gamma_1=params["network.gamma_w"],
+            gamma_2=params["network.gamma_v"],
+            alpha_w=params["network.alpha_w"],
+            alpha_v=params["network.alpha_v"],
+        ),
+        sat_limit=params["network.sat"],
+        dirty_epsilon=params["network.dirty_epsilon"],
+    )
+
+
+class RiseCycle:
+    """The joint controller driven by stamped (joint state, desired trajectory) pairs.
+
+    Joint velocity: the filtered backward difference of the measured positions (as on the rig).
+    The desired trajectory's rows are q_d, q_d_dot, q_d_ddot (what the desired-trajectory
+    message carries); the network's input is [1, q_d, q_d_dot, q_d_ddot] (see rise_joint.py).
+    """
+
+    def __init__(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = rise_gains(params)
+        self.core = RiseJointController(3, network_options(params))
+        self.velocity = FilteredBackwardDifference(3, params["velocity_filter.cutoff_hz"])
+        self.max_dt = MAX_DT_PERIODS / params["control_rate"]
+        self.last_ns: int | None = None
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = rise_gains(params)
+        self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
+        if self.core.network is not None:
+            self.core.network.gains = NetworkGains(
+                gamma_1=params["network.gamma_w"],
+                gamma_2=params["network.gamma_v"],
+                alpha_w=params["network.alpha_w"],
+                alpha_v=params["network.alpha_v"],
+            )
+            self.core.options = network_options(params)
+
+    def update(self, stamp_ns: int, q: np.ndarray, desired: np.ndarray) -> RiseOutput | None:
+        """Torque for the joint state at stamp_ns and the desired (3, 3) of the same step."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return None
+        dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
+        self.last_ns = stamp_ns
+        qdot = self.velocity.update(q, dt)
+        if 0.0 < dt <= self.max_dt:
+            self.core.integrate(dt, self.gains)
+        return self.core.compute(q, qdot, desired, self.gains)
+
+    def signals(self, q: np.ndarray, desired: np.ndarray, out: RiseOutput) -> np.ndarray:
+        return RISE_SIGNALS.pack(
+            q=q,
+            q_dot=self.velocity.velocity,
+            q_d=desired[0],
+            q_d_dot=desired[1],
+            e1=out.e1,
+            e2=out.e2,
+            tau_rise=out.tau_rise,
+            f_hat=out.f_hat,
+            tau=out.tau,
+        )

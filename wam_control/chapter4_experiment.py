@@ -1,0 +1,93 @@
+"""The chapter 4 whole-arm grasp as a node graph: recorder, planner, joint controller, bridge.
+
+Graph (lockstep): the bridge publishes joint state k (and contact_truth k); grasp_planner
+computes the desired trajectory of step k from it and publishes desired_joint_trajectory
+(trajectory_msgs/JointTrajectory, one point: q_d, q_d_dot, q_d_ddot, stamped k; transient-local so
+that step 0 survives late matching); rise_joint_controller computes step k once it holds both
+joint state k and desired k, and publishes effort_commands; the bridge applies it and steps.
+wam_control.chapter4_headless runs the same cycles in the same order (a test checks bit-equality).
+
+Readings and choices where the dissertation is silent or inconsistent (the defaults of the
+parameter tables; the dissertation's gains everywhere it gives them):
+
+- Frame: the plane D of sim_bridge/wam_model.py (x_D = x_W, y_D = 0.346 m - z_W, origin at the
+  shoulder); dissertation angles q1 = 90 deg - J2, q2 = J4, q3 = J6 (reports only). The planner
+  runs in WAM joint angles (the map is affine, (4.5)-(4.29) are covariant under it).
+- Kinematics: the simulated WAM's own chain with its 0.045 m elbow offsets (see
+  sim_bridge/README_wam.md); the start point is 35 mm from the printed one, q(0) is the printed one.
+- Points of (4.34): X1 = mid link 1, X2 = elbow, X3 = mid link 2, X4 = wrist, X5 = mid link 3,
+  X6 = end effector (k_h, alpha in pairs per link; the last two are the third link's).
+- feedback = "desired": (4.9) is evaluated at the planner's own joint position (the filter's
+  integrator state), the kinematic loop of (4.14)-(4.16) that Theorem 1 analyses; Remark 6 says
+  the actual joints are not shown to follow it. "measured" (kinematics at the measured q) is a
+  parameter; with K_e = 800 it closes a loop through the arm that runs away as soon as a link
+  is blocked (by the object or a joint limit).
+- Velocity field radius 0.16 m (the augmented r_0: the end-effector point's axis touches the
+  cylinder there; 0.12 m would drive it 4 cm into the object).
+- Saturation (4.27): xi_min = xi_max = (0.1, 0.1, 0.05) rad/s (not given). With the printed gains
+  the self-motion term U_m of (4.17) is 10^3-10^4 rad/s, so (4.27) is always active.
+- Stop rule: eta0 = 0.085 m^2. The printed 0.01 cannot be reached by this arm: the elbow X2 is
+  at least 0.5518 - 0.3285 m from the centre (0.3285 m = |X_c|), so beta_2 >= 0.0244 m^2 in
+  every pose. stop.mode = "freeze": once it fires, the generation of the desired trajectory
+  stops (Remark 7): the filter's input is zero and its leaky integrator holds its state (the
+  leak epsilon = 0.01 1/s is switched off), so q_d settles on the last plan and stays there.
+  With the leak left on, q_d drifted back towards q(0) (14 % of the travel in 15 s) and pulled
+  the arm off the object: only link 1 stayed in contact. As printed
+  ("task": only X_d_dot := 0) the saturated self-motion of (4.17) goes on and swings the arm
+  out of the wrap (link 1 into the object); "task" and "hold" (X_d := X_6 as well) are kept as
+  choices of the parameter.
+- Network (Remark 5): rise_joint_controller network.enabled; input [1, q_d, q_d_dot, q_d_ddot].
+"""
+
+from rig_common.experiments import RECORDER, Experiment, NodeEntry
+from wam_control.chapter4_headless import CHAPTER4_BRIDGE
+
+DURATION_S = 36.0  # s of sim time: the grasp (stop rule ~30.7 s), the settling of the arm
+
+CHAPTER4 = Experiment(
+    name="chapter4_grasp",
+    description="chapter 4 whole-arm grasp of a cylinder with the 3-link WAM (Figs. 4.3-4.6)",
+    nodes=(
+        NodeEntry(
+            "bag_recorder",
+            RECORDER,
+            "rig_common.recorder_node:RECORDER_PARAMS",
+            {
+                "topics": (
+                    "/joint_states",
+                    "/end_effector_pose",
+                    "/effort_commands",
+                    "/desired_joint_trajectory",
+                    "/contact_truth",
+                    "/grasp_planner/state",
+                    "/rise_joint_controller/state",
+                    "/parameter_events",
+                ),
+                "experiment": "chapter4_grasp",
+            },
+        ),
+        NodeEntry(
+            "grasp_planner",
+            "wam_control.grasp_planner_node",
+            "wam_control.grasp_planner_params:GRASP_PLANNER_PARAMS",
+            log_in_process=True,
+        ),
+        NodeEntry(
+            "rise_joint_controller",
+            "wam_control.rise_joint_node",
+            "wam_control.rise_joint_params:RISE_JOINT_PARAMS",
+            log_in_process=True,
+        ),
+        NodeEntry(
+            "wam_bridge",
+            "sim_bridge.wam_bridge_node",
+            "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
+            {**CHAPTER4_BRIDGE, "duration": DURATION_S},
+            sim_time_in_lockstep=False,
+        ),
+    ),
+    main_node="wam_bridge",
+    duration=DURATION_S,
+    report="wam_control.chapter4_report:report",
+    aliases=("chapter4",),
+)

@@ -1,0 +1,165 @@
+"""ROS 2 node: the chapter 4 grasp planner (thin shell around wam_control.grasp_planner).
+
+Subscribes  joint_states (sensor_msgs/JointState; joints wam_joint_2, _4, _6).
+Publishes   desired_joint_trajectory (trajectory_msgs/JointTrajectory: joint_names = the three
+            joints, one point with positions q_d (rad), velocities (rad/s), accelerations
+            (rad/s^2), time_from_start 0; header.stamp = the stamp of the joint state it was
+            computed from), ~/state (sensor_msgs/JointState as named signals, see
+            rig_common/signals.py).
+Timing      realtime: a timer at control_rate computes from the newest joint state (one planner
+            step per new state); lockstep: each new joint state is computed at once, in sim time.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from rig_common.inputs import InvalidMessage, JointStateReader
+from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_parameters import NodeParameters
+from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
+from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
+
+NODE_NAME = "grasp_planner"
+DESIRED_TOPIC = "desired_joint_trajectory"
+
+
+def desired_message(joints: tuple[str, ...]) -> JointTrajectory:
+    msg = JointTrajectory()
+    msg.joint_names = list(joints)
+    msg.points = [JointTrajectoryPoint()]
+    return msg
+
+
+def desired_qos(qos: QoSProfile) -> QoSProfile:
+    """The desired trajectory's QoS: ``qos`` made transient-local in lockstep (depth > 1), so
+    that the controller gets step 0 even if it matched the planner after it was sent."""
+    if qos.depth <= 1:
+        return qos
+    return QoSProfile(
+        depth=qos.depth,
+        history=qos.history,
+        reliability=qos.reliability,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+class GraspPlannerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.log_ = None
+        self.params = NodeParameters(self, GRASP_PLANNER_PARAMS, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.cycle = PlannerCycle(snap)
+        self.reader = JointStateReader(JOINTS)
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        self.stats = dict(cycles=0, invalid=0, stale=0)
+        self._joint: tuple[int, np.ndarray] | None = None
+        self._last_computed_ns: int | None = None
+        self._msg = desired_message(JOINTS)
+        self._state = JointState()
+        self._state.name = list(PLANNER_SIGNALS.names)
+
+        qos = QoSProfile(
+            depth=100 if self.lockstep else 1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+        )
+        self.pub_desired = self.create_publisher(JointTrajectory, DESIRED_TOPIC, desired_qos(qos))
+        self.pub_state = self.create_publisher(JointState, "~/state", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        if snap["log.directory"]:
+            from rig_common.cycle_log import CycleLog
+
+            self.log_ = CycleLog(
+                snap["log.directory"],
+                self.get_fully_qualified_name(),
+                [self.state_topic],
+                metadata={"experiment": "chapter4_grasp", "node": NODE_NAME},
+                flush_period_s=snap["log.flush_period"],
+            )
+            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        if not self.lockstep:
+            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        self.get_logger().info(
+            f"grasp planner ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz, "
+            f"feedback {snap['feedback']})"
+        )
+
+    @property
+    def state_topic(self) -> str:
+        return self.resolve_topic_name("~/state")
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, _ = self.reader.positions_velocities(msg)
+        except InvalidMessage as exc:
+            self.stats["invalid"] += 1
+            self.get_logger().warn(f"ignored invalid input: {exc}", throttle_duration_sec=1.0)
+            return
+        self._joint = (stamp_to_ns(msg.header.stamp), q)
+        if self.lockstep:
+            self._compute()
+
+    def _on_timer(self) -> None:
+        if self._joint is None:
+            return
+        age = (self.get_clock().now().nanoseconds - self._joint[0]) * 1e-9
+        if age > self.params.snapshot["stale_timeout"]:
+            self.stats["stale"] += 1
+            self.get_logger().warn(
+                f"joint state is {age:.3f} s old: not planning", throttle_duration_sec=1.0
+            )
+            return
+        self._compute()
+
+    def _compute(self) -> None:
+        stamp_ns, q = self._joint
+        if self._last_computed_ns is not None and stamp_ns <= self._last_computed_ns:
+            return
+        result = self.cycle.update(stamp_ns, q)
+        if result is None:
+            return
+        self._last_computed_ns = stamp_ns
+        desired, out = result
+        self._msg.header.stamp = ns_to_stamp(stamp_ns)
+        point = self._msg.points[0]
+        point.positions = desired[0].tolist()
+        point.velocities = desired[1].tolist()
+        point.accelerations = desired[2].tolist()
+        self.pub_desired.publish(self._msg)
+        values = self.cycle.signals(q, desired, out)
+        self._state.header.stamp = self._msg.header.stamp
+        self._state.position = values.tolist()
+        self.pub_state.publish(self._state)
+        if self.log_ is not None:
+            self.log_.signals(self.state_topic, stamp_ns, PLANNER_SIGNALS.names, values)
+        self.stats["cycles"] += 1
+
+    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+        self.cycle.set_params(snapshot)
+        if self.log_ is not None:
+            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+
+    def close(self) -> None:
+        if self.log_ is not None:
+            self.log_.close()
+            self.log_ = None
+        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(GraspPlannerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,193 @@
+"""ROS 2 node: the chapter 4 RISE joint controller (thin shell around wam_control.rise_joint).
+
+Subscribes  joint_states (sensor_msgs/JointState), desired_joint_trajectory
+            (trajectory_msgs/JointTrajectory from grasp_planner: the first point's positions,
+            velocities, accelerations are q_d, q_d_dot, q_d_ddot).
+Publishes   effort_commands (std_msgs/Float64MultiArray, N m, joint order wam_joint_2, _4, _6),
+            ~/state (sensor_msgs/JointState as named signals, see rig_common/signals.py).
+Timing      realtime: a timer at control_rate computes from the newest joint state and the
+            newest desired trajectory; lockstep: step k is computed once both the joint state
+            and the desired trajectory stamped k are in (whatever their arrival order), in sim
+            time, so the chain bridge -> planner -> controller -> bridge stays deterministic.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_parameters import NodeParameters
+from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
+from wam_control.grasp_planner_node import DESIRED_TOPIC, desired_qos
+from wam_control.rise_joint_params import RISE_JOINT_PARAMS
+from wam_control.task_space_node import command_message
+
+NODE_NAME = "rise_joint_controller"
+
+
+def read_desired(msg: JointTrajectory) -> np.ndarray:
+    """(3, 3) rows q_d, q_d_dot, q_d_ddot in JOINTS order, or InvalidMessage."""
+    names = tuple(msg.joint_names)
+    if sorted(names) != sorted(JOINTS) or len(msg.points) < 1:
+        raise InvalidMessage(f"{DESIRED_TOPIC}: expected one point for {list(JOINTS)}")
+    order = [names.index(j) for j in JOINTS]
+    p = msg.points[0]
+    rows = [
+        finite_array(v, 3, f"{DESIRED_TOPIC}.{f}")[order]
+        for f, v in (("positions", p.positions), ("velocities", p.velocities))
+    ]
+    acc = np.zeros(3) if len(p.accelerations) == 0 else p.accelerations
+    rows.append(finite_array(acc, 3, f"{DESIRED_TOPIC}.accelerations")[order])
+    return np.vstack(rows)
+
+
+class RiseJointNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.log_ = None
+        self.params = NodeParameters(self, RISE_JOINT_PARAMS, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.cycle = RiseCycle(snap)
+        self.reader = JointStateReader(JOINTS)
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
+        self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
+        self._desired: dict[int, np.ndarray] = {}
+        self._joint: tuple[int, np.ndarray] | None = None
+        self._last_desired: tuple[int, np.ndarray] | None = None
+        self._last_computed_ns: int | None = None
+        self._cmd = command_message(len(JOINTS))
+        self._state = JointState()
+        self._state.name = list(RISE_SIGNALS.names)
+
+        qos = QoSProfile(
+            depth=100 if self.lockstep else 1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+        )
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_commands", qos)
+        self.pub_state = self.create_publisher(JointState, "~/state", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(JointTrajectory, DESIRED_TOPIC, self._on_desired, desired_qos(qos))
+        if snap["log.directory"]:
+            from rig_common.cycle_log import CycleLog
+
+            self.log_ = CycleLog(
+                snap["log.directory"],
+                self.get_fully_qualified_name(),
+                [self.state_topic],
+                metadata={"experiment": "chapter4_grasp", "node": NODE_NAME},
+                flush_period_s=snap["log.flush_period"],
+            )
+            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        if not self.lockstep:
+            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        self.get_logger().info(
+            f"RISE joint controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz,"
+            f" network {'on' if snap['network.enabled'] else 'off'})"
+        )
+
+    @property
+    def state_topic(self) -> str:
+        return self.resolve_topic_name("~/state")
+
+    # --- inputs ------------------------------------------------------------------------
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, _ = self.reader.positions_velocities(msg)
+        except InvalidMessage as exc:
+            self._refuse(str(exc))
+            return
+        stamp = stamp_to_ns(msg.header.stamp)
+        self._joint = (stamp, q)
+        if self.lockstep:
+            self._joints[stamp] = q
+            self._try_lockstep(stamp)
+
+    def _on_desired(self, msg: JointTrajectory) -> None:
+        try:
+            desired = read_desired(msg)
+        except InvalidMessage as exc:
+            self._refuse(str(exc))
+            return
+        stamp = stamp_to_ns(msg.header.stamp)
+        self._last_desired = (stamp, desired)
+        if self.lockstep:
+            self._desired[stamp] = desired
+            self._try_lockstep(stamp)
+
+    def _refuse(self, reason: str) -> None:
+        self.stats["invalid"] += 1
+        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
+
+    # --- cycles ------------------------------------------------------------------------
+    def _try_lockstep(self, stamp: int) -> None:
+        if stamp not in self._joints or stamp not in self._desired:
+            return
+        q, desired = self._joints.pop(stamp), self._desired.pop(stamp)
+        for pending in (self._joints, self._desired):  # drop anything older (never computed)
+            for old in [s for s in pending if s < stamp]:
+                del pending[old]
+        self._compute(stamp, q, desired)
+
+    def _on_timer(self) -> None:
+        if self._joint is None or self._last_desired is None:
+            return
+        stamp = min(self._joint[0], self._last_desired[0])
+        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
+        if age > self.params.snapshot["stale_timeout"]:
+            self.stats["stale"] += 1
+            self.get_logger().warn(
+                f"inputs are {age:.3f} s old: not computing", throttle_duration_sec=1.0
+            )
+            return
+        if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
+            self.stats["repeated"] += 1  # no new sample this period: hold the last command
+            self.pub_cmd.publish(self._cmd)
+            return
+        self._compute(self._joint[0], self._joint[1], self._last_desired[1])
+
+    def _compute(self, stamp_ns: int, q: np.ndarray, desired: np.ndarray) -> None:
+        out = self.cycle.update(stamp_ns, q, desired)
+        if out is None:
+            return
+        self._last_computed_ns = stamp_ns
+        self._cmd.data = out.tau.tolist()
+        self.pub_cmd.publish(self._cmd)
+        values = self.cycle.signals(q, desired, out)
+        self._state.header.stamp = ns_to_stamp(stamp_ns)
+        self._state.position = values.tolist()
+        self.pub_state.publish(self._state)
+        if self.log_ is not None:
+            self.log_.signals(self.state_topic, stamp_ns, RISE_SIGNALS.names, values)
+        self.stats["cycles"] += 1
+
+    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+        self.cycle.set_params(snapshot)
+        if self.log_ is not None:
+            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+
+    def close(self) -> None:
+        if self.log_ is not None:
+            self.log_.close()
+            self.log_ = None
+        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RiseJointNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

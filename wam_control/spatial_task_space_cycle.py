@@ -1,0 +1,204 @@
+"""One 6-DOF chapter 2 control cycle from a measurement: filter, trajectory, adaptive law.
+
+Shared by the ROS node (wam_control/spatial_task_space_node.py) and the headless runner
+(wam_control/chapter2_spatial_headless.py), so that both give identical numbers. Inputs: the
+seven WAM joint angles (rad), the measured tool position (m) and quaternion (x, y, z, w) of the
+virtual camera; output: seven torques (N m). The core (wam_control/task_space_adaptive.py)
+drives J1, J2, J4-J7; J3 is held at 0 by a stiff PD servo (wam_control/spatial_structure.py).
+
+Quaternion sign: q and -q are the same orientation; the measured quaternion is taken in the
+hemisphere of q_d (q^T q_d >= 0, so e_o >= 0), so that the error (2.22) is continuous and the
+law turns the short way to R_d.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from rig_common.signals import SignalLayout
+from sim_bridge.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
+from wam_control import quaternion
+from wam_control.filters import FilteredBackwardDifference
+from wam_control.spatial_structure import (
+    FREE,
+    KINEMATIC_NAMES,
+    LOCKED,
+    LOCKED_JOINT,
+    phi_y_from,
+    phi_y_names,
+    spatial_structure,
+    true_dynamic_parameters,
+    wam6_model,
+)
+from wam_control.spatial_trajectory import PoseTrajectory
+from wam_control.task_space_adaptive import (
+    TaskSpaceAdaptiveController,
+    TaskSpaceGains,
+    TaskSpaceOutput,
+)
+
+N_WAM = 7
+# The state topic carries the 76 inertial and 6 friction estimates of phi_y_hat; the 380
+# products phi_j phi_d stay in the controller (a 515-signal JointState costs more to serialise
+# than a control cycle to compute).
+_N_IN = 76
+LOGGED_PHI_Y = np.r_[0:_N_IN, _N_IN * 6 : _N_IN * 6 + len(FREE)]
+JOINT_SLOTS = tuple(str(i + 1) for i in range(N_WAM))
+FREE_SLOTS = tuple(str(i + 1) for i in FREE)
+
+SIGNALS = SignalLayout(
+    [
+        ("theta", JOINT_SLOTS),
+        ("theta_dot", JOINT_SLOTS),
+        ("p", ("x", "y", "z")),
+        ("p_d", ("x", "y", "z")),
+        ("e_p", ("x", "y", "z")),
+        ("q", ("o", "x", "y", "z")),
+        ("q_d", ("o", "x", "y", "z")),
+        ("e_q", ("o", "x", "y", "z")),
+        ("eta", FREE_SLOTS),
+        ("phi_j_hat", KINEMATIC_NAMES),
+        ("phi_y_hat", tuple(phi_y_names()[i] for i in LOGGED_PHI_Y)),
+        ("tau", JOINT_SLOTS),
+    ]
+)
+
+MAX_DT_PERIODS = 10.0
+TORQUE_LIMITS = np.array(_TORQUE_LIMITS)  # N m, continuous, J1..J7
+
+
+def gains_from(params: Mapping[str, Any], n_inertial: int, n_kin: int) -> TaskSpaceGains:
+    """Gamma_2 is block-diagonal: inertial, products, friction (spatial_task_space_params)."""
+    n_free = len(FREE)
+    gamma2 = np.concatenate(
+        (
+            np.full(n_inertial, params["gamma2.inertial"]),
+            np.full(n_inertial * n_kin, params["gamma2.products"]),
+            np.full(n_free, params["gamma2.friction"]),
+        )
+    )
+    return TaskSpaceGains(
+        k1=np.array(params["k1"]),
+        kr=np.array(params["kr"]),
+        gamma1=np.array(params["gamma1"]),
+        gamma2=gamma2,
+        phi_j_lower=np.array(params["phi_j_lower"]),
+        phi_j_upper=np.array(params["phi_j_upper"]),
+        k2=np.array(params["k2"]),
+    )
+
+
+def initial_phi_y(params: Mapping[str, Any]) -> np.ndarray:
+    """phi_y_hat(0) of the deliberately wrong model, with the initial length estimates."""
+    phi_d, f_d = true_dynamic_parameters(
+        mass_scale=params["initial_model.mass_scale"],
+        com_scale=params["initial_model.com_scale"],
+        inertia_scale=params["initial_model.inertia_scale"],
+        armature_scale=params["initial_model.armature_scale"],
+        friction_scale=params["initial_model.friction_scale"],
+    )
+    return phi_y_from(phi_d, f_d, np.array(params["phi_j_initial"]))
+
+
+def trajectory_from(params: Mapping[str, Any]) -> PoseTrajectory:
+    return PoseTrajectory.create(
+        params["trajectory.center"],
+        params["trajectory.radius"],
+        params["trajectory.omega"],
+        params["trajectory.axis_u"],
+        params["trajectory.axis_v"],
+        params["trajectory.orientation0"],
+        params["trajectory.nod_axis1"],
+        params["trajectory.nod_axis2"],
+        params["trajectory.nod_amplitude"],
+        params["trajectory.nod_rate"],
+    )
+
+
+class SpatialTaskSpaceCycle:
+    """Chapter 2 6-DOF controller driven by stamped measurements (explicit Euler, as planar)."""
+
+    def __init__(self, params: Mapping[str, Any]) -> None:
+        self.model = wam6_model()
+        self.structure = spatial_structure(self.model)
+        assert self.structure.n_inertial == _N_IN
+        self.params = params
+        self.gains = gains_from(params, self.structure.n_inertial, self.structure.n_kinematic)
+        self.core = TaskSpaceAdaptiveController(
+            self.structure, np.array(params["phi_j_initial"]), initial_phi_y(params)
+        )
+        self.trajectory = trajectory_from(params)
+        self.velocity = FilteredBackwardDifference(N_WAM, params["velocity_filter.cutoff_hz"])
+        self.max_dt = MAX_DT_PERIODS / params["control_rate"]
+        self.t0_ns: int | None = None
+        self.last_ns: int | None = None
+        self._rates: tuple[np.ndarray, np.ndarray] | None = None
+        self.theta_dot = self.velocity.velocity
+        self.free = np.array(FREE)
+        self.q = np.zeros(4)
+        self.tau = np.zeros(N_WAM)
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        self.params = params
+        self.gains = gains_from(params, self.structure.n_inertial, self.structure.n_kinematic)
+        self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
+
+    def time(self, stamp_ns: int) -> float:
+        return (stamp_ns - (self.t0_ns if self.t0_ns is not None else stamp_ns)) * 1e-9
+
+    def update(
+        self, stamp_ns: int, theta: np.ndarray, p: np.ndarray, quat_xyzw: np.ndarray
+    ) -> TaskSpaceOutput | None:
+        """The torques (7,) for the measurement taken at stamp_ns (out.tau); None if not newer."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return None
+        if self.t0_ns is None:
+            self.t0_ns = stamp_ns
+        dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
+        self.last_ns = stamp_ns
+        theta_dot = self.velocity.update(theta, dt)
+        if self._rates is not None and 0.0 < dt <= self.max_dt:
+            self.core.integrate(*self._rates, dt, self.gains)
+        t = self.time(stamp_ns)
+        pd = self.trajectory.position(t)
+        qd = self.trajectory.orientation(t)
+        q = quaternion.from_xyzw(quat_xyzw)
+        if q @ qd[0] < 0.0:
+            q = -q
+        self.q = q
+        f = self.free
+        out, phi_j_dot, phi_y_dot = self.core.compute(
+            theta[f], theta_dot[f], p, pd, self.gains, q, qd
+        )
+        self._rates = (phi_j_dot, phi_y_dot)
+        tau = np.zeros(N_WAM)
+        tau[f] = out.tau
+        j = LOCKED_JOINT
+        tau[j] = (
+            -self.params["lock.kp"] * (theta[j] - LOCKED[j]) - self.params["lock.kd"] * theta_dot[j]
+        )
+        # The WAM's continuous limits, as the bridge would clamp them: a command it can apply
+        # (a start from a large error, e.g. an arm that fell before the first command in real
+        # time, would otherwise be refused whole).
+        out.tau = np.clip(tau, -TORQUE_LIMITS, TORQUE_LIMITS)
+        return out
+
+    def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
+        return SIGNALS.pack(
+            theta=theta,
+            theta_dot=self.theta_dot,
+            p=p,
+            p_d=out.p_d,
+            e_p=out.e_p,
+            q=self.q,
+            q_d=out.q_d,
+            e_q=np.concatenate(([out.e_o], out.e_v)),
+            eta=out.eta,
+            phi_j_hat=out.phi_j_hat,
+            phi_y_hat=out.phi_y_hat[LOGGED_PHI_Y],
+            tau=out.tau,
+        )

@@ -1,0 +1,251 @@
+"""ROS 2 node: the chapter 2 controller in 6 DOF on wam7 (thin shell around the core).
+
+Derived from wam_control/task_space_node.py (the planar node): same timing, checks, logging.
+Subscribes  joint_states (sensor_msgs/JointState, the seven WAM joints), end_effector_pose
+            (geometry_msgs/PoseStamped: the virtual camera, position and unit quaternion).
+Publishes   effort_commands (std_msgs/Float64MultiArray, wam_joint_1..7; J3 from the lock servo),
+            ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py)
+            at up to state_rate; the in-process log has every cycle.
+Timing      realtime: each new joint state starts a cycle with the newest pose
+            (realtime.trigger = measurement), or a timer at control_rate computes from the newest
+            pair (timer); lockstep: each new measurement pair (same stamp) is computed at once,
+            in sim time.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from rig_common.diagnostics import NodeDiagnostics
+from rig_common.inputs import InvalidMessage, JointStateReader, check_stamp, finite_array
+from rig_common.loop_timing import LoopTiming
+from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_parameters import NodeParameters
+from wam_control.spatial_structure import JOINT_NAMES
+from wam_control.spatial_task_space_cycle import SIGNALS, SpatialTaskSpaceCycle
+from wam_control.spatial_task_space_params import SPATIAL_TASK_SPACE_PARAMS
+
+NODE_NAME = "spatial_task_space_controller"
+JOINTS = JOINT_NAMES  # all seven; J3 is held by the lock servo
+FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
+
+
+def command_message(n: int) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="joints", size=n, stride=n)]
+    msg.data = [0.0] * n
+    return msg
+
+
+class SpatialTaskSpaceControllerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.log_ = None
+        self.params = NodeParameters(self, SPATIAL_TASK_SPACE_PARAMS, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.cycle = SpatialTaskSpaceCycle(snap)
+        self.reader = JointStateReader(JOINTS)
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        self._joint: tuple[int, np.ndarray] | None = None
+        self._pose: tuple[int, np.ndarray, np.ndarray] | None = None
+        self._pose_fresh = False
+        self._last_computed_ns: int | None = None
+        self._cmd = command_message(len(JOINTS))
+        self._state = JointState()
+        self._state.name = list(SIGNALS.names)
+        self._last_state_ns = -(2**62)
+
+        depth = 100 if self.lockstep else 1
+        qos = QoSProfile(
+            depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+        )
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_commands", qos)
+        self.pub_state = self.create_publisher(JointState, "~/state", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
+        self.create_subscription(PoseStamped, "end_effector_pose", self._on_pose, qos)
+
+        if snap["log.directory"]:
+            from rig_common.cycle_log import CycleLog
+
+            self.log_ = CycleLog(
+                snap["log.directory"],
+                self.get_fully_qualified_name(),
+                [self.state_topic],
+                metadata={"experiment": "chapter2_spatial", "node": NODE_NAME},
+                flush_period_s=snap["log.flush_period"],
+            )
+            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+            self.get_logger().info(f"logging every cycle to {self.log_.path}")
+        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
+        self.diagnostics = NodeDiagnostics(
+            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
+        )
+        if not self.lockstep:
+            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        self.get_logger().info(
+            f"chapter 2 6-DOF controller ready ({snap['timing_mode']}, "
+            f"{snap['control_rate']:.0f} Hz)"
+        )
+
+    @property
+    def state_topic(self) -> str:
+        return self.resolve_topic_name("~/state")
+
+    # --- inputs ------------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            q, _ = self.reader.positions_velocities(msg)
+            last = None if self._joint is None else self._joint[0]
+            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
+        except InvalidMessage as exc:
+            self._refuse(f"joint_states: {exc}")
+            return
+        self._joint = (stamp, q)
+        if self.lockstep:
+            self._try_lockstep()
+        elif self.on_measurement and self._pose is not None:
+            self.timing.start(time.monotonic_ns())
+            self._compute(stamp)
+            self.timing.end(time.monotonic_ns())
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        pos, ori = msg.pose.position, msg.pose.orientation
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            p = finite_array((pos.x, pos.y, pos.z), 3, "end_effector_pose.position")
+            quat = finite_array((ori.x, ori.y, ori.z, ori.w), 4, "end_effector_pose.orientation")
+            norm = float(np.linalg.norm(quat))
+            if abs(norm - 1.0) > 1e-3:
+                raise InvalidMessage(f"orientation is not a unit quaternion (norm {norm:.6f})")
+            last = None if self._pose is None else self._pose[0]
+            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
+        except InvalidMessage as exc:
+            self._refuse(f"end_effector_pose: {exc}")
+            return
+        self._pose = (stamp, p, quat)
+        self._pose_fresh = True
+        if self.lockstep:
+            self._try_lockstep()
+
+    def _refuse(self, reason: str) -> None:
+        self.stats["invalid"] += 1
+        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
+
+    # --- cycles ------------------------------------------------------------------------
+    def _try_lockstep(self) -> None:
+        # One cycle per bridge step: a joint state newer than the last cycle, plus a pose that
+        # arrived since then (the bridge publishes one each step in lockstep; arrival order
+        # across the two topics does not matter).
+        if self._joint is None or not self._pose_fresh:
+            return
+        if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
+            return
+        t = time.monotonic_ns()
+        self.timing.start(t)
+        self._compute(self._joint[0])
+        self.timing.end(time.monotonic_ns())
+
+    def _on_timer(self) -> None:
+        if self.on_measurement:  # cycles run on arrival; the timer only watches for staleness
+            if self._joint is not None and self._pose is not None:
+                self._stale()
+            return
+        self.timing.start(time.monotonic_ns())
+        try:
+            self._timer_cycle()
+        finally:
+            self.timing.end(time.monotonic_ns())
+
+    def _stale(self) -> bool:
+        """Count and say so when the newest measurements are older than stale_timeout."""
+        stamp = min(self._joint[0], self._pose[0])
+        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
+        if age <= self.params.snapshot["stale_timeout"]:
+            return False
+        self.stats["stale"] += 1
+        self.get_logger().warn(
+            f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
+        )
+        return True
+
+    def _timer_cycle(self) -> None:
+        if self._joint is None or self._pose is None:
+            return
+        if self._stale():
+            return
+        if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
+            self.stats["repeated"] += 1  # no new sample this period: hold the last command
+            self.pub_cmd.publish(self._cmd)
+            return
+        self._compute(self._joint[0])
+
+    def _compute(self, stamp_ns: int) -> None:
+        out = self.cycle.update(stamp_ns, self._joint[1], self._pose[1], self._pose[2])
+        if out is None:
+            return
+        self._cmd.data = out.tau.tolist()
+        self.pub_cmd.publish(self._cmd)
+        self._check_rate(stamp_ns)
+        self._last_computed_ns = stamp_ns
+        self._pose_fresh = False
+        values = self.cycle.signals(out, self._joint[1], self._pose[1])
+        rate = self.params.snapshot["state_rate"]
+        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
+            self._last_state_ns = stamp_ns
+            self._state.header.stamp = ns_to_stamp(stamp_ns)
+            self._state.position = values.tolist()
+            self.pub_state.publish(self._state)
+        if self.log_ is not None:
+            self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
+        self.stats["cycles"] += 1
+
+    def _check_rate(self, stamp_ns: int) -> None:
+        """Measurements should come once per control period: count and say so otherwise (the
+        cycle still runs, with the measured time step)."""
+        if self._last_computed_ns is None:
+            return
+        dt = (stamp_ns - self._last_computed_ns) * 1e-9
+        nominal = 1.0 / self.params.snapshot["control_rate"]
+        if not 0.5 * nominal <= dt <= 1.5 * nominal and dt <= self.params.snapshot["stale_timeout"]:
+            self.stats["off_rate"] += 1
+            self.get_logger().warn(
+                f"measurements {dt * 1e3:.2f} ms apart, expected {nominal * 1e3:.2f} ms",
+                throttle_duration_sec=1.0,
+            )
+
+    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+        self.cycle.set_params(snapshot)
+        if self.log_ is not None:
+            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+
+    def close(self) -> None:
+        if self.log_ is not None:
+            self.log_.close()
+            self.log_ = None
+        totals = self.timing.totals()
+        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SpatialTaskSpaceControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
