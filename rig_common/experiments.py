@@ -117,13 +117,7 @@ def experiments() -> dict[str, Experiment]:
     out = {}
     for entry in REGISTRY:
         module, attr = entry.split(":")
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:  # TODO(integration): strict once all chapters exist
-            if exc.name == module:
-                continue
-            raise
-        exp = getattr(mod, attr)
+        exp = getattr(importlib.import_module(module), attr)
         out[exp.name] = exp
     return out
 
