@@ -12,6 +12,9 @@
   rig live [--port 8765]                                  Foxglove bridge: live view + tuning
   rig bag info|recover|play <bag>                         like `ros2 bag info|play`; repair
   rig config --write|--check                              config/*.yaml from the tables
+  rig benchmark [--sections 12345] [--only chapter2]      timing figures (real time, lockstep,
+                                                           headless, cores, recorder)
+  rig sweep <experiment> --grid NAME=[...] | --random N   headless gain sweep on all cores
 
 Its name is not `ros2`, so it never shadows a real ROS 2 install.
 """
@@ -19,6 +22,7 @@ Its name is not `ros2`, so it never shadows a real ROS 2 install.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from datetime import datetime
@@ -430,6 +434,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("-d", "--delay", type=float, default=0.0, help="s to wait before playing")
     b.set_defaults(func=cmd_bag)
 
+    for name, (_module, text) in DELEGATED.items():
+        sub.add_parser(name, help=text + " (see rig " + name + " --help)")
+
     p = sub.add_parser("config", help="generate or check config/*.yaml")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--write", action="store_true")
@@ -438,7 +445,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Commands with their own argument parsers: rig <name> ... runs <module>.main(...).
+DELEGATED = {
+    "benchmark": ("rig_common.benchmark", "timing figures of the rig (prints, no pass/fail)"),
+    "sweep": ("rig_common.sweep", "headless gain sweep: grid or random points, all cores"),
+}
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED:
+        return int(importlib.import_module(DELEGATED[argv[0]][0]).main(argv[1:]) or 0)
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
 
