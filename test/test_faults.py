@@ -177,7 +177,7 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
         cmd_ns = np.array(
             [pub for _, _, _, pub, _ in read_messages(out / "recording", ["/effort_commands"])]
         )
-        assert t[-1] - t[0] > 7.0, bridge_log[-1000:]
+        assert t[-1] - t[0] > 4.0, bridge_log[-1000:]  # the recorder joins after start-up
         assert np.sum(cmd_ns * 1e-9 > t[-1] - 2.0) > 100, bridge_log[-1000:]
         # Recovering writes a new file: copy the bag off the full disk first (as a user would).
         import shutil

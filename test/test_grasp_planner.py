@@ -246,7 +246,8 @@ def test_link_gaps_are_segment_distances_and_their_gradient_matches(rng) -> None
             dq[j] = h
             Xp, Jp = gp.points_and_jacobians(q + dq)
             Xm, Jm = gp.points_and_jacobians(q - dq)
-            fd = (gp.link_gaps(Xp, Jp, CENTER, R0)[0] - gp.link_gaps(Xm, Jm, CENTER, R0)[0]) / (2 * h)
+            up, down = gp.link_gaps(Xp, Jp, CENTER, R0)[0], gp.link_gaps(Xm, Jm, CENTER, R0)[0]
+            fd = (up - down) / (2 * h)
             np.testing.assert_allclose(grads[:, j], fd, atol=1e-6)
 
 

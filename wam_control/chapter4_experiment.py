@@ -22,20 +22,45 @@ parameter tables; the dissertation's gains everywhere it gives them):
   the actual joints are not shown to follow it. "measured" (kinematics at the measured q) is a
   parameter; with K_e = 800 it closes a loop through the arm that runs away as soon as a link
   is blocked (by the object or a joint limit).
-- Velocity field radius 0.16 m (the augmented r_0: the end-effector point's axis touches the
-  cylinder there; 0.12 m would drive it 4 cm into the object).
+- Velocity field radius 0.29 m (r_0 of (4.36); the text gives the object's 0.12 m and the
+  repulsion's 0.16 m only). The links are straight: with links 2 and 3 on the augmented circle
+  (axis 0.16 m from the centre) the end effector is at least 0.278 m from the centre (checked
+  over all poses), so a field that draws it onto a circle of 0.16 m (or 0.12 m) can never end
+  with links 2 and 3 on the object; it draws link 3's tip onto the cylinder and the arm curls
+  past it. 0.29 m is where the end effector is in the full wrap, all three links tangent to
+  r_0 (grasp_planner.wrap_contour_radius: 0.2897 m, at J = (35.3, 130.9, 18.5) deg): circling
+  there, the end effector pulls the arm around the object.
+- Contact (contact.stop, grasp_planner.planner_rates): the planner knows the geometry (the
+  chain, X_c, r_0), so it knows when a link's axis has reached r_0 in its own plan. Such a link
+  is not driven further in: the saturated rate is projected onto an opening gap (link 1: J2 is
+  held; link 3: J6 rolls it along the surface while J4 still curls). This is what Remark 4 says
+  the self-motion guarantees (beta_i > 0 for all t) and, with the printed gains, does not: the
+  repulsion h = k_h exp(-alpha beta^2) has zero slope at the surface, reverses inside, and its
+  printed weights on link 1 (0.001, 0.01) are negligible against link 3's (8.5, 8), so link 1
+  was swept 30-160 mm into the object in the plan and the blocked J2 ran 3-75 deg behind q_d.
+  contact.squeeze = 1 mm: a link counts as on the object 1 mm inside r_0, so that the plan
+  presses it on (the grip; the RISE integral then builds up the normal force).
 - Saturation (4.27): xi_min = xi_max = (0.1, 0.1, 0.05) rad/s (not given). With the printed gains
   the self-motion term U_m of (4.17) is 10^3-10^4 rad/s, so (4.27) is always active.
-- Stop rule: eta0 = 0.085 m^2. The printed 0.01 cannot be reached by this arm: the elbow X2 is
-  at least 0.5518 - 0.3285 m from the centre (0.3285 m = |X_c|), so beta_2 >= 0.0244 m^2 in
-  every pose. stop.mode = "freeze": once it fires, the generation of the desired trajectory
-  stops (Remark 7): the filter's input is zero and its leaky integrator holds its state (the
-  leak epsilon = 0.01 1/s is switched off), so q_d settles on the last plan and stays there.
+- Stop rule: the grasp is complete when all three links are on the object (contact.stop:
+  "when all possible slack is removed, the manipulator's body makes contact with the object,
+  hence completing the whole arm grasp"); then X_d_dot := 0 and the trajectory generation
+  stops (Remark 7). ||beta|| <= eta0 is kept with eta0 = 0 (off): the printed 0.01 cannot be
+  reached by this arm (the elbow X2 is at least 0.5518 - 0.3285 m from the centre, 0.3285 m =
+  |X_c|, so beta_2 >= 0.0244 m^2 in every pose), and ||beta|| is not smallest at the wrap (0.093
+  there, 0.078 on the way), so no threshold fires at the wrap and only there; Remark 7 says it
+  is specific to the grasp configuration. stop.mode = "freeze": once it fires, the generation
+  of the desired trajectory stops (Remark 7): the filter's input is zero and its leaky
+  integrator holds its state (the leak epsilon = 0.01 1/s is switched off), so q_d settles on
+  the last plan and stays there.
   With the leak left on, q_d drifted back towards q(0) (14 % of the travel in 15 s) and pulled
   the arm off the object: only link 1 stayed in contact. As printed
   ("task": only X_d_dot := 0) the saturated self-motion of (4.17) goes on and swings the arm
   out of the wrap (link 1 into the object); "task" and "hold" (X_d := X_6 as well) are kept as
   choices of the parameter.
+- Circulation: as printed, counter-clockwise in D's (x_D, y_D) axes. The end effector starts at
+  -85 deg about the centre and ends the wrap at +62 deg: the other way round it would have to
+  pass between the shoulder and the object.
 - Network (Remark 5): rise_joint_controller network.enabled; input [1, q_d, q_d_dot, q_d_ddot].
 """
 

@@ -12,6 +12,16 @@ straight segments shoulder -> J4 axis (0.5518 m), J4 axis -> J6 axis (0.3034 m),
 point (0.28 m). The six points of (4.34): X1 = mid-point of link 1, X2 = end of link 1 (elbow),
 X3 = mid link 2, X4 = wrist, X5 = mid link 3, X6 = end effector, so that the gains k_h, alpha
 come in pairs per link (the last two are the third link's, as the text says).
+
+Deviations from the printed planner (reasons in wam_control/chapter4_experiment.py):
+- the velocity field circulates on the circle the end effector occupies in the full wrap
+  (`wrap_contour_radius`, 0.29 m), not on the object: with straight links the end effector
+  cannot be on the object while links 2 and 3 are;
+- `contact_stop`: a link whose axis has reached the augmented circle r_0 in the plan
+  (`link_gaps` <= -squeeze) is not driven further in (the saturated rate (4.27) is projected
+  onto an opening gap), which is what Remark 4 says the self-motion (4.17) guarantees and,
+  with the printed gains, does not; all three links on it complete the grasp (stop rule);
+- after the stop rule the trajectory generation ends and q_d holds (`TrajectoryFilter.hold`).
 """
 
 from __future__ import annotations
@@ -210,7 +220,9 @@ class PlannerGains:
     rule does, "task": X_d_dot := 0 (as printed); "hold": also X_d := X_6 when it fires;
     "freeze": the generation of the desired trajectory stops (Remark 7): the filter's input is
     zero and its integrator holds (TrajectoryFilter.hold), so q_d settles on the last plan and
-    stays there instead of leaking back towards q(0), see GraspPlanner.update."""
+    stays there instead of leaking back towards q(0), see GraspPlanner.update. contact_stop:
+    links on the augmented circle (gap <= -squeeze, m) are not planned further in, and all
+    three on it fire the stop rule (see planner_rates); False: as printed."""
 
     K_e: tuple[float, float] = (800.0, 800.0)
     k_n: float = 1.0

@@ -1,0 +1,234 @@
+"""What every simulator bridge shares: timing modes, the command watchdog, diagnostics.
+
+A bridge simulates; it never controls. A subclass builds its simulator, its CommandHold and its
+topics, then calls `start_timing()`; it provides `_step_sim(command)`, `_publish_measurements(
+stamp_ns)` and `_controller_connected()`.
+
+Timing      realtime: a loop thread at physics_rate against absolute deadlines (not an executor
+            timer) applies the newest command (zero-order hold), steps, publishes; stamps are
+            sim time anchored to the node's clock. lockstep: publish step k, wait (bounded by
+            lockstep.step_timeout) for the command computed from it, apply, step; /clock
+            carries the sim time, and the run starts once the graph is connected.
+Watchdog    with no valid command for command_timeout, the safe command (and before the first).
+Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
+            published -> first command after it), late commands, refusals, watchdog, overruns.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+
+from rig_common.diagnostics import NodeDiagnostics
+from rig_common.inputs import InvalidMessage
+from rig_common.loop_timing import StepTiming
+from rig_common.parameters import ParamTable
+from rig_common.ros_node import ns_to_stamp
+from rig_common.ros_parameters import NodeParameters
+from rig_common.rt_loop import PeriodicThread
+from sim_bridge.command_hold import CommandHold
+
+# Real time: if the simulation falls behind the clock by more than this, re-anchor its stamps.
+REANCHOR_S = 0.02
+
+
+class SimBridgeNode(Node):
+    SAFE_COMMAND = "the safe command"  # how the log names what the watchdog applies
+
+    def __init__(self, node_name: str, table: ParamTable, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.params = NodeParameters(self, table, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.dt = 1.0 / snap["physics_rate"]
+        self.dt_ns = int(round(1e9 * self.dt))
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        self.max_steps = int(round(snap["duration"] / self.dt)) if snap["duration"] > 0 else None
+        self.done = Future()
+        self.stats = dict(steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, overruns=0)
+        self.timing = StepTiming(self.dt, periodic=not self.lockstep)
+        self.qos = QoSProfile(
+            depth=100 if self.lockstep else 1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+        )
+        self.hold: CommandHold
+        self.sim: Any
+        self.loop: PeriodicThread | None = None
+        self._watchdog_active = True
+        self._anchor_ns: int | None = None
+
+    def start_timing(self) -> None:
+        """Call at the end of the subclass's __init__ (simulator, hold and topics exist)."""
+        if self.lockstep:
+            self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+            self._clock_msg = Clock()
+            self._awaiting_since: float | None = None
+            self._started = False
+            self._start_wall = time.monotonic()
+            self._ready_since: float | None = None
+            self.create_timer(0.01, self._lockstep_supervise)
+        self.diagnostics = NodeDiagnostics(self, self.timing, self._fault_counts)
+        if not self.lockstep:
+            self.loop = PeriodicThread(self.dt, self._realtime_step, name="physics")
+            self.loop.start()
+
+    # --- subclass hooks ------------------------------------------------------------------
+    def _step_sim(self, command: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _publish_measurements(self, stamp_ns: int) -> None:
+        raise NotImplementedError
+
+    def _controller_connected(self) -> bool:
+        raise NotImplementedError
+
+    def _on_params(self, changes: Mapping[str, Any], snap: Mapping[str, Any]) -> None:
+        self.hold.timeout = snap["command_timeout"]
+
+    # --- time ----------------------------------------------------------------------------
+    def sim_ns(self) -> int:
+        return self.sim.step_count * self.dt_ns
+
+    def _stamp_ns(self) -> int:
+        """Sim time in lockstep (it is the clock); in real time, sim time anchored to the
+        node's clock, so that stamp differences are the simulated time between states (a late
+        tick must not look like a fast motion), re-anchored when the simulation falls behind
+        by more than REANCHOR_S (counted as an overrun)."""
+        if self.lockstep:
+            return self.sim_ns()
+        now = self.get_clock().now().nanoseconds
+        if self._anchor_ns is None or now - (self._anchor_ns + self.sim_ns()) > REANCHOR_S * 1e9:
+            if self._anchor_ns is not None:
+                self.stats["overruns"] += 1
+            self._anchor_ns = now - self.sim_ns()
+        return self._anchor_ns + self.sim_ns()
+
+    # --- commands ------------------------------------------------------------------------
+    def _fault_counts(self) -> dict[str, int]:
+        counts = {k: v for k, v in self.stats.items() if k not in ("steps", "commands")}
+        counts["late_commands"] = self.timing.late_commands
+        return counts
+
+    def _on_command(self, msg: Any) -> None:
+        now = time.monotonic()
+        self.timing.command(time.monotonic_ns())
+        try:
+            self.hold.accept(msg.data, now)
+            self.stats["commands"] += 1
+        except InvalidMessage as exc:
+            self.stats["refused"] += 1
+            self.get_logger().warn(
+                f"refused command ({exc}); keeping the last good one", throttle_duration_sec=1.0
+            )
+            if not self.lockstep:
+                return
+        if self.lockstep and self._awaiting_since is not None:
+            self._awaiting_since = None
+            self._advance(self.hold.command)
+
+    def _applied_command(self) -> np.ndarray:
+        now = time.monotonic()
+        stale = self.hold.stale(now)
+        if stale and not self._watchdog_active and self.hold.received_at is not None:
+            self.stats["watchdog"] += 1
+            self.get_logger().warn(
+                f"no valid command for {self.hold.timeout:.3f} s: applying {self.SAFE_COMMAND}"
+            )
+        self._watchdog_active = stale
+        return self.hold.current(now)
+
+    # --- stepping ------------------------------------------------------------------------
+    def _publish_state(self) -> None:
+        stamp_ns = self._stamp_ns()
+        if self.lockstep:
+            self._clock_msg.clock = ns_to_stamp(stamp_ns)
+            self.pub_clock.publish(self._clock_msg)
+        self._publish_measurements(stamp_ns)
+        self.timing.published(time.monotonic_ns())
+
+    def _advance(self, command: np.ndarray) -> None:
+        """Apply `command` for one physics step, then publish the new state (or finish)."""
+        self.timing.step(time.monotonic_ns())
+        self._step_sim(command)
+        self.stats["steps"] += 1
+        if self.max_steps is not None and self.sim.step_count >= self.max_steps:
+            self._finish()
+            return
+        self._publish_state()
+        self.timing.end(time.monotonic_ns())
+        if self.lockstep:
+            self._awaiting_since = time.monotonic()
+
+    def _realtime_step(self) -> None:
+        """One tick of the physics thread: apply the held command, step, publish."""
+        if self.done.done():
+            self.loop.stop()
+            return
+        try:
+            if self.stats["steps"] == 0:
+                self._publish_state()
+            self._advance(self._applied_command())
+        except Exception as exc:  # the loop thread must not die silently
+            print(f"[{self.get_name()}] physics loop failed: {exc!r}", file=sys.stderr)
+            self._finish(code=1)
+
+    def _lockstep_supervise(self) -> None:
+        """Wall-clock supervisor: start when subscribed, and bound each step's wait."""
+        if self.done.done():
+            return
+        snap = self.params.snapshot
+        now = time.monotonic()
+        if not self._started:
+            if self._graph_ready(snap["lockstep.wait_for_subscribers"]):
+                self._started = True
+                self.get_logger().info("subscribers present: lockstep starts")
+                self._publish_state()
+                self._awaiting_since = time.monotonic()
+            elif now - self._start_wall > snap["lockstep.start_timeout"]:
+                self.get_logger().error("no subscribers on joint_states: giving up")
+                self._finish(code=1)
+            return
+        waited = None if self._awaiting_since is None else now - self._awaiting_since
+        if waited is not None and waited > snap["lockstep.step_timeout"]:
+            self.stats["step_timeouts"] += 1
+            self.get_logger().warn(
+                f"no command {waited:.2f} s after step {self.sim.step_count}: stepping with "
+                f"the held command (or {self.SAFE_COMMAND} once stale)",
+                throttle_duration_sec=1.0,
+            )
+            self._awaiting_since = None
+            self._advance(self._applied_command())
+
+    def _graph_ready(self, subscribers: int) -> bool:
+        """Enough joint_states subscribers, and (if any) a controller fully connected, for
+        0.3 s: a message sent before discovery settles could be lost, and with it the step."""
+        ready = self.pub_joints.get_subscription_count() >= subscribers and (
+            subscribers == 0 or self._controller_connected()
+        )
+        now = time.monotonic()
+        if not ready:
+            self._ready_since = None
+            return False
+        if self._ready_since is None:
+            self._ready_since = now
+        return now - self._ready_since >= 0.3
+
+    def _finish(self, code: int = 0) -> None:
+        if not self.done.done():
+            self.get_logger().info(f"finished at sim time {self.sim.time:.3f} s: {self.stats}")
+            self.done.set_result(code)
+
+    def close(self) -> None:
+        if self.loop is not None:
+            self.loop.stop()
+        self.sim.close()
+        totals = self.timing.totals()
+        print(f"[{self.get_name()}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
