@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rig_common.inputs import InvalidMessage, finite_array
+from rig_common.inputs import MAX_ABS, InvalidMessage, finite_array
 
 
 class CommandHold:
@@ -17,8 +17,19 @@ class CommandHold:
     command has arrived for `timeout` seconds (and before the first one).
     """
 
-    def __init__(self, n: int, safe: Sequence[float], timeout: float) -> None:
+    def __init__(
+        self,
+        n: int,
+        safe: Sequence[float],
+        timeout: float,
+        what: str = "effort_commands.data",
+        max_abs: float = MAX_ABS,
+    ) -> None:
+        """what: the field named in refusals; max_abs: beyond it a value is garbage (refused,
+        not clamped)."""
         self.n = n
+        self.what = what
+        self.max_abs = max_abs
         self.safe = np.array(safe, dtype=float)
         self.timeout = timeout
         self.command = self.safe.copy()
@@ -29,7 +40,7 @@ class CommandHold:
     def accept(self, values: Sequence[float], now: float) -> np.ndarray:
         """Validate and hold; raises InvalidMessage (and counts it) if the command is bad."""
         try:
-            cmd = finite_array(values, self.n, "effort_commands.data")
+            cmd = finite_array(values, self.n, self.what, max_abs=self.max_abs)
         except InvalidMessage:
             self.refused += 1
             raise
