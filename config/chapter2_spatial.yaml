@@ -4,7 +4,7 @@
 bag_recorder:
   ros__parameters:
     topics: [/joint_states, /end_effector_pose, /effort_commands, /spatial_task_space_controller/state,
-      /parameter_events]
+      /parameter_events, /diagnostics]
     output: bag
     depth: 1000
     flush_period: 0.5

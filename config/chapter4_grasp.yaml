@@ -4,7 +4,7 @@
 bag_recorder:
   ros__parameters:
     topics: [/joint_states, /end_effector_pose, /effort_commands, /desired_joint_trajectory, /contact_truth,
-      /grasp_planner/state, /rise_joint_controller/state, /parameter_events]
+      /grasp_planner/state, /rise_joint_controller/state, /parameter_events, /diagnostics]
     output: bag
     depth: 1000
     flush_period: 0.5

@@ -171,8 +171,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         points = random_points(ranges, args.random, args.seed, like)
     else:
         raise SystemExit("give --grid NAME=[...] or --random N --uniform NAME=LOW:HIGH")
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        rows = sweep(exp, points, args.duration, pool)
+    from rig_common.parameters import ParameterError
+
+    try:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            rows = sweep(exp, points, args.duration, pool)
+    except ParameterError as exc:
+        raise SystemExit(f"error: {exc}") from None
     metric = exp.sweep_metric
     print(format_table(rows, metric))
     png = write_results(rows, Path(args.output), metric)

@@ -90,6 +90,9 @@ class SimBridgeNode(Node):
     def _controller_connected(self) -> bool:
         raise NotImplementedError
 
+    def _before_realtime_step(self) -> None:
+        """Real time only, before each step (e.g. hold the arm until a controller is up)."""
+
     def _on_params(self, changes: Mapping[str, Any], snap: Mapping[str, Any]) -> None:
         self.hold.timeout = snap["command_timeout"]
 
@@ -175,6 +178,7 @@ class SimBridgeNode(Node):
         try:
             if self.stats["steps"] == 0:
                 self._publish_state()
+            self._before_realtime_step()
             self._advance(self._applied_command())
         except Exception as exc:  # the loop thread must not die silently
             print(f"[{self.get_name()}] physics loop failed: {exc!r}", file=sys.stderr)

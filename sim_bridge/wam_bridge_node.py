@@ -87,6 +87,11 @@ class WamBridgeNode(SimBridgeNode):
     def _step_sim(self, command: np.ndarray) -> None:
         self.sim.step(command)
 
+    def _before_realtime_step(self) -> None:
+        snap = self.params.snapshot
+        if snap["realtime.hold_until_command"] and self.hold.received_at is None:
+            self.sim.reset(snap["initial_positions"])  # at rest until the controller is up
+
     def _controller_connected(self) -> bool:
         return (
             self.pub_pose.get_subscription_count() >= 1 and self.sub_cmd.get_publisher_count() >= 1

@@ -38,6 +38,7 @@ CHAPTER2_SPATIAL = Experiment(
                     "/effort_commands",
                     "/spatial_task_space_controller/state",
                     "/parameter_events",
+                    "/diagnostics",
                 ),
                 "experiment": "chapter2_spatial",
             },
@@ -65,4 +66,9 @@ CHAPTER2_SPATIAL = Experiment(
     duration=DURATION_S,
     report="wam_control.chapter2_spatial_report:report",
     aliases=("chapter2_6dof",),
+    headless="rig_common.headless_hooks:spatial_run",
+    core_benchmark="rig_common.headless_hooks:spatial_core_cycle_times",
+    sweep_point="rig_common.headless_hooks:spatial_sweep_point",
+    sweep_node="spatial_task_space_controller",
+    sweep_metric="rms_position_error_after_10s_mm",
 )

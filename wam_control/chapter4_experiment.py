@@ -87,6 +87,7 @@ CHAPTER4 = Experiment(
                     "/grasp_planner/state",
                     "/rise_joint_controller/state",
                     "/parameter_events",
+                    "/diagnostics",
                 ),
                 "experiment": "chapter4_grasp",
             },
@@ -115,4 +116,9 @@ CHAPTER4 = Experiment(
     duration=DURATION_S,
     report="wam_control.chapter4_report:report",
     aliases=("chapter4",),
+    headless="rig_common.headless_hooks:chapter4_run",
+    core_benchmark="rig_common.headless_hooks:chapter4_core_cycle_times",
+    sweep_point="rig_common.headless_hooks:chapter4_sweep_point",
+    sweep_node="rise_joint_controller",
+    sweep_metric="max_joint_error_deg",
 )

@@ -13,6 +13,7 @@ Timing      realtime: a timer at control_rate computes from the newest joint sta
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,7 +23,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, JointStateReader
+from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
@@ -87,6 +90,10 @@ class GraspPlannerNode(Node):
                 flush_period_s=snap["log.flush_period"],
             )
             self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
+        self.diagnostics = NodeDiagnostics(
+            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
+        )
         if not self.lockstep:
             self.create_timer(1.0 / snap["control_rate"], self._on_timer)
         self.get_logger().info(
@@ -122,6 +129,13 @@ class GraspPlannerNode(Node):
         self._compute()
 
     def _compute(self) -> None:
+        self.timing.start(time.monotonic_ns())
+        try:
+            self._compute_cycle()
+        finally:
+            self.timing.end(time.monotonic_ns())
+
+    def _compute_cycle(self) -> None:
         stamp_ns, q = self._joint
         if self._last_computed_ns is not None and stamp_ns <= self._last_computed_ns:
             return
@@ -154,7 +168,8 @@ class GraspPlannerNode(Node):
         if self.log_ is not None:
             self.log_.close()
             self.log_ = None
-        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+        totals = self.timing.totals()
+        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -14,6 +14,7 @@ Timing      realtime: a timer at control_rate computes from the newest joint sta
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -24,7 +25,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
@@ -90,6 +93,10 @@ class RiseJointNode(Node):
                 flush_period_s=snap["log.flush_period"],
             )
             self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
+        self.diagnostics = NodeDiagnostics(
+            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
+        )
         if not self.lockstep:
             self.create_timer(1.0 / snap["control_rate"], self._on_timer)
         self.get_logger().info(
@@ -158,6 +165,13 @@ class RiseJointNode(Node):
         self._compute(self._joint[0], self._joint[1], self._last_desired[1])
 
     def _compute(self, stamp_ns: int, q: np.ndarray, desired: np.ndarray) -> None:
+        self.timing.start(time.monotonic_ns())
+        try:
+            self._compute_cycle(stamp_ns, q, desired)
+        finally:
+            self.timing.end(time.monotonic_ns())
+
+    def _compute_cycle(self, stamp_ns: int, q: np.ndarray, desired: np.ndarray) -> None:
         out = self.cycle.update(stamp_ns, q, desired)
         if out is None:
             return
@@ -182,7 +196,8 @@ class RiseJointNode(Node):
         if self.log_ is not None:
             self.log_.close()
             self.log_ = None
-        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+        totals = self.timing.totals()
+        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:
