@@ -8,6 +8,7 @@ at start and every accepted change go in as rcl_interfaces/msg/ParameterEvent on
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,54 @@ def fresh_directory(directory: Path) -> Path:
     return candidate
 
 
+class NamedSignalEncoder:
+    """CDR bytes of a named-signal sensor_msgs/JointState (empty frame_id, fixed names, the
+    values as `position`, empty velocity and effort), byte for byte what rosbags' serializer
+    writes, at a fraction of its cost: everything but the stamp and the values is encoded once.
+    """
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.n = len(names)
+        # After the 4-byte encapsulation header; CDR aligns relative to the byte after it.
+        body = bytearray(b"\x00" * 8)  # header.stamp, filled per message
+        body += struct.pack("<I", 1) + b"\x00"  # header.frame_id = ""
+        _align(body, 4)
+        body += struct.pack("<I", self.n)
+        for name in names:
+            _align(body, 4)
+            raw = name.encode()
+            body += struct.pack("<I", len(raw) + 1) + raw + b"\x00"
+        _align(body, 4)
+        body += struct.pack("<I", self.n)
+        _align(body, 8)
+        self._fixed = bytes(body[8:])
+        tail = bytearray(b"\x00" * (len(body) + 8 * self.n))
+        _align(tail, 4)
+        tail_pad = len(tail) - (len(body) + 8 * self.n)
+        self._tail = b"\x00" * tail_pad + struct.pack("<I", 0) + struct.pack("<I", 0)
+
+    def encode(self, stamp_ns: int, values: np.ndarray) -> bytes:
+        if len(values) != self.n:
+            raise ValueError(f"expected {self.n} values, got {len(values)}")
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        return b"".join(
+            (
+                _ENCAPSULATION,
+                struct.pack("<iI", sec, nsec),
+                self._fixed,
+                np.asarray(values, dtype="<f8").tobytes(),
+                self._tail,
+            )
+        )
+
+
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
+
+
+def _align(buf: bytearray, n: int) -> None:
+    buf += b"\x00" * (-len(buf) % n)
+
+
 class CycleLog:
     """One node's in-process bag: named-signal topics plus its parameter events."""
 
@@ -59,25 +108,21 @@ class CycleLog:
         self.writer.add_topic(PARAM_EVENTS_TOPIC, PARAM_EVENT_TYPE)
         t = self.ts.types
         self._Time, self._Header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
-        self._JointState = t[SIGNALS_TYPE]
         self._Event = t[PARAM_EVENT_TYPE]
         self._Param = t["rcl_interfaces/msg/Parameter"]
         self._Value = t["rcl_interfaces/msg/ParameterValue"]
-        self._empty = np.zeros(0)
+        self._encoders: dict[tuple[str, tuple[str, ...]], NamedSignalEncoder] = {}
 
     def _stamp(self, ns: int):
         return self._Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def signals(self, topic: str, stamp_ns: int, names: list[str], values: np.ndarray) -> None:
-        """Log one cycle's named signals (values are copied)."""
-        msg = self._JointState(
-            header=self._Header(stamp=self._stamp(stamp_ns), frame_id=""),
-            name=names,
-            position=np.array(values, dtype=np.float64),
-            velocity=self._empty,
-            effort=self._empty,
-        )
-        self.writer.write_msg(topic, msg, stamp_ns)
+        """Log one cycle's named signals (encoded at once: the values may be reused)."""
+        key = (topic, tuple(names))
+        encoder = self._encoders.get(key)
+        if encoder is None:
+            encoder = self._encoders[key] = NamedSignalEncoder(names)
+        self.writer.write(topic, encoder.encode(stamp_ns, values), stamp_ns)
 
     def parameters(self, stamp_ns: int, values: Mapping[str, Any], *, initial: bool) -> None:
         """Log parameters in force at start (initial=True: new_parameters) or a change."""

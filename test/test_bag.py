@@ -795,3 +795,33 @@ def test_writer_usage_errors(tmp_path: Path, multi_bag: dict[str, Any]) -> None:
             w.write("/a", serialize(_sample("/wrench_vector", 1, T0)), -1)
     with pytest.raises(BagWriteError, match="closed"):
         w.write("/a", b"", T0)
+
+
+def test_named_signal_encoder_writes_what_rosbags_writes():
+    """The controllers' fast per-cycle encoding is byte for byte rosbags' CDR."""
+    import numpy as np
+
+    from rig_common.bag.msgdefs import typestore
+    from rig_common.cycle_log import NamedSignalEncoder
+
+    ts = typestore()
+    t = ts.types
+    rng = np.random.default_rng(1)
+    long_names = [f"s{i}" * (i % 4 + 1) for i in range(31)]
+    for names in (["a"], ["theta.1", "theta.2", "e_p.x"], long_names):
+        values = rng.normal(size=len(names))
+        stamp = int(rng.integers(0, 2**40))
+        msg = t["sensor_msgs/msg/JointState"](
+            header=t["std_msgs/msg/Header"](
+                stamp=t["builtin_interfaces/msg/Time"](
+                    sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000
+                ),
+                frame_id="",
+            ),
+            name=names,
+            position=values,
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        expected = bytes(ts.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+        assert NamedSignalEncoder(names).encode(stamp, values) == expected
