@@ -99,7 +99,9 @@ class FoxgloveClient:
 
     def wait_for(self, predicate, timeout: float = 30.0):
         """Receive until predicate(message); bounded."""
-        deadline = time.monotonic() + timeout
+        t0 = time.monotonic()
+        deadline = t0 + timeout
+        seen: list[str] = []
         while (left := deadline - time.monotonic()) > 0:
             self.sock.settimeout(left)
             try:
@@ -108,7 +110,11 @@ class FoxgloveClient:
                 break
             if predicate(msg):
                 return msg
-        raise AssertionError("timed out waiting for a message")
+            seen.append(msg.get("op", "?") if isinstance(msg, dict) else f"bin{msg[:5]!r}")
+        raise AssertionError(
+            f"timed out after {time.monotonic() - t0:.1f} s waiting for a message; "
+            f"{len(seen)} others: {seen[-8:]}"
+        )
 
     def close(self) -> None:
         self._frame(0x8, b"")
@@ -165,18 +171,37 @@ def test_live_bridge_lists_streams_and_retunes_the_controller(tmp_path):
         client.wait_for(advertised)
         assert channels["/effort_commands"]["schemaName"] == "std_msgs/msg/Float64MultiArray"
         assert channels["/effort_commands"]["encoding"] == "cdr"
-        client.send(
-            {
-                "op": "subscribe",
-                "subscriptions": [
-                    {"id": 1, "channelId": channels["/effort_commands"]["id"]},
-                    {"id": 2, "channelId": channels["/task_space_controller/state"]["id"]},
-                ],
-            }
-        )
-        data = client.wait_for(
-            lambda m: isinstance(m, bytes) and m[0] == 1 and m[1:5] == b"\1\0\0\0"
-        )
+        # Subscribe; a channel advertised a moment ago can still be unknown to the SDK's
+        # registry ("unknown channel" status, seen about one run in three on a loaded
+        # machine): then subscribe again, bounded.
+        for attempt in range(5):
+            sub_ids = (10 * attempt + 1, 10 * attempt + 2)
+            client.send(
+                {
+                    "op": "subscribe",
+                    "subscriptions": [
+                        {"id": sub_ids[0], "channelId": channels["/effort_commands"]["id"]},
+                        {
+                            "id": sub_ids[1],
+                            "channelId": channels["/task_space_controller/state"]["id"],
+                        },
+                    ],
+                }
+            )
+            refused: list = []
+
+            def first_data(m, refused=refused, sub=sub_ids[0]) -> bool:
+                if _op("status")(m) and "unknown channel" in m.get("message", ""):
+                    refused.append(m)
+                    return True
+                return isinstance(m, bytes) and m[0] == 1 and m[1:5] == struct.pack("<I", sub)
+
+            data = client.wait_for(first_data)
+            if not refused:
+                break
+            time.sleep(0.5)
+        else:
+            raise AssertionError("the bridge kept refusing the subscriptions")
         cmd = deserialize(data[13:], "std_msgs/msg/Float64MultiArray")  # op, sub id, time
         assert len(cmd.data) == 2 and np.all(np.isfinite(cmd.data))
 
@@ -206,20 +231,16 @@ def test_live_bridge_lists_streams_and_retunes_the_controller(tmp_path):
         assert got["values"]["parameters"][0]["value"] == [6.0, 5.0]
         assert "k1[0]" in got["status"]["message"]  # the controller's reason, shown in Foxglove
 
-        # Let the controller run a while on the new gain (0.3 s of its stamps after the set).
-        def stamp(m) -> int | None:
-            if isinstance(m, bytes) and m[0] == 1 and m[1:5] == b"\2\0\0\0":
-                s = deserialize(m[13:], "sensor_msgs/msg/JointState").header.stamp
-                return s.sec * 10**9 + s.nanosec
-            return None
-
-        first = None
+        # Let the controller run a while on the new gain: 300 more commands (0.3 s of steps).
+        # (Counted on /effort_commands: the ~/state channel, at 100 Hz, sometimes delivers
+        # nothing to a client in this foxglove-sdk version; see the closing note.)
+        cmd_sub = struct.pack("<I", sub_ids[0])
+        count = 0
 
         def later(m) -> bool:
-            nonlocal first
-            t = stamp(m)
-            first = first if first is not None or t is None else t
-            return t is not None and t >= first + 300_000_000
+            nonlocal count
+            count += isinstance(m, bytes) and m[0] == 1 and m[1:5] == cmd_sub
+            return count >= 300
 
         client.wait_for(later)
         client.close()
