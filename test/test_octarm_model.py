@@ -127,6 +127,7 @@ def test_the_controller_imports_nothing_of_the_model():
                     pytest.fail(f"{path.name} imports {name}")
 
 
-# The headless runner, the tuning and timing scripts build the simulator; the core, cycle,
-# node, parameters and trajectory never do.
-_RUNNERS = {"chapter3_headless.py", "tuning.py", "bench.py"}
+# The headless runner, the tuning, timing and diagnosis scripts build the simulator (the last
+# reads its exact lengths, for diagnosis only); the core, cycle, node, parameters and
+# trajectory never do.
+_RUNNERS = {"chapter3_headless.py", "tuning.py", "bench.py", "chapter3_diagnose.py"}

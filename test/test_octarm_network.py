@@ -125,3 +125,19 @@ def test_weights_stay_bounded_with_leakage_and_bounded_error():
     assert n[-5:, 0].max() < 1.5 * n[5:15, 0].max() + 1.0
     net.reset()
     assert not net.W.any() and not net.V.any()
+
+
+def test_from_zero_weights_the_output_rate_is_gamma_1_n_hidden_over_4_times_the_error():
+    """(3.15) with V_hat = 0: sigma = 1/2, so d/dt f_hat = gamma_1 (sigma . sigma) s = gamma_1
+    n_hidden / 4 s and V_hat stays 0 while W_hat was 0 (3.16). With f_hat integrated in u (3.9),
+    the network starts as a double integral of sat(e_2 + zeta) of gain gamma_1 n_hidden / 4
+    (37.5 psi/s^2 per cm/s for chapter 3's 15 neurons, gamma_1 = 10): see octarm_control/README."""
+    net = TwoLayerNetwork(37, 15, 9, NetworkGains(alpha_w=0.0, alpha_v=0.0))
+    x = np.r_[1.0, np.linspace(-1.0, 1.0, 36)]
+    s = np.linspace(-0.05, 0.05, 9)
+    dt = 1e-3
+    f0 = net.output(x).copy()
+    net.integrate(s, dt)
+    assert not net.V.any()
+    rate = (net.output(x) - f0) / dt
+    np.testing.assert_allclose(rate, 10.0 * 15 / 4.0 * s, rtol=1e-12, atol=1e-15)
