@@ -3,7 +3,7 @@
 # tables or the experiment definition (rig_common/experiments.py), not this file.
 bag_recorder:
   ros__parameters:
-    topics: [/joint_states, /pressure_commands, /nn_rise_controller/state, /parameter_events]
+    topics: [/joint_states, /pressure_commands, /nn_rise_controller/state, /parameter_events, /diagnostics]
     output: bag
     depth: 1000
     flush_period: 0.5

@@ -22,6 +22,7 @@ CHAPTER3 = Experiment(
                     "/pressure_commands",
                     "/nn_rise_controller/state",
                     "/parameter_events",
+                    "/diagnostics",
                 ),
                 "experiment": "chapter3_octarm",
             },
@@ -44,4 +45,10 @@ CHAPTER3 = Experiment(
     duration=60.0,
     report="octarm_control.chapter3_report:report",
     aliases=("chapter3",),
+    control_rate=500.0,
+    headless="rig_common.headless_hooks:chapter3_run",
+    core_benchmark="rig_common.headless_hooks:chapter3_core_cycle_times",
+    sweep_point="rig_common.headless_hooks:chapter3_sweep_point",
+    sweep_node="nn_rise_controller",
+    sweep_metric="rms_error_after_5s_cm",
 )

@@ -14,6 +14,7 @@ Timing      realtime: a timer at control_rate computes from the newest measureme
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -24,7 +25,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
+from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, JointStateReader
+from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
@@ -74,6 +77,10 @@ class NnRiseControllerNode(Node):
                 flush_period_s=snap["log.flush_period"],
             )
             self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
+        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
+        self.diagnostics = NodeDiagnostics(
+            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
+        )
         if not self.lockstep:
             self.create_timer(1.0 / snap["control_rate"], self._on_timer)
         self.get_logger().info(
@@ -113,6 +120,13 @@ class NnRiseControllerNode(Node):
         self._compute()
 
     def _compute(self) -> None:
+        self.timing.start(time.monotonic_ns())
+        try:
+            self._compute_cycle()
+        finally:
+            self.timing.end(time.monotonic_ns())
+
+    def _compute_cycle(self) -> None:
         stamp_ns, q = self._meas
         if self.cycle.update(stamp_ns, q) is None:
             return
@@ -137,7 +151,8 @@ class NnRiseControllerNode(Node):
         if self.log_ is not None:
             self.log_.close()
             self.log_ = None
-        print(f"[{NODE_NAME}] stopped: {self.stats}", file=sys.stderr)
+        totals = self.timing.totals()
+        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:
