@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -65,7 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec_path = Path(argv[0])
     spec = yaml.safe_load(spec_path.read_text())
     experiment = get_experiment(spec["experiment"])
-    from rig_common.ros_node import apply_realtime_priority
+    from rig_common.launcher import RT_PRIORITY_ENV
+    from rig_common.ros_node import apply_realtime_priority, quiet_garbage_collector
 
     print(f"[composed] {apply_realtime_priority()}", file=sys.stderr)
     # The parameters file applies to every node by name, as with one process per node.
@@ -76,6 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for entry in experiment.nodes:
             overrides = [Parameter(k, value=v) for k, v in spec["nodes"][entry.name].items()]
             nodes[entry.name] = node_class(entry.module)(parameter_overrides=overrides)
+        if os.environ.get(RT_PRIORITY_ENV):
+            quiet_garbage_collector()
         executor = make_executor()
         for node in nodes.values():
             executor.add_node(node)

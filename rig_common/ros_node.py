@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -46,6 +47,16 @@ def apply_realtime_priority() -> str:
     return f"SCHED_FIFO priority {value}"
 
 
+def quiet_garbage_collector() -> None:
+    """For a real-time loop: move everything built so far out of the cyclic collector's way
+    (gc.freeze) and collect rarely; the loops allocate no reference cycles, so reference
+    counting frees their garbage, and a full collection can no longer stall a cycle for tens of
+    milliseconds."""
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(100_000, 50, 1000)
+
+
 def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -69,6 +80,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     code = 0
     try:
         node = factory()
+        if scheduling != "normal scheduling":
+            quiet_garbage_collector()
         executor = make_executor()
         executor.add_node(node)
         done = getattr(node, "done", None) or Future()
