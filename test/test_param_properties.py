@@ -150,9 +150,8 @@ def test_out_of_range_is_refused(item, data):
 @pytest.mark.parametrize("delta", [-1, 1])
 def test_wrong_array_length_is_refused(item, delta):
     node, p = item
-    value = list(p.check(p.default)) + [p.check(p.default)[0]] if delta > 0 else []
-    if delta < 0:
-        value = list(p.check(p.default))[:-1]
+    default = list(p.check(p.default))
+    value = [*default, default[0]] if delta > 0 else default[:-1]
     with pytest.raises(ParameterError, match="elements"):
         TABLES[node].apply(TABLES[node].defaults(), {p.name: value}, startup=True)
 
