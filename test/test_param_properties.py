@@ -28,9 +28,7 @@ def _tables() -> dict[str, ParamTable]:
 
 TABLES = _tables()
 PARAMS = [(node, p) for node, table in TABLES.items() for p in table]
-SETTINGS = settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
+SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def ids(item) -> str:
