@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rig_common.signals import columns
+from rig_common import signals
+from rig_common.signals import SignalLog, count_gaps
 
 STATE_TOPIC = "/nn_rise_controller/state"
 WINDOWS_S = (5.0, 10.0, 60.0)  # Tables 3.1-3.3
@@ -25,36 +26,8 @@ DISSERTATION = {
 }
 
 
-@dataclass(frozen=True)
-class SignalLog:
-    """A named-signal topic as arrays: t (s from the first record), values (t, n)."""
-
-    stamps_ns: np.ndarray
-    names: tuple[str, ...]
-    values: np.ndarray
-
-    @property
-    def t(self) -> np.ndarray:
-        return (self.stamps_ns - self.stamps_ns[0]) * 1e-9
-
-    def group(self, name: str) -> np.ndarray:
-        return self.values[:, columns(self.names, name)]
-
-
 def load_signals(bag_dir: Path, topic: str = STATE_TOPIC) -> SignalLog:
-    from rig_common.bag.msgdefs import deserialize
-    from rig_common.bag.reader import read_messages
-
-    stamps, rows, names = [], [], None
-    for _topic, msgtype, _log_ns, _pub_ns, data in read_messages(bag_dir, topics=[topic]):
-        msg = deserialize(data, msgtype)
-        if names is None:
-            names = tuple(msg.name)
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        rows.append(np.asarray(msg.position, dtype=float))
-    if names is None:
-        raise ValueError(f"{bag_dir}: no messages on {topic}")
-    return SignalLog(np.array(stamps, dtype=np.int64), names, np.vstack(rows))
+    return signals.load_signals(bag_dir, topic)
 
 
 def measures(log: SignalLog, windows=WINDOWS_S) -> dict[float, tuple[float, float]]:
@@ -130,13 +103,6 @@ class Chapter3Summary:
         d = asdict(self)
         d["measures"] = {f"{k:g}": list(v) for k, v in self.measures.items()}
         return d
-
-
-def count_gaps(stamps_ns: np.ndarray) -> int:
-    if len(stamps_ns) < 3:
-        return 0
-    d = np.diff(stamps_ns)
-    return int(np.sum(d > 1.5 * np.median(d)))
 
 
 def summarize(log: SignalLog) -> Chapter3Summary:

@@ -9,6 +9,8 @@ plot the series by name.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -38,3 +40,44 @@ class SignalLayout:
 def columns(names: Sequence[str], group: str) -> list[int]:
     """Indices of a group's signals in a recorded name list (for readers of old bags)."""
     return [i for i, n in enumerate(names) if n == group or n.startswith(group + ".")]
+
+
+@dataclass(frozen=True)
+class SignalLog:
+    """A named-signal topic as arrays: t (s from the first record), values (t, n)."""
+
+    stamps_ns: np.ndarray
+    names: tuple[str, ...]
+    values: np.ndarray
+
+    @property
+    def t(self) -> np.ndarray:
+        return (self.stamps_ns - self.stamps_ns[0]) * 1e-9
+
+    def group(self, name: str) -> np.ndarray:
+        return self.values[:, columns(self.names, name)]
+
+
+def load_signals(bag_dir: Path, topic: str) -> SignalLog:
+    """A named-signal topic of a bag (e.g. a controller's in-process log) as arrays."""
+    from rig_common.bag.msgdefs import deserialize
+    from rig_common.bag.reader import read_messages
+
+    stamps, rows, names = [], [], None
+    for _topic, msgtype, _log_ns, _pub_ns, data in read_messages(bag_dir, topics=[topic]):
+        msg = deserialize(data, msgtype)
+        if names is None:
+            names = tuple(msg.name)
+        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        rows.append(np.asarray(msg.position, dtype=float))
+    if names is None:
+        raise ValueError(f"{bag_dir}: no messages on {topic}")
+    return SignalLog(np.array(stamps, dtype=np.int64), names, np.vstack(rows))
+
+
+def count_gaps(stamps_ns: np.ndarray) -> int:
+    """Cycles missing from a log: steps longer than 1.5 nominal periods (the median step)."""
+    if len(stamps_ns) < 3:
+        return 0
+    d = np.diff(stamps_ns)
+    return int(np.sum(d > 1.5 * np.median(d)))

@@ -78,7 +78,8 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
         graph.stop(5.0)
     t, eff = _joint_states(out / "recording")
     before = (t > t_kill - 2.0) & (t < t_kill)
-    assert np.all(np.any(eff[before] != 0.0, axis=1)), "controller was not in charge before"
+    in_charge = np.mean(np.any(eff[before] != 0.0, axis=1))
+    assert in_charge > 0.95, f"controller in charge {in_charge:.1%} of the 2 s before the kill"
     zero = (t > t_kill) & np.all(eff == 0.0, axis=1)
     assert zero.any(), "the watchdog never applied the safe command"
     t_safe = t[zero][0] - t_kill

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rig_common.signals import columns
+from rig_common import signals
+from rig_common.signals import SignalLog, count_gaps
 from wam_control.planar2_structure import phi_y_names
 
 STATE_TOPIC = "/task_space_controller/state"
@@ -19,36 +20,8 @@ REVOLUTION_S = np.pi  # the circle's period at 2 rad/s
 CONVERGED_AFTER_S = 10.0
 
 
-@dataclass(frozen=True)
-class SignalLog:
-    """A named-signal topic as arrays: t (s from the first record), values (t, n)."""
-
-    stamps_ns: np.ndarray
-    names: tuple[str, ...]
-    values: np.ndarray
-
-    @property
-    def t(self) -> np.ndarray:
-        return (self.stamps_ns - self.stamps_ns[0]) * 1e-9
-
-    def group(self, name: str) -> np.ndarray:
-        return self.values[:, columns(self.names, name)]
-
-
 def load_signals(bag_dir: Path, topic: str = STATE_TOPIC) -> SignalLog:
-    from rig_common.bag.msgdefs import deserialize
-    from rig_common.bag.reader import read_messages
-
-    stamps, rows, names = [], [], None
-    for _topic, msgtype, _log_ns, _pub_ns, data in read_messages(bag_dir, topics=[topic]):
-        msg = deserialize(data, msgtype)
-        if names is None:
-            names = tuple(msg.name)
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        rows.append(np.asarray(msg.position, dtype=float))
-    if names is None:
-        raise ValueError(f"{bag_dir}: no messages on {topic}")
-    return SignalLog(np.array(stamps, dtype=np.int64), names, np.vstack(rows))
+    return signals.load_signals(bag_dir, topic)
 
 
 @dataclass(frozen=True)
@@ -88,14 +61,6 @@ class Chapter2Summary:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-
-def count_gaps(stamps_ns: np.ndarray) -> int:
-    """Cycles missing from a log: steps longer than 1.5 nominal periods (the median step)."""
-    if len(stamps_ns) < 3:
-        return 0
-    d = np.diff(stamps_ns)
-    return int(np.sum(d > 1.5 * np.median(d)))
 
 
 def summarize(log: SignalLog) -> Chapter2Summary:
