@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 
 TIMING_MODES = ("realtime", "lockstep")
 
@@ -152,22 +152,7 @@ NN_RISE_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
-        Param(
-            "log.directory",
-            str,
-            "",
-            "in-process log: bag directory to create ('' = no log)",
-            read_only=True,
-        ),
-        Param(
-            "log.flush_period",
-            float,
-            0.5,
-            "in-process log flush period",
-            (0.01, 10.0),
-            read_only=True,
-            unit="s",
-        ),
+        *log_params(),
     ],
     rules=[_sat_rule],
 )

@@ -198,6 +198,28 @@ class ParamTable:
         return "\n".join(rows)
 
 
+def log_params() -> list[Param]:
+    """The in-process log's parameters, the same for every controller (rig_common.cycle_log)."""
+    return [
+        Param(
+            "log.directory",
+            str,
+            "",
+            "in-process log: bag directory to create ('' = no log)",
+            read_only=True,
+        ),
+        Param(
+            "log.flush_period",
+            float,
+            0.5,
+            "in-process log flush period",
+            (0.01, 10.0),
+            read_only=True,
+            unit="s",
+        ),
+    ]
+
+
 def flatten_ros_parameters(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Nested `ros__parameters` mapping -> dotted names (as rclpy sees them)."""
     out: dict[str, Any] = {}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 
 TIMING_MODES = ("realtime", "lockstep")
 CENTER_D = (0.307, -0.117)  # m, object centre in the dissertation's plane D
@@ -167,21 +167,6 @@ GRASP_PLANNER_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
-        Param(
-            "log.directory",
-            str,
-            "",
-            "in-process log: bag directory to create ('' = no log)",
-            read_only=True,
-        ),
-        Param(
-            "log.flush_period",
-            float,
-            0.5,
-            "in-process log flush period",
-            (0.01, 10.0),
-            read_only=True,
-            unit="s",
-        ),
+        *log_params(),
     ]
 )

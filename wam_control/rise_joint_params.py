@@ -3,7 +3,7 @@ dissertation's gains)."""
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 
 TIMING_MODES = ("realtime", "lockstep")
 
@@ -110,21 +110,6 @@ RISE_JOINT_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
-        Param(
-            "log.directory",
-            str,
-            "",
-            "in-process log: bag directory to create ('' = no log)",
-            read_only=True,
-        ),
-        Param(
-            "log.flush_period",
-            float,
-            0.5,
-            "in-process log flush period",
-            (0.01, 10.0),
-            read_only=True,
-            unit="s",
-        ),
+        *log_params(),
     ]
 )

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 from wam_control.spatial_structure import KINEMATIC_NAMES, WAM6
 
 TIMING_MODES = ("realtime", "lockstep")
@@ -282,22 +282,7 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
             (0.0, 10000.0),
             unit="Hz",
         ),
-        Param(
-            "log.directory",
-            str,
-            "",
-            "in-process log: bag directory to create ('' = no log)",
-            read_only=True,
-        ),
-        Param(
-            "log.flush_period",
-            float,
-            0.5,
-            "in-process log flush period",
-            (0.01, 10.0),
-            read_only=True,
-            unit="s",
-        ),
+        *log_params(),
     ],
     rules=[_bounds_rule],
 )

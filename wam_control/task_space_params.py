@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 from wam_control.planar2_structure import phi_y_names
 
 # Gamma_2 of the experiment, in the order of phi_y (wam_control/task_space_adaptive.py).
@@ -196,22 +196,7 @@ TASK_SPACE_PARAMS = ParamTable(
             (0.0, 10000.0),
             unit="Hz",
         ),
-        Param(
-            "log.directory",
-            str,
-            "",
-            "in-process log: bag directory to create ('' = no log)",
-            read_only=True,
-        ),
-        Param(
-            "log.flush_period",
-            float,
-            0.5,
-            "in-process log flush period",
-            (0.01, 10.0),
-            read_only=True,
-            unit="s",
-        ),
+        *log_params(),
     ],
     rules=[_bounds_rule],
 )
