@@ -73,7 +73,7 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
         graph.procs["task_space_controller"].wait(10)
         time.sleep(2.0)
         _restart(graph, "task_space_controller")
-        time.sleep(4.0)
+        time.sleep(8.0)  # start-up and discovery of the new participant (see below)
     finally:
         graph.stop(5.0)
     t, eff = _joint_states(out / "recording")
@@ -102,7 +102,9 @@ def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
         _wait_for(ctrl_log, "old: not computing", timeout=10.0)
         _restart(graph, "wam_bridge")
         _wait_for(out / "logs" / "wam_bridge.restarted.log", "ready")
-        time.sleep(3.0)
+        # Discovery of the new participant can take a few seconds (Fast DDS announces a new
+        # participant a few times, then every 3 s): give it two announcement periods.
+        time.sleep(8.0)
     finally:
         graph.stop(5.0)
     from wam_control.chapter2_report import load_signals
