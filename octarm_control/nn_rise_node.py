@@ -13,9 +13,7 @@ Timing      realtime: a timer at control_rate computes from the newest measureme
 
 from __future__ import annotations
 
-import sys
 import time
-from collections.abc import Mapping
 from typing import Any
 
 from rclpy.node import Node
@@ -25,9 +23,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
-from rig_common.diagnostics import NodeDiagnostics
+from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import InvalidMessage, JointStateReader
-from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
@@ -41,10 +38,9 @@ def command_message(n: int) -> Float64MultiArray:
     return msg
 
 
-class NnRiseControllerNode(Node):
+class NnRiseControllerNode(ControllerShell, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.log_ = None
         self.params = NodeParameters(self, NN_RISE_PARAMS, on_change=self._on_params)
         snap = self.params.snapshot
         self.cycle = NnRiseCycle(snap)
@@ -66,21 +62,8 @@ class NnRiseControllerNode(Node):
         self.pub_state = self.create_publisher(JointState, "~/state", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
 
-        if snap["log.directory"]:
-            from rig_common.cycle_log import CycleLog
-
-            self.log_ = CycleLog(
-                snap["log.directory"],
-                self.get_fully_qualified_name(),
-                [self.state_topic],
-                metadata={"experiment": "chapter3_octarm", "node": NODE_NAME},
-                flush_period_s=snap["log.flush_period"],
-            )
-            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
-        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
-        self.diagnostics = NodeDiagnostics(
-            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
-        )
+        self.open_log(snap, "chapter3_octarm")
+        self.start_diagnostics(snap)
         if not self.lockstep:
             self.create_timer(1.0 / snap["control_rate"], self._on_timer)
         self.get_logger().info(
@@ -140,19 +123,6 @@ class NnRiseControllerNode(Node):
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
         self.stats["cycles"] += 1
-
-    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
-        self.cycle.set_params(snapshot)
-        if self.log_ is not None:
-            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
-        self.get_logger().info(f"parameters changed: {dict(changes)}")
-
-    def close(self) -> None:
-        if self.log_ is not None:
-            self.log_.close()
-            self.log_ = None
-        totals = self.timing.totals()
-        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -13,9 +13,7 @@ Timing      realtime: each new joint state starts a cycle with the newest pose
 
 from __future__ import annotations
 
-import sys
 import time
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -25,9 +23,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from rig_common.diagnostics import NodeDiagnostics
+from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import InvalidMessage, JointStateReader, check_stamp, finite_array
-from rig_common.loop_timing import LoopTiming
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
@@ -45,10 +42,9 @@ def command_message(n: int) -> Float64MultiArray:
     return msg
 
 
-class TaskSpaceControllerNode(Node):
+class TaskSpaceControllerNode(ControllerShell, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.log_ = None
         self.params = NodeParameters(self, TASK_SPACE_PARAMS, on_change=self._on_params)
         snap = self.params.snapshot
         self.cycle = TaskSpaceCycle(snap)
@@ -74,22 +70,8 @@ class TaskSpaceControllerNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.create_subscription(PoseStamped, "end_effector_pose", self._on_pose, qos)
 
-        if snap["log.directory"]:
-            from rig_common.cycle_log import CycleLog
-
-            self.log_ = CycleLog(
-                snap["log.directory"],
-                self.get_fully_qualified_name(),
-                [self.state_topic],
-                metadata={"experiment": "chapter2_planar", "node": NODE_NAME},
-                flush_period_s=snap["log.flush_period"],
-            )
-            self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
-            self.get_logger().info(f"logging every cycle to {self.log_.path}")
-        self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
-        self.diagnostics = NodeDiagnostics(
-            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
-        )
+        self.open_log(snap, "chapter2_planar")
+        self.start_diagnostics(snap)
         if not self.lockstep:
             self.create_timer(1.0 / snap["control_rate"], self._on_timer)
         self.get_logger().info(
@@ -221,19 +203,6 @@ class TaskSpaceControllerNode(Node):
                 f"measurements {dt * 1e3:.2f} ms apart, expected {nominal * 1e3:.2f} ms",
                 throttle_duration_sec=1.0,
             )
-
-    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
-        self.cycle.set_params(snapshot)
-        if self.log_ is not None:
-            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
-        self.get_logger().info(f"parameters changed: {dict(changes)}")
-
-    def close(self) -> None:
-        if self.log_ is not None:
-            self.log_.close()
-            self.log_ = None
-        totals = self.timing.totals()
-        print(f"[{NODE_NAME}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:
