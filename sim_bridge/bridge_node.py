@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
@@ -31,6 +30,7 @@ from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage
 from rig_common.loop_timing import StepTiming
 from rig_common.parameters import ParamTable
+from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp
 from rig_common.ros_parameters import NodeParameters
 from rig_common.rt_loop import PeriodicThread
@@ -54,11 +54,8 @@ class SimBridgeNode(Node):
         self.done = Future()
         self.stats = dict(steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, overruns=0)
         self.timing = StepTiming(self.dt, periodic=not self.lockstep)
-        self.qos = QoSProfile(
-            depth=100 if self.lockstep else 1,
-            history=HistoryPolicy.KEEP_LAST,
-            reliability=ReliabilityPolicy.RELIABLE,
-        )
+        self.qos = stream_qos(self.lockstep)  # subscriptions (commands)
+        self.pub_qos = with_history(self.qos)  # measurements (see rig_common.qos)
         self.hold: CommandHold
         self.sim: Any
         self.loop: PeriodicThread | None = None
@@ -145,6 +142,8 @@ class SimBridgeNode(Node):
             self.get_logger().warn(
                 f"no valid command for {self.hold.timeout:.3f} s: applying {self.SAFE_COMMAND}"
             )
+        if not stale and self._watchdog_active:
+            self.get_logger().info("commands arriving: applying them")
         self._watchdog_active = stale
         return self.hold.current(now)
 

@@ -50,7 +50,7 @@ class OctarmBridgeNode(SimBridgeNode):
             what="pressure_commands.data",
             max_abs=MAX_COMMAND_PA,
         )
-        self.pub_joints = self.create_publisher(JointState, "joint_states", self.qos)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", self.pub_qos)
         self.sub_cmd = self.create_subscription(
             Float64MultiArray, "pressure_commands", self._on_command, self.qos
         )

@@ -64,8 +64,8 @@ class WamBridgeNode(SimBridgeNode):
             snap["camera.seed"],
             self.dt,
         )
-        self.pub_joints = self.create_publisher(JointState, "joint_states", self.qos)
-        self.pub_pose = self.create_publisher(PoseStamped, "end_effector_pose", self.qos)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", self.pub_qos)
+        self.pub_pose = self.create_publisher(PoseStamped, "end_effector_pose", self.pub_qos)
         self.sub_cmd = self.create_subscription(
             Float64MultiArray, "effort_commands", self._on_command, self.qos
         )
@@ -75,7 +75,7 @@ class WamBridgeNode(SimBridgeNode):
         self._pose.header.frame_id = BASE_FRAME
         self.pub_contacts = None
         if cylinder is not None:
-            self.pub_contacts = self.create_publisher(JointState, "contact_truth", self.qos)
+            self.pub_contacts = self.create_publisher(JointState, "contact_truth", self.pub_qos)
             self._contacts = JointState()
             self._contacts.name = list(CONTACT_SIGNALS.names)
         self.start_timing()

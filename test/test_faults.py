@@ -43,13 +43,14 @@ def _joint_states(bag: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(t), np.array(eff)
 
 
-def _wait_for(path: Path, text: str, timeout: float = 30.0) -> None:
+def _wait_for(path: Path, text: str, timeout: float = 30.0, count: int = 1) -> None:
+    """Until `text` has appeared `count` times in the log at `path` (bounded)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if path.is_file() and text in path.read_text(errors="replace"):
+        if path.is_file() and path.read_text(errors="replace").count(text) >= count:
             return
         time.sleep(0.1)
-    raise AssertionError(f"{path}: no {text!r} within {timeout} s")
+    raise AssertionError(f"{path}: {text!r} not {count} time(s) within {timeout} s")
 
 
 def _restart(graph: ProcessGraph, name: str) -> None:
@@ -65,15 +66,18 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
     out = tmp_path / "kill_ctrl"
     graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
     graph.start()
+    bridge_log = out / "logs" / "wam_bridge.log"
     try:
-        _wait_for(out / "logs" / "task_space_controller.log", "controller ready")
-        time.sleep(3.0)
+        # In charge once the bridge applies its commands (discovery can take seconds under load).
+        _wait_for(bridge_log, "commands arriving")
+        time.sleep(2.5)
         t_kill = time.time()
         os.kill(graph.procs["task_space_controller"].pid, signal.SIGKILL)
         graph.procs["task_space_controller"].wait(10)
         time.sleep(2.0)
         _restart(graph, "task_space_controller")
-        time.sleep(8.0)  # start-up and discovery of the new participant (see below)
+        _wait_for(bridge_log, "commands arriving", count=2)
+        time.sleep(1.5)
     finally:
         graph.stop(5.0)
     t, eff = _joint_states(out / "recording")

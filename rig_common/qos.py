@@ -1,0 +1,36 @@
+"""The QoS of the rig's streams (measurements, commands), one definition for every node.
+
+Real time: reliable, keep last 1 (only the newest sample matters to a controller). Lockstep:
+reliable, keep last 100 (no step may be dropped). A lockstep publisher is also transient-local:
+a subscriber that matches it late - a recorder on a loaded machine, where the writer already
+counts the reader but the reader has not matched the writer yet - still gets the first samples
+from the writer's history. Volatile subscribers (the controllers) are compatible with it and get
+no history; the recorder asks for transient-local when its publishers offer it.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LOCKSTEP_DEPTH = 100
+
+
+def stream_qos(lockstep: bool) -> QoSProfile:
+    """For subscriptions (and publishers in real time)."""
+    return QoSProfile(
+        depth=LOCKSTEP_DEPTH if lockstep else 1,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+
+
+def with_history(qos: QoSProfile) -> QoSProfile:
+    """`qos` made transient-local when it keeps more than one sample (lockstep)."""
+    if qos.depth <= 1:
+        return qos
+    return QoSProfile(
+        depth=qos.depth,
+        history=qos.history,
+        reliability=qos.reliability,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
