@@ -8,6 +8,8 @@ bag_recorder:
     output: bag
     depth: 1000
     flush_period: 0.5
+    max_bag_duration: 600.0
+    max_bag_size: 0
     experiment: chapter2_planar
 task_space_controller:
   ros__parameters:
@@ -29,7 +31,7 @@ task_space_controller:
     velocity_filter: {cutoff_hz: 200.0}
     stale_timeout: 0.05
     state_rate: 100.0
-    log: {directory: '', flush_period: 0.5}
+    log: {directory: '', flush_period: 0.5, split_period: 600.0}
 wam_bridge:
   ros__parameters:
     configuration: wam_planar2

@@ -7,6 +7,8 @@ bag_recorder:
     output: bag
     depth: 1000
     flush_period: 0.5
+    max_bag_duration: 600.0
+    max_bag_size: 0
     experiment: chapter3_octarm
 nn_rise_controller:
   ros__parameters:
@@ -27,7 +29,7 @@ nn_rise_controller:
     velocity_filter: {cutoff_hz: 150.0}
     pressure_max: 130.0
     stale_timeout: 0.05
-    log: {directory: '', flush_period: 0.5}
+    log: {directory: '', flush_period: 0.5, split_period: 600.0}
 octarm_bridge:
   ros__parameters:
     timing_mode: realtime

@@ -8,6 +8,8 @@ bag_recorder:
     output: bag
     depth: 1000
     flush_period: 0.5
+    max_bag_duration: 600.0
+    max_bag_size: 0
     experiment: chapter4_grasp
 grasp_planner:
   ros__parameters:
@@ -28,7 +30,7 @@ grasp_planner:
     stop: {eta0: 0.0, mode: freeze}
     contact: {stop: true, squeeze: 0.001}
     stale_timeout: 0.05
-    log: {directory: '', flush_period: 0.5}
+    log: {directory: '', flush_period: 0.5, split_period: 600.0}
 rise_joint_controller:
   ros__parameters:
     control_rate: 1000.0
@@ -41,7 +43,7 @@ rise_joint_controller:
       sat: 1.0, dirty_epsilon: 0.01}
     velocity_filter: {cutoff_hz: 200.0}
     stale_timeout: 0.05
-    log: {directory: '', flush_period: 0.5}
+    log: {directory: '', flush_period: 0.5, split_period: 600.0}
 wam_bridge:
   ros__parameters:
     configuration: wam_planar3

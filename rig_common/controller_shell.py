@@ -31,6 +31,7 @@ class ControllerShell:
             [self.state_topic],
             metadata={"experiment": experiment, "node": self.get_name()},
             flush_period_s=snap["log.flush_period"],
+            split_period_s=snap["log.split_period"],
         )
         self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
         self.get_logger().info(f"logging every cycle to {self.log_.path}")

@@ -96,12 +96,16 @@ class CycleLog:
         signal_topics: Sequence[str],
         metadata: Mapping[str, str] | None = None,
         flush_period_s: float = 0.5,
+        split_period_s: float = 0.0,
     ) -> None:
         self.ts = typestore()
         self.node_name = node_name
         self.path = fresh_directory(Path(directory))
         self.writer = BackgroundBagWriter(
-            self.path, flush_period_s=flush_period_s, custom_metadata=dict(metadata or {})
+            self.path,
+            flush_period_s=flush_period_s,
+            custom_metadata=dict(metadata or {}),
+            max_file_duration_s=split_period_s,
         )
         for topic in signal_topics:
             self.writer.add_topic(topic, SIGNALS_TYPE)

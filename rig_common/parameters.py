@@ -217,6 +217,16 @@ def log_params() -> list[Param]:
             read_only=True,
             unit="s",
         ),
+        Param(
+            "log.split_period",
+            float,
+            600.0,
+            "in-process log: start a new file of the bag this often (0 = one file); keeps a "
+            "long run's memory flat",
+            (0.0, 86400.0),
+            read_only=True,
+            unit="s",
+        ),
     ]
 
 

@@ -57,6 +57,25 @@ RECORDER_PARAMS = ParamTable(
             unit="s",
         ),
         Param(
+            "max_bag_duration",
+            float,
+            600.0,
+            "start a new file of the bag this often, as rosbag2's --max-bag-duration (0 = no "
+            "split); keeps a long recording's memory flat",
+            (0.0, 86400.0),
+            read_only=True,
+            unit="s",
+        ),
+        Param(
+            "max_bag_size",
+            int,
+            0,
+            "start a new file of the bag at this size, as rosbag2's --max-bag-size (0 = no split)",
+            (0, 2**40),
+            read_only=True,
+            unit="B",
+        ),
+        Param(
             "experiment", str, "", "experiment name stored in the bag's metadata", read_only=True
         ),
     ]
@@ -91,7 +110,11 @@ class RecorderNode(Node):
         meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
         meta["software"] = _software()
         self.writer = BackgroundBagWriter(
-            snap["output"], flush_period_s=snap["flush_period"], custom_metadata=meta
+            snap["output"],
+            flush_period_s=snap["flush_period"],
+            custom_metadata=meta,
+            max_file_duration_s=snap["max_bag_duration"],
+            max_file_size=snap["max_bag_size"],
         )
         self.wanted = [self.resolve_topic_name(t) for t in snap["topics"]]
         self.subscribed: dict[str, Any] = {}

@@ -190,30 +190,46 @@ def _check_k1_change_visible(bag: Path) -> None:
 
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
+    """Killed after 5 s while splitting every 2 s: two finished files, one torn; recover joins
+    them and rosbags reads at least everything that was on disk."""
     from mcap.stream_reader import StreamReader
     from rosbags.highlevel import AnyReader
 
+    from rig_common.bag.reader import is_finished_mcap, mcap_files
     from rig_common.bag.recover import recover
 
     out = tmp_path / "kill"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=30.0)
+    graph = build_graph(
+        CHAPTER2, out, timing_mode="realtime", duration=30.0,
+        overrides={"bag_recorder": {"max_bag_duration": 2.0}},
+    )  # fmt: skip
     graph.start()
     try:
-        time.sleep(5.0)
+        _wait_for_file(out / "recording" / "recording_2.mcap", timeout=30.0)
+        time.sleep(0.8)
         os.kill(graph.procs["bag_recorder"].pid, signal.SIGKILL)
         time.sleep(0.5)
     finally:
         graph.stop(5.0)
-    mcap = out / "recording" / "recording_0.mcap"
+    files = mcap_files(out / "recording")
     assert not (out / "recording" / "metadata.yaml").exists()
-    with open(mcap, "rb") as f:
-        n = 0
-        try:
-            for record in StreamReader(f, skip_magic=False).records:
-                n += type(record).__name__ == "Message"
-        except Exception:  # the torn tail after the last complete chunk
-            pass
-    assert n > 100, "messages up to the last flush are there"
+    assert [is_finished_mcap(f) for f in files] == [True, True, False]
+    n = 0
+    for mcap in files:
+        with open(mcap, "rb") as f:
+            try:
+                for record in StreamReader(f, skip_magic=False).records:
+                    n += type(record).__name__ == "Message"
+            except Exception:  # the torn tail after the last complete chunk
+                pass
+    assert n > 4000, "messages up to the last flush are there"  # 2 s of 1 kHz joint states
     recover(out / "recording")
     with AnyReader([out / "recording"]) as reader:
         assert sum(c.msgcount for c in reader.connections) >= n
+
+
+def _wait_for_file(path: Path, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        assert time.monotonic() < deadline, f"{path} did not appear within {timeout} s"
+        time.sleep(0.05)

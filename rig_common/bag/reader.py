@@ -107,6 +107,17 @@ def read_metadata(bag_dir: str | os.PathLike[str]) -> dict[str, Any]:
     return info
 
 
+def mcap_files(directory: Path, suffix: str = ".mcap") -> list[Path]:
+    """The directory's ``*<suffix>`` files in split order (``x_2`` before ``x_10``)."""
+
+    def order(file: Path) -> tuple[str, int, str]:
+        stem = file.name[: -len(suffix)]
+        base, _, index = stem.rpartition("_")
+        return (base, int(index), "") if index.isdigit() else (stem, -1, file.name)
+
+    return sorted(directory.glob(f"*{suffix}"), key=order)
+
+
 def bag_files(path: str | os.PathLike[str]) -> tuple[list[Path], dict[str, Any] | None]:
     """The MCAP files of a bag (directory or single file) and its metadata (None if absent).
 
@@ -135,7 +146,7 @@ def bag_files(path: str | os.PathLike[str]) -> tuple[list[Path], dict[str, Any] 
         if not files:
             raise BagReadError(path, "metadata.yaml lists no files")
         return files, info
-    files = sorted(path.glob("*.mcap"))
+    files = mcap_files(path)
     if not files:
         extra = ""
         if broken := sorted(p.name for p in path.glob("*.mcap.broken")):

@@ -1,10 +1,12 @@
 """Turn an unfinished bag (writer SIGKILLed, disk full) into a finished one, like ``mcap recover``.
 
-An unfinished bag directory holds ``<name>_0.mcap`` without footer/summary and no metadata.yaml.
+An unfinished bag directory holds ``<name>_0.mcap`` (and, if it was split, ``<name>_1.mcap`` ...
+of which the last is unfinished) without footer/summary, and no metadata.yaml.
 Every complete record is read with mcap's non-seeking :class:`~mcap.stream_reader.StreamReader`
 (the incomplete tail after the last whole record is left out; a chunk that fails its CRC or does
 not decompress is skipped and counted) and rewritten with :class:`~rig_common.bag.writer.BagWriter`
-into a fresh ``<name>_0.mcap`` with summary and indexes, plus metadata.yaml.
+into one fresh ``<name>_0.mcap`` with summary and indexes, plus metadata.yaml (the files of a split
+bag are joined, in order).
 
 The original is never destroyed: each ``X.mcap`` is first renamed to ``X.mcap.broken`` in the same
 directory (it stays there; delete it once the recovered bag is checked). Readers ignore it.
@@ -28,7 +30,7 @@ from mcap.records import Channel, Chunk, Header, McapRecord, Message, Metadata, 
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from . import msgdefs
-from .reader import MCAP_MAGIC, BagReadError, is_finished_mcap
+from .reader import MCAP_MAGIC, BagReadError, is_finished_mcap, mcap_files
 from .writer import CUSTOM_METADATA_RECORD, BagWriter
 
 __all__ = ["BROKEN_SUFFIX", "McapScan", "RecoveryReport", "recover", "recover_bag"]
@@ -162,7 +164,7 @@ def _bag_dir_and_sources(path: Path) -> tuple[Path, list[Path]]:
         raise BagReadError(path, "no such file or directory")
     if path.is_file():
         return path.parent, [path]
-    sources = sorted(path.glob("*.mcap"))
+    sources = mcap_files(path)
     if not sources:
         broken = sorted(p.name for p in path.glob(f"*.mcap{BROKEN_SUFFIX}"))
         hint = (

@@ -4,6 +4,10 @@ On-disk layout of a bag written to ``<dir>/<name>``::
 
     <name>/
         <name>_0.mcap     profile ros2, zstd chunks, message indexes, summary and footer on close
+        <name>_1.mcap     ... when split (max_file_duration_s / max_file_size, as rosbag2's
+                          --max-bag-duration / --max-bag-size): each file is finished when the next
+                          one starts, so a long recording's memory stays flat (the MCAP writer
+                          keeps one chunk index per chunk until its file is finished)
         metadata.yaml     written on close only, through a temporary file and a rename
 
 Crash safety: the MCAP file is written with ``chunk_size``-byte chunks and flushed (current chunk
@@ -358,6 +362,10 @@ class BagWriter:
         compression: chunk compression, ``'zstd'``, ``'lz4'`` or ``'none'``.
         custom_metadata: string pairs stored in an MCAP metadata record (at open) and in
             metadata.yaml's ``custom_data`` (on close).
+        max_file_duration_s: start a new file when a message is this much later than the first
+            one of the current file; None or 0: no split by time.
+        max_file_size: start a new file once the current one holds this many bytes (flushed
+            chunks); None or 0: no split by size.
 
     Not thread-safe: use one thread, or :class:`BackgroundBagWriter`.
     """
@@ -370,6 +378,8 @@ class BagWriter:
         flush_period_s: float | None = 0.5,
         compression: str | None = "zstd",
         custom_metadata: Mapping[str, str] | None = None,
+        max_file_duration_s: float | None = None,
+        max_file_size: int | None = None,
     ) -> None:
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be positive, got {chunk_size}")
@@ -382,12 +392,25 @@ class BagWriter:
         custom = dict(custom_metadata or {})
         if not all(isinstance(k, str) and isinstance(v, str) for k, v in custom.items()):
             raise TypeError("custom_metadata must map str to str")
+        for name, limit in (("max_file_duration_s", max_file_duration_s),
+                            ("max_file_size", max_file_size)):  # fmt: skip
+            if limit is not None and not limit >= 0:
+                raise ValueError(f"{name} must be >= 0 or None, got {limit}")
         self.path = Path(path)
-        self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         self.custom_metadata = custom
         self._flush_period = flush_period_s
+        self._chunk_size = chunk_size
+        self._compression = _COMPRESSION[compression]
+        self._max_file_ns = int(max_file_duration_s * 1e9) if max_file_duration_s else None
+        self._max_file_size = int(max_file_size) if max_file_size else None
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
+        self._schema_defs: dict[str, tuple[str, bytes]] = {}  # msgtype -> (encoding, text)
+        self._finished_files: list[dict[str, Any]] = []  # metadata.yaml `files` entries
+        self._file_index = 0
+        self._file_count = 0
+        self._file_start_ns: int | None = None
+        self._file_end_ns = 0
         self._message_count = 0
         self._flushed_count = 0
         self._start_ns: int | None = None
@@ -400,22 +423,89 @@ class BagWriter:
         if (self.path / "metadata.yaml").exists() or any(self.path.glob("*.mcap")):
             raise FileExistsError(f"{self.path} already holds a bag")
         self.path.mkdir(parents=True, exist_ok=True)
+        self._open_file()
+        self._next_flush = self._deadline()
+        _OPEN_WRITERS.add(self)
+
+    def _open_file(self) -> None:
+        """Start ``<name>_<index>.mcap`` with the custom metadata and every known topic."""
+        self.mcap_path = self.path / f"{self.path.name}_{self._file_index}.mcap"
         self._file = _DurableFile(self.mcap_path)
         try:
             self._mcap = Writer(
                 self._file,  # type: ignore[arg-type]
-                chunk_size=chunk_size,
-                compression=_COMPRESSION[compression],
+                chunk_size=self._chunk_size,
+                compression=self._compression,
             )
             self._mcap.start(profile="ros2", library=LIBRARY)
-            if custom:
-                self._mcap.add_metadata(CUSTOM_METADATA_RECORD, custom)
+            if self.custom_metadata:
+                self._mcap.add_metadata(CUSTOM_METADATA_RECORD, self.custom_metadata)
+            for full, (encoding, data) in self._schema_defs.items():
+                self._schemas[full] = self._mcap.register_schema(
+                    name=full, encoding=encoding, data=data
+                )
+            for topic in self._topics.values():
+                topic.channel_id = self._register_channel(topic)
             self._file.sync()
         except OSError as exc:
             self._file.close()
             raise BagWriteError(f"{self.mcap_path}: could not start the bag: {exc}") from exc
-        self._next_flush = self._deadline()
-        _OPEN_WRITERS.add(self)
+        self._file_count = 0
+        self._file_start_ns = None
+        self._file_end_ns = 0
+
+    def _register_channel(self, topic: _Topic) -> int:
+        return self._mcap.register_channel(
+            topic=topic.name,
+            message_encoding="cdr",
+            schema_id=self._schemas[topic.msgtype],
+            metadata={
+                "offered_qos_profiles": topic.qos_yaml,
+                "topic_type_hash": topic.type_hash,
+            },
+        )
+
+    def _file_entry(self) -> dict[str, Any]:
+        """The current file's entry in metadata.yaml's ``files``."""
+        start = self._file_start_ns or 0
+        return {
+            "path": self.mcap_path.name,
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "duration": {"nanoseconds": self._file_end_ns - start if self._file_count else 0},
+            "message_count": self._file_count,
+        }
+
+    def _finish_file(self) -> None:
+        """Summary, footer, fsync and close of the current file (raises OSError)."""
+        try:
+            self._mcap.add_metadata(
+                "rosbag2", {"serialized_metadata": metadata_yaml(self.metadata(), top_key=False)}
+            )
+            self._mcap.finish()
+            self._file.sync()
+        finally:
+            self._file.close()
+
+    def _split_due(self, log_ns: int) -> bool:
+        if not self._file_count:
+            return False
+        if self._max_file_ns is not None and log_ns - self._file_start_ns >= self._max_file_ns:
+            return True
+        return self._max_file_size is not None and self._file.tell() >= self._max_file_size
+
+    def _split(self) -> None:
+        """Finish the current file and go on in the next one."""
+        entry = self._file_entry()
+        try:
+            self._finish_file()
+        except OSError as exc:
+            self._error = exc
+            self._file.truncate_to_complete()
+            raise self._write_error(exc, "finishing a split file") from exc
+        self._finished_files.append(entry)
+        self._flushed_count = self._message_count
+        self._file_index += 1
+        self._open_file()
 
     # -- properties
 
@@ -482,26 +572,20 @@ class BagWriter:
                 type_description_hash = msgdefs.type_hash(full)
             except msgdefs.DefinitionNotFoundError:
                 type_description_hash = ""
+        info = _Topic(topic, full, -1, qos_yaml, type_description_hash)
         try:
             if full not in self._schemas:
                 text = msgdefs.schema_text(full) if schema is None else schema
                 if not text.strip():
                     raise ValueError(f"empty schema for {full}: readers reject it")
+                self._schema_defs[full] = (schema_encoding, text.encode("utf-8"))
                 self._schemas[full] = self._mcap.register_schema(
-                    name=full, encoding=schema_encoding, data=text.encode("utf-8")
+                    name=full, encoding=schema_encoding, data=self._schema_defs[full][1]
                 )
-            channel_id = self._mcap.register_channel(
-                topic=topic,
-                message_encoding="cdr",
-                schema_id=self._schemas[full],
-                metadata={
-                    "offered_qos_profiles": qos_yaml,
-                    "topic_type_hash": type_description_hash,
-                },
-            )
+            info.channel_id = self._register_channel(info)
         except OSError as exc:
             self._fail(exc, f"adding topic {topic}")
-        self._topics[topic] = _Topic(topic, full, channel_id, qos_yaml, type_description_hash)
+        self._topics[topic] = info
 
     def write(
         self,
@@ -531,6 +615,8 @@ class BagWriter:
         pub_ns = (
             log_ns if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
         )
+        if self._split_due(log_ns):
+            self._split()
         try:
             self._mcap.add_message(
                 info.channel_id,
@@ -543,9 +629,13 @@ class BagWriter:
             self._fail(exc, f"writing a message on {topic}")
         info.count += 1
         self._message_count += 1
+        self._file_count += 1
         if self._start_ns is None or log_ns < self._start_ns:
             self._start_ns = log_ns
+        if self._file_start_ns is None or log_ns < self._file_start_ns:
+            self._file_start_ns = log_ns
         self._end_ns = max(self._end_ns, log_ns)
+        self._file_end_ns = max(self._file_end_ns, log_ns)
         if self._flush_period is not None and time.monotonic() >= self._next_flush:
             self.flush()
 
@@ -589,20 +679,11 @@ class BagWriter:
             return
         info = self.metadata()
         try:
-            self._mcap.add_metadata(
-                "rosbag2",
-                {
-                    "serialized_metadata": metadata_yaml(info, top_key=False),
-                },
-            )
-            self._mcap.finish()
-            self._file.sync()
+            self._finish_file()
         except OSError as exc:
             self._error = exc
             self._file.truncate_to_complete()
             raise self._write_error(exc, "finishing the MCAP file") from exc
-        finally:
-            self._file.close()
         try:
             _write_atomically(self.path / "metadata.yaml", metadata_yaml(info))
         except OSError as exc:
@@ -616,6 +697,7 @@ class BagWriter:
         """The ``rosbag2_bagfile_information`` mapping for the messages written so far."""
         start = self._start_ns or 0
         duration = self._end_ns - start if self._message_count else 0
+        files = [*self._finished_files, self._file_entry()]
         return {
             "version": METADATA_VERSION,
             "storage_identifier": "mcap",
@@ -637,15 +719,8 @@ class BagWriter:
             ],
             "compression_format": "",
             "compression_mode": "",
-            "relative_file_paths": [self.mcap_path.name],
-            "files": [
-                {
-                    "path": self.mcap_path.name,
-                    "starting_time": {"nanoseconds_since_epoch": start},
-                    "duration": {"nanoseconds": duration},
-                    "message_count": self._message_count,
-                }
-            ],
+            "relative_file_paths": [f["path"] for f in files],
+            "files": files,
             "custom_data": dict(self.custom_metadata),
             "ros_distro": ROS_DISTRO,
         }
@@ -736,7 +811,8 @@ class BackgroundBagWriter:
     (or their numpy arrays) after the call.
 
     Args:
-        path, chunk_size, flush_period_s, compression, custom_metadata: as for :class:`BagWriter`.
+        path, chunk_size, flush_period_s, compression, custom_metadata, max_file_duration_s,
+            max_file_size: as for :class:`BagWriter`.
         queue_size: capacity of the queue, in messages.
     """
 
@@ -749,6 +825,8 @@ class BackgroundBagWriter:
         flush_period_s: float | None = 0.5,
         compression: str | None = "zstd",
         custom_metadata: Mapping[str, str] | None = None,
+        max_file_duration_s: float | None = None,
+        max_file_size: int | None = None,
     ) -> None:
         if queue_size < 1:
             raise ValueError(f"queue_size must be >= 1, got {queue_size}")
@@ -758,10 +836,11 @@ class BackgroundBagWriter:
             flush_period_s=flush_period_s,
             compression=compression,
             custom_metadata=custom_metadata,
+            max_file_duration_s=max_file_duration_s,
+            max_file_size=max_file_size,
         )
         _OPEN_WRITERS.discard(self._writer)  # closed by our thread, not directly at exit
         self.path = self._writer.path
-        self.mcap_path = self._writer.mcap_path
         self._flush_period = flush_period_s
         self._queue: queue.Queue[tuple[Any, ...]] = queue.Queue(maxsize=queue_size)
         self._queue_size = queue_size
@@ -781,6 +860,11 @@ class BackgroundBagWriter:
         _OPEN_WRITERS.add(self)
 
     # -- counters
+
+    @property
+    def mcap_path(self) -> Path:
+        """The file being written now."""
+        return self._writer.mcap_path
 
     @property
     def written(self) -> int:
