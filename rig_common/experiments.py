@@ -20,8 +20,7 @@ import yaml
 
 from rig_common.launcher import RT_PRIORITY_ENV, NodeProcess, ProcessGraph
 from rig_common.parameters import ParamTable
-
-PACKAGE = "manipulator_rig"
+from rig_common.version import PACKAGE, software
 
 
 @dataclass(frozen=True)
@@ -242,7 +241,7 @@ def build_graph(
         "params_file": str(params_file),
         "overrides": {k: dict(v) for k, v in overrides.items()},
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "software": f"{PACKAGE} {_version()}",
+        "software": software(),
     }
     (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
     if composed:
@@ -283,12 +282,3 @@ def graph_environment(discovery: str | None = None) -> dict[str, str]:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery.upper()
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return env
-
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version(PACKAGE)
-    except PackageNotFoundError:
-        return "source"

@@ -24,6 +24,7 @@ from rig_common.bag.writer import BackgroundBagWriter
 from rig_common.parameters import Param, ParamTable
 from rig_common.ros_node import run_node
 from rig_common.ros_parameters import NodeParameters
+from rig_common.version import software
 
 NODE_NAME = "bag_recorder"
 # Longest wait, from start, for every topic to have a publisher before recording begins.
@@ -108,7 +109,7 @@ class RecorderNode(Node):
         self.params = NodeParameters(self, RECORDER_PARAMS)
         snap = self.params.snapshot
         meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
-        meta["software"] = _software()
+        meta["software"] = software()
         self.writer = BackgroundBagWriter(
             snap["output"],
             flush_period_s=snap["flush_period"],
@@ -181,16 +182,6 @@ class RecorderNode(Node):
     def close(self) -> None:
         self.writer.close()
         print(f"[{NODE_NAME}] bag closed: {self.counts}", file=sys.stderr)
-
-
-def _software() -> str:
-    """'manipulator_rig <version>' of the code that records (for `rig bag info`)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return f"manipulator_rig {version('manipulator_rig')}"
-    except PackageNotFoundError:
-        return "manipulator_rig source"
 
 
 def _source_ns(info: Any, default: int) -> int:

@@ -55,15 +55,13 @@ _log = logging.getLogger(__name__)
 
 
 def _library() -> str:
-    try:
-        ours = version("manipulator_rig")
-    except PackageNotFoundError:
-        ours = "0+unknown"
+    from rig_common.version import software
+
     try:
         theirs = version("mcap")
     except PackageNotFoundError:
         theirs = "unknown"
-    return f"manipulator_rig {ours} rig_common.bag (mcap-python {theirs})"
+    return f"{software()} rig_common.bag (mcap-python {theirs})"
 
 
 #: The MCAP header's library string.
