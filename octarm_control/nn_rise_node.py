@@ -9,6 +9,11 @@ Publishes   pressure_commands (std_msgs/Float64MultiArray, nine pressures in Pa 
             octarm_control/nn_rise_cycle.py SIGNALS).
 Timing      realtime: a timer at control_rate computes from the newest measurement;
             lockstep: each new measurement is computed at once, in sim time.
+Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf or huge
+            values, a stamp older than the last one or more than FUTURE_TOLERANCE_S ahead is
+            refused (rate-limited log line, count `invalid`); stamps not one control period
+            apart are counted (`off_rate`) and computed on; measurements older than
+            stale_timeout stop the commands (`stale`): the bridge then applies its safe pressure.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -24,11 +30,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
 from rig_common.controller_shell import ControllerShell
-from rig_common.inputs import InvalidMessage, JointStateReader
+from rig_common.inputs import InvalidMessage, JointStateReader, RateCheck, check_stamp
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
 NODE_NAME = "nn_rise_controller"
+FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def command_message(n: int) -> Float64MultiArray:
@@ -46,8 +53,9 @@ class NnRiseControllerNode(ControllerShell, Node):
         self.cycle = NnRiseCycle(snap)
         self.reader = JointStateReader(ACTUATORS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
-        self._meas = None  # (stamp_ns, lengths m)
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        self._meas: tuple[int, np.ndarray] | None = None  # (stamp_ns, lengths m)
+        self._rate = RateCheck(1.0 / snap["control_rate"])
         self._last_computed_ns: int | None = None
         self._cmd = command_message(len(ACTUATORS))
         self._state = JointState()
@@ -76,15 +84,34 @@ class NnRiseControllerNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     def _on_joint_state(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             q, _ = self.reader.positions_velocities(msg)
+            last = None if self._meas is None else self._meas[0]
+            check_stamp(stamp, last, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
-            self.stats["invalid"] += 1
-            self.get_logger().warn(f"ignored invalid input: {exc}", throttle_duration_sec=1.0)
+            self._refuse(f"joint_states: {exc}")
             return
-        self._meas = (stamp_to_ns(msg.header.stamp), q)
+        self._meas = (stamp, q)
+        self._check_rate(stamp)
         if self.lockstep:
             self._compute()
+
+    def _refuse(self, reason: str) -> None:
+        self.stats["invalid"] += 1
+        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
+
+    def _check_rate(self, stamp_ns: int) -> None:
+        """Measurements should come once per control period: count and say so otherwise (the
+        cycle still runs, with the measured time step)."""
+        dt = self._rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
+        if dt is not None:
+            self.stats["off_rate"] += 1
+            self.get_logger().warn(
+                f"joint_states {dt * 1e3:.2f} ms apart, expected "
+                f"{self._rate.period_s * 1e3:.2f} ms",
+                throttle_duration_sec=1.0,
+            )
 
     def _on_timer(self) -> None:
         if self._meas is None:

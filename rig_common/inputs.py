@@ -69,3 +69,23 @@ class JointStateReader:
         if len(msg.velocity):
             qd = finite_array(msg.velocity, n, "joint_states.velocity")[order]
         return q, qd
+
+
+class RateCheck:
+    """Measurements on one topic should come once per nominal period (judged by their stamps):
+    `gap_s(stamp_ns, max_gap_s)` is the gap to the previous stamp when it lies outside 0.5..1.5
+    periods, else None. Gaps longer than max_gap_s (the stale timeout) are not a rate problem
+    but a stopped sensor, which the stale check reports."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.last_ns: int | None = None
+
+    def gap_s(self, stamp_ns: int, max_gap_s: float) -> float | None:
+        last, self.last_ns = self.last_ns, stamp_ns
+        if last is None:
+            return None
+        dt = (stamp_ns - last) * 1e-9
+        if 0.5 * self.period_s <= dt <= 1.5 * self.period_s or dt > max_gap_s:
+            return None
+        return dt

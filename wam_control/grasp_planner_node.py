@@ -8,6 +8,12 @@ Publishes   desired_joint_trajectory (trajectory_msgs/JointTrajectory: joint_nam
             rig_common/signals.py).
 Timing      realtime: a timer at control_rate computes from the newest joint state (one planner
             step per new state); lockstep: each new joint state is computed at once, in sim time.
+Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf or huge
+            values, a stamp older than the last one or more than FUTURE_TOLERANCE_S ahead is
+            refused (rate-limited log line, count `invalid`); stamps not one control period
+            apart are counted (`off_rate`: each planner step is 1/control_rate, so the plan then
+            runs slow or fast) and computed on; joint states older than stale_timeout stop the
+            plan (`stale`), and with it the joint controller.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rig_common.controller_shell import ControllerShell
-from rig_common.inputs import InvalidMessage, JointStateReader
+from rig_common.inputs import InvalidMessage, JointStateReader, RateCheck, check_stamp
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
@@ -30,6 +36,7 @@ from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 
 NODE_NAME = "grasp_planner"
 DESIRED_TOPIC = "desired_joint_trajectory"
+FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def desired_message(joints: tuple[str, ...]) -> JointTrajectory:
@@ -60,8 +67,9 @@ class GraspPlannerNode(ControllerShell, Node):
         self.cycle = PlannerCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.stats = dict(cycles=0, invalid=0, stale=0)
+        self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
         self._joint: tuple[int, np.ndarray] | None = None
+        self._rate = RateCheck(1.0 / snap["control_rate"])
         self._last_computed_ns: int | None = None
         self._msg = desired_message(JOINTS)
         self._state = JointState()
@@ -89,15 +97,34 @@ class GraspPlannerNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     def _on_joint_state(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             q, _ = self.reader.positions_velocities(msg)
+            last = None if self._joint is None else self._joint[0]
+            check_stamp(stamp, last, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
-            self.stats["invalid"] += 1
-            self.get_logger().warn(f"ignored invalid input: {exc}", throttle_duration_sec=1.0)
+            self._refuse(f"joint_states: {exc}")
             return
-        self._joint = (stamp_to_ns(msg.header.stamp), q)
+        self._joint = (stamp, q)
+        self._check_rate(stamp)
         if self.lockstep:
             self._compute()
+
+    def _refuse(self, reason: str) -> None:
+        self.stats["invalid"] += 1
+        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
+
+    def _check_rate(self, stamp_ns: int) -> None:
+        """Joint states should come once per planner step: count and say so otherwise (the
+        planner still steps, by 1/control_rate)."""
+        dt = self._rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
+        if dt is not None:
+            self.stats["off_rate"] += 1
+            self.get_logger().warn(
+                f"joint_states {dt * 1e3:.2f} ms apart, expected "
+                f"{self._rate.period_s * 1e3:.2f} ms",
+                throttle_duration_sec=1.0,
+            )
 
     def _on_timer(self) -> None:
         if self._joint is None:

@@ -9,6 +9,12 @@ Timing      realtime: a timer at control_rate computes from the newest joint sta
             newest desired trajectory; lockstep: step k is computed once both the joint state
             and the desired trajectory stamped k are in (whatever their arrival order), in sim
             time, so the chain bridge -> planner -> controller -> bridge stays deterministic.
+Inputs      a joint state or desired trajectory with missing, repeated or unknown names, wrong
+            lengths, no point, NaN/inf or huge values, a stamp older than the last one on its
+            topic or more than FUTURE_TOLERANCE_S ahead is refused (rate-limited log line, count
+            `invalid`); stamps not one control period apart are counted (`off_rate`) and
+            computed on; inputs older than stale_timeout stop the commands (`stale`): the bridge
+            then applies zero torque.
 """
 
 from __future__ import annotations
@@ -24,7 +30,13 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from rig_common.controller_shell import ControllerShell
-from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.inputs import (
+    InvalidMessage,
+    JointStateReader,
+    RateCheck,
+    check_stamp,
+    finite_array,
+)
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
@@ -33,13 +45,18 @@ from wam_control.rise_joint_params import RISE_JOINT_PARAMS
 from wam_control.task_space_node import command_message
 
 NODE_NAME = "rise_joint_controller"
+FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def read_desired(msg: JointTrajectory) -> np.ndarray:
     """(3, 3) rows q_d, q_d_dot, q_d_ddot in JOINTS order, or InvalidMessage."""
     names = tuple(msg.joint_names)
-    if sorted(names) != sorted(JOINTS) or len(msg.points) < 1:
-        raise InvalidMessage(f"{DESIRED_TOPIC}: expected one point for {list(JOINTS)}")
+    if sorted(names) != sorted(JOINTS):
+        raise InvalidMessage(
+            f"{DESIRED_TOPIC}.joint_names: expected {list(JOINTS)} in any order, got {list(names)}"
+        )
+    if len(msg.points) < 1:
+        raise InvalidMessage(f"{DESIRED_TOPIC}: no trajectory point")
     order = [names.index(j) for j in JOINTS]
     p = msg.points[0]
     rows = [
@@ -59,7 +76,9 @@ class RiseJointNode(ControllerShell, Node):
         self.cycle = RiseCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0)
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        period_s = 1.0 / snap["control_rate"]
+        self._rates = {"joint_states": RateCheck(period_s), DESIRED_TOPIC: RateCheck(period_s)}
         self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
         self._desired: dict[int, np.ndarray] = {}
         self._joint: tuple[int, np.ndarray] | None = None
@@ -92,26 +111,35 @@ class RiseJointNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     # --- inputs ------------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
     def _on_joint_state(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             q, _ = self.reader.positions_velocities(msg)
+            last = None if self._joint is None else self._joint[0]
+            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
-            self._refuse(str(exc))
+            self._refuse(f"joint_states: {exc}")
             return
-        stamp = stamp_to_ns(msg.header.stamp)
         self._joint = (stamp, q)
+        self._check_rate("joint_states", stamp)
         if self.lockstep:
             self._joints[stamp] = q
             self._try_lockstep(stamp)
 
     def _on_desired(self, msg: JointTrajectory) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             desired = read_desired(msg)
+            last = None if self._last_desired is None else self._last_desired[0]
+            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
-            self._refuse(str(exc))
+            self._refuse(f"{DESIRED_TOPIC}: {exc}")
             return
-        stamp = stamp_to_ns(msg.header.stamp)
         self._last_desired = (stamp, desired)
+        self._check_rate(DESIRED_TOPIC, stamp)
         if self.lockstep:
             self._desired[stamp] = desired
             self._try_lockstep(stamp)
@@ -119,6 +147,18 @@ class RiseJointNode(ControllerShell, Node):
     def _refuse(self, reason: str) -> None:
         self.stats["invalid"] += 1
         self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
+
+    def _check_rate(self, topic: str, stamp_ns: int) -> None:
+        """Inputs should come once per control period: count and say so otherwise (the cycle
+        still runs, with the measured time step)."""
+        rate = self._rates[topic]
+        dt = rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
+        if dt is not None:
+            self.stats["off_rate"] += 1
+            self.get_logger().warn(
+                f"{topic} {dt * 1e3:.2f} ms apart, expected {rate.period_s * 1e3:.2f} ms",
+                throttle_duration_sec=1.0,
+            )
 
     # --- cycles ------------------------------------------------------------------------
     def _try_lockstep(self, stamp: int) -> None:

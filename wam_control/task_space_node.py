@@ -98,7 +98,7 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         self._joint = (stamp, q)
         if self.lockstep:
             self._try_lockstep()
-        elif self.on_measurement and self._pose is not None:
+        elif self.on_measurement and self._pose is not None and not self._stale():
             self.timing.start(time.monotonic_ns())
             self._compute(stamp)
             self.timing.end(time.monotonic_ns())
