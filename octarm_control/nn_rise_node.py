@@ -30,12 +30,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
 from rig_common.controller_shell import ControllerShell
-from rig_common.inputs import InvalidMessage, JointStateReader, RateCheck, check_stamp
+from rig_common.inputs import JointStateReader
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
 NODE_NAME = "nn_rise_controller"
-FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def command_message(n: int) -> Float64MultiArray:
@@ -55,7 +54,6 @@ class NnRiseControllerNode(ControllerShell, Node):
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
         self._meas: tuple[int, np.ndarray] | None = None  # (stamp_ns, lengths m)
-        self._rate = RateCheck(1.0 / snap["control_rate"])
         self._last_computed_ns: int | None = None
         self._cmd = command_message(len(ACTUATORS))
         self._state = JointState()
@@ -85,43 +83,20 @@ class NnRiseControllerNode(ControllerShell, Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            q, _ = self.reader.positions_velocities(msg)
-            last = None if self._meas is None else self._meas[0]
-            check_stamp(stamp, last, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
-        except InvalidMessage as exc:
-            self._refuse(f"joint_states: {exc}")
+        last = None if self._meas is None else self._meas[0]
+        q = self.read_input(
+            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
+        )
+        if q is None:
             return
         self._meas = (stamp, q)
-        self._check_rate(stamp)
         if self.lockstep:
             self._compute()
-
-    def _refuse(self, reason: str) -> None:
-        self.stats["invalid"] += 1
-        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
-
-    def _check_rate(self, stamp_ns: int) -> None:
-        """Measurements should come once per control period: count and say so otherwise (the
-        cycle still runs, with the measured time step)."""
-        dt = self._rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
-        if dt is not None:
-            self.stats["off_rate"] += 1
-            self.get_logger().warn(
-                f"joint_states {dt * 1e3:.2f} ms apart, expected "
-                f"{self._rate.period_s * 1e3:.2f} ms",
-                throttle_duration_sec=1.0,
-            )
 
     def _on_timer(self) -> None:
         if self._meas is None:
             return
-        age = (self.get_clock().now().nanoseconds - self._meas[0]) * 1e-9
-        if age > self.params.snapshot["stale_timeout"]:
-            self.stats["stale"] += 1
-            self.get_logger().warn(
-                f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
-            )
+        if self.stale(self._meas[0]):
             return
         if self._last_computed_ns is not None and self._meas[0] <= self._last_computed_ns:
             self.stats["repeated"] += 1  # no new sample this period: hold the last command

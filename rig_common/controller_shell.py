@@ -1,22 +1,83 @@
-"""What every controller node shares around its cycle: the in-process log of every cycle, the
-loop's timing on /diagnostics, applying parameter changes, and closing.
+"""What every controller node shares around its cycle: checking its inputs, the in-process log
+of every cycle, the loop's timing on /diagnostics, applying parameter changes, and closing.
 
-A mixin for an rclpy Node that has `self.cycle` (with `set_params(snapshot)`), `self.stats`
-(counters; `cycles` is not a fault), `self.lockstep` and a `state_topic` property.
+A mixin for an rclpy Node that has `self.params` (with `stale_timeout` and `control_rate`),
+`self.cycle` (with `set_params(snapshot)`), `self.stats` (counters `invalid`, `off_rate`,
+`stale`; `cycles` is not a fault), `self.lockstep` and a `state_topic` property.
+
+Inputs: `read_input` parses a message (the node's reader raises InvalidMessage with the reason),
+refuses a stamp that goes backwards or lies more than FUTURE_TOLERANCE_S ahead, counts a message
+that is not one control period after the previous one on its topic (`off_rate`; it is still
+used), and logs each problem at most once a second; `stale` says when the newest measurement is
+older than stale_timeout (the node then stops commanding, and the bridge's watchdog takes over).
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, TypeVar
 
 from rig_common.diagnostics import NodeDiagnostics
+from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.loop_timing import LoopTiming
+
+FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
+T = TypeVar("T")
 
 
 class ControllerShell:
     log_: Any = None
+    _rate_checks: dict[str, RateCheck] | None = None
+
+    # --- inputs ----------------------------------------------------------------------------
+    def read_input(
+        self,
+        topic: str,
+        stamp_ns: int,
+        last_ns: int | None,
+        read: Callable[[], T],
+        check_rate: bool = True,
+    ) -> T | None:
+        """`read()` checked as the module says; None when refused (counted and logged).
+        check_rate=False for a topic that may come slower than control_rate (the camera)."""
+        try:
+            value = read()
+            check_stamp(stamp_ns, last_ns, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
+        except InvalidMessage as exc:
+            self.stats["invalid"] += 1
+            self.get_logger().warn(
+                f"ignored invalid input: {topic}: {exc}", throttle_duration_sec=1.0
+            )
+            return None
+        if check_rate:
+            self._check_rate(topic, stamp_ns)
+        return value
+
+    def _check_rate(self, topic: str, stamp_ns: int) -> None:
+        if self._rate_checks is None:
+            self._rate_checks = {}
+        rate = self._rate_checks.get(topic)
+        if rate is None:
+            rate = self._rate_checks[topic] = RateCheck(1.0 / self.params.snapshot["control_rate"])
+        dt = rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
+        if dt is not None:
+            self.stats["off_rate"] += 1
+            self.get_logger().warn(
+                f"{topic} {dt * 1e3:.2f} ms apart, expected {rate.period_s * 1e3:.2f} ms",
+                throttle_duration_sec=1.0,
+            )
+
+    def stale(self, stamp_ns: int, action: str = "not computing") -> bool:
+        """Count and say so when a measurement stamped `stamp_ns` is older than stale_timeout."""
+        age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+        if age <= self.params.snapshot["stale_timeout"]:
+            return False
+        self.stats["stale"] += 1
+        self.get_logger().warn(
+            f"measurements are {age:.3f} s old: {action}", throttle_duration_sec=1.0
+        )
+        return True
 
     def open_log(self, snap: Mapping[str, Any], experiment: str) -> None:
         """The in-process log (log.directory; '' = none), starting with the parameters in force."""

@@ -127,7 +127,8 @@ def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
 
 def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
     out = tmp_path / "rt"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=12.0)
+    # Runs until stopped: on a loaded machine the CLI's first answer can take seconds.
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
     graph.start()
     try:
         node = "/task_space_controller"
@@ -144,10 +145,10 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         assert "k1[0]" in bad.stdout + bad.stderr and "outside" in bad.stdout + bad.stderr
         got = cli("param", "get", node, "k1")
         assert "6.0" in got.stdout and "5.0" in got.stdout, got.stdout
-        result = graph.run(timeout_s=60)
+        time.sleep(2.0)  # cycles with the new gain
     finally:
         graph.stop(5.0)
-    assert result.reason == "finished", (result, _logs(out))
+    assert all(p.returncode == 0 for p in graph.procs.values()), _logs(out)
     _check_k1_change_visible(out / "task_space_controller")
 
 

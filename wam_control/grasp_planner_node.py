@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rig_common.controller_shell import ControllerShell
-from rig_common.inputs import InvalidMessage, JointStateReader, RateCheck, check_stamp
+from rig_common.inputs import JointStateReader
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
@@ -36,7 +36,6 @@ from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 
 NODE_NAME = "grasp_planner"
 DESIRED_TOPIC = "desired_joint_trajectory"
-FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def desired_message(joints: tuple[str, ...]) -> JointTrajectory:
@@ -69,7 +68,6 @@ class GraspPlannerNode(ControllerShell, Node):
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
         self._joint: tuple[int, np.ndarray] | None = None
-        self._rate = RateCheck(1.0 / snap["control_rate"])
         self._last_computed_ns: int | None = None
         self._msg = desired_message(JOINTS)
         self._state = JointState()
@@ -98,43 +96,20 @@ class GraspPlannerNode(ControllerShell, Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            q, _ = self.reader.positions_velocities(msg)
-            last = None if self._joint is None else self._joint[0]
-            check_stamp(stamp, last, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
-        except InvalidMessage as exc:
-            self._refuse(f"joint_states: {exc}")
+        last = None if self._joint is None else self._joint[0]
+        q = self.read_input(
+            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
+        )
+        if q is None:
             return
         self._joint = (stamp, q)
-        self._check_rate(stamp)
         if self.lockstep:
             self._compute()
-
-    def _refuse(self, reason: str) -> None:
-        self.stats["invalid"] += 1
-        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
-
-    def _check_rate(self, stamp_ns: int) -> None:
-        """Joint states should come once per planner step: count and say so otherwise (the
-        planner still steps, by 1/control_rate)."""
-        dt = self._rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
-        if dt is not None:
-            self.stats["off_rate"] += 1
-            self.get_logger().warn(
-                f"joint_states {dt * 1e3:.2f} ms apart, expected "
-                f"{self._rate.period_s * 1e3:.2f} ms",
-                throttle_duration_sec=1.0,
-            )
 
     def _on_timer(self) -> None:
         if self._joint is None:
             return
-        age = (self.get_clock().now().nanoseconds - self._joint[0]) * 1e-9
-        if age > self.params.snapshot["stale_timeout"]:
-            self.stats["stale"] += 1
-            self.get_logger().warn(
-                f"joint state is {age:.3f} s old: not planning", throttle_duration_sec=1.0
-            )
+        if self.stale(self._joint[0], "not planning"):
             return
         self._compute()
 

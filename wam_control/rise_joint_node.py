@@ -33,8 +33,6 @@ from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import (
     InvalidMessage,
     JointStateReader,
-    RateCheck,
-    check_stamp,
     finite_array,
 )
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
@@ -45,7 +43,6 @@ from wam_control.rise_joint_params import RISE_JOINT_PARAMS
 from wam_control.task_space_node import command_message
 
 NODE_NAME = "rise_joint_controller"
-FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def read_desired(msg: JointTrajectory) -> np.ndarray:
@@ -77,8 +74,6 @@ class RiseJointNode(ControllerShell, Node):
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
-        period_s = 1.0 / snap["control_rate"]
-        self._rates = {"joint_states": RateCheck(period_s), DESIRED_TOPIC: RateCheck(period_s)}
         self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
         self._desired: dict[int, np.ndarray] = {}
         self._joint: tuple[int, np.ndarray] | None = None
@@ -111,54 +106,29 @@ class RiseJointNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     # --- inputs ------------------------------------------------------------------------
-    def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
-
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            q, _ = self.reader.positions_velocities(msg)
-            last = None if self._joint is None else self._joint[0]
-            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
-        except InvalidMessage as exc:
-            self._refuse(f"joint_states: {exc}")
+        last = None if self._joint is None else self._joint[0]
+        q = self.read_input(
+            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
+        )
+        if q is None:
             return
         self._joint = (stamp, q)
-        self._check_rate("joint_states", stamp)
         if self.lockstep:
             self._joints[stamp] = q
             self._try_lockstep(stamp)
 
     def _on_desired(self, msg: JointTrajectory) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            desired = read_desired(msg)
-            last = None if self._last_desired is None else self._last_desired[0]
-            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
-        except InvalidMessage as exc:
-            self._refuse(f"{DESIRED_TOPIC}: {exc}")
+        last = None if self._last_desired is None else self._last_desired[0]
+        desired = self.read_input(DESIRED_TOPIC, stamp, last, lambda: read_desired(msg))
+        if desired is None:
             return
         self._last_desired = (stamp, desired)
-        self._check_rate(DESIRED_TOPIC, stamp)
         if self.lockstep:
             self._desired[stamp] = desired
             self._try_lockstep(stamp)
-
-    def _refuse(self, reason: str) -> None:
-        self.stats["invalid"] += 1
-        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
-
-    def _check_rate(self, topic: str, stamp_ns: int) -> None:
-        """Inputs should come once per control period: count and say so otherwise (the cycle
-        still runs, with the measured time step)."""
-        rate = self._rates[topic]
-        dt = rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
-        if dt is not None:
-            self.stats["off_rate"] += 1
-            self.get_logger().warn(
-                f"{topic} {dt * 1e3:.2f} ms apart, expected {rate.period_s * 1e3:.2f} ms",
-                throttle_duration_sec=1.0,
-            )
 
     # --- cycles ------------------------------------------------------------------------
     def _try_lockstep(self, stamp: int) -> None:
@@ -173,13 +143,7 @@ class RiseJointNode(ControllerShell, Node):
     def _on_timer(self) -> None:
         if self._joint is None or self._last_desired is None:
             return
-        stamp = min(self._joint[0], self._last_desired[0])
-        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
-        if age > self.params.snapshot["stale_timeout"]:
-            self.stats["stale"] += 1
-            self.get_logger().warn(
-                f"inputs are {age:.3f} s old: not computing", throttle_duration_sec=1.0
-            )
+        if self.stale(min(self._joint[0], self._last_desired[0])):
             return
         if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
             self.stats["repeated"] += 1  # no new sample this period: hold the last command

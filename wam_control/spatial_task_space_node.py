@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rig_common.controller_shell import ControllerShell
-from rig_common.inputs import InvalidMessage, JointStateReader, check_stamp, finite_array
+from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.spatial_structure import JOINT_NAMES
@@ -34,7 +34,6 @@ from wam_control.spatial_task_space_params import SPATIAL_TASK_SPACE_PARAMS
 
 NODE_NAME = "spatial_task_space_controller"
 JOINTS = JOINT_NAMES  # all seven; J3 is held by the lock servo
-FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of this node's clock are refused
 
 
 def command_message(n: int) -> Float64MultiArray:
@@ -42,6 +41,17 @@ def command_message(n: int) -> Float64MultiArray:
     msg.layout.dim = [MultiArrayDimension(label="joints", size=n, stride=n)]
     msg.data = [0.0] * n
     return msg
+
+
+def read_pose(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,), unit quaternion (x, y, z, w)) of the camera's pose, or InvalidMessage."""
+    pos, ori = msg.pose.position, msg.pose.orientation
+    p = finite_array((pos.x, pos.y, pos.z), 3, "position")
+    quat = finite_array((ori.x, ori.y, ori.z, ori.w), 4, "orientation")
+    norm = float(np.linalg.norm(quat))
+    if abs(norm - 1.0) > 1e-3:
+        raise InvalidMessage(f"orientation is not a unit quaternion (norm {norm:.6f})")
+    return p, quat
 
 
 class SpatialTaskSpaceControllerNode(ControllerShell, Node):
@@ -86,17 +96,13 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     # --- inputs ------------------------------------------------------------------------
-    def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
-
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            q, _ = self.reader.positions_velocities(msg)
-            last = None if self._joint is None else self._joint[0]
-            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
-        except InvalidMessage as exc:
-            self._refuse(f"joint_states: {exc}")
+        last = None if self._joint is None else self._joint[0]
+        q = self.read_input(
+            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
+        )
+        if q is None:
             return
         self._joint = (stamp, q)
         if self.lockstep:
@@ -107,27 +113,17 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
             self.timing.end(time.monotonic_ns())
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        pos, ori = msg.pose.position, msg.pose.orientation
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            p = finite_array((pos.x, pos.y, pos.z), 3, "end_effector_pose.position")
-            quat = finite_array((ori.x, ori.y, ori.z, ori.w), 4, "end_effector_pose.orientation")
-            norm = float(np.linalg.norm(quat))
-            if abs(norm - 1.0) > 1e-3:
-                raise InvalidMessage(f"orientation is not a unit quaternion (norm {norm:.6f})")
-            last = None if self._pose is None else self._pose[0]
-            check_stamp(stamp, last, self._now_ns(), FUTURE_TOLERANCE_S)
-        except InvalidMessage as exc:
-            self._refuse(f"end_effector_pose: {exc}")
+        last = None if self._pose is None else self._pose[0]
+        pose = self.read_input(
+            "end_effector_pose", stamp, last, lambda: read_pose(msg), check_rate=False
+        )
+        if pose is None:
             return
-        self._pose = (stamp, p, quat)
+        self._pose = (stamp, *pose)
         self._pose_fresh = True
         if self.lockstep:
             self._try_lockstep()
-
-    def _refuse(self, reason: str) -> None:
-        self.stats["invalid"] += 1
-        self.get_logger().warn(f"ignored invalid input: {reason}", throttle_duration_sec=1.0)
 
     # --- cycles ------------------------------------------------------------------------
     def _try_lockstep(self) -> None:
@@ -155,16 +151,7 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
             self.timing.end(time.monotonic_ns())
 
     def _stale(self) -> bool:
-        """Count and say so when the newest measurements are older than stale_timeout."""
-        stamp = min(self._joint[0], self._pose[0])
-        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
-        if age <= self.params.snapshot["stale_timeout"]:
-            return False
-        self.stats["stale"] += 1
-        self.get_logger().warn(
-            f"measurements are {age:.3f} s old: not computing", throttle_duration_sec=1.0
-        )
-        return True
+        return self.stale(min(self._joint[0], self._pose[0]))
 
     def _timer_cycle(self) -> None:
         if self._joint is None or self._pose is None:
@@ -183,7 +170,6 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
             return
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
-        self._check_rate(stamp_ns)
         self._last_computed_ns = stamp_ns
         self._pose_fresh = False
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
@@ -196,20 +182,6 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
         self.stats["cycles"] += 1
-
-    def _check_rate(self, stamp_ns: int) -> None:
-        """Measurements should come once per control period: count and say so otherwise (the
-        cycle still runs, with the measured time step)."""
-        if self._last_computed_ns is None:
-            return
-        dt = (stamp_ns - self._last_computed_ns) * 1e-9
-        nominal = 1.0 / self.params.snapshot["control_rate"]
-        if not 0.5 * nominal <= dt <= 1.5 * nominal and dt <= self.params.snapshot["stale_timeout"]:
-            self.stats["off_rate"] += 1
-            self.get_logger().warn(
-                f"measurements {dt * 1e3:.2f} ms apart, expected {nominal * 1e3:.2f} ms",
-                throttle_duration_sec=1.0,
-            )
 
 
 def main(args: list[str] | None = None) -> int:
