@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -31,6 +30,7 @@ from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
+from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
@@ -59,12 +59,10 @@ class NnRiseControllerNode(ControllerShell, Node):
         self._state = JointState()
         self._state.name = list(SIGNALS.names)
 
-        qos = QoSProfile(
-            depth=100 if self.lockstep else 1,
-            history=HistoryPolicy.KEEP_LAST,
-            reliability=ReliabilityPolicy.RELIABLE,
+        qos = stream_qos(self.lockstep)
+        self.pub_cmd = self.create_publisher(
+            Float64MultiArray, "pressure_commands", with_history(qos)
         )
-        self.pub_cmd = self.create_publisher(Float64MultiArray, "pressure_commands", qos)
         self.pub_state = self.create_publisher(JointState, "~/state", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
 

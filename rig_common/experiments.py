@@ -22,6 +22,8 @@ from rig_common.launcher import RT_PRIORITY_ENV, NodeProcess, ProcessGraph
 from rig_common.parameters import ParamTable
 from rig_common.version import PACKAGE, software
 
+RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far below the loops'
+
 
 @dataclass(frozen=True)
 class NodeEntry:
@@ -215,7 +217,8 @@ def build_graph(
     SYSTEM_DEFAULT); by default the environment's, else LOCALHOST: a graph never talks to
     other hosts unless asked to.
     rt_priority: in real time, the SCHED_FIFO priority of the bridge and controller processes
-    where permitted (0: normal scheduling); recorders keep normal scheduling.
+    where permitted (0: normal scheduling); the recorder runs RECORDER_PRIORITY_BELOW under
+    them, still above every normal process, so that other load cannot starve the recording.
     """
     output = Path(output)
     params_file = Path(params_file) if params_file else config_path(experiment)
@@ -227,9 +230,11 @@ def build_graph(
     )
     output.mkdir(parents=True, exist_ok=True)
     env = graph_environment(discovery)
-    rt_env = {}
+    rt_env: dict[str, str] = {}
+    recorder_env: dict[str, str] = {}
     if timing_mode == "realtime" and rt_priority > 0:
         rt_env = {RT_PRIORITY_ENV: str(int(rt_priority))}
+        recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,
@@ -267,7 +272,7 @@ def build_graph(
             node.module,
             params_file,
             per_node[node.name],
-            env=rt_env if node.module != RECORDER else {},
+            env=rt_env if node.module != RECORDER else recorder_env,
         )
         for node in experiment.nodes
     ]

@@ -7,6 +7,9 @@ their QoS goes into the bag. Recording starts when every topic has a publisher (
 START_WAIT_S after start), so that a lockstep graph, which starts once its subscribers are
 there, loses no first messages; topics that appear later are picked up when they appear.
 SIGINT/SIGTERM finish the bag (metadata.yaml written); a SIGKILL loses at most one flush period.
+Messages that never arrived (a topic's single publisher skipped sequence numbers: a KEEP_LAST
+writer overwrote them while this node was starved of CPU) are logged as they are noticed and
+counted in the close line and in metadata.yaml's custom_data `messages_lost`.
 """
 
 from __future__ import annotations
@@ -120,12 +123,17 @@ class RecorderNode(Node):
         self.wanted = [self.resolve_topic_name(t) for t in snap["topics"]]
         self.subscribed: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
+        # Loss check on topics with a single publisher: its sequence numbers count up by one.
+        self.lost: dict[str, int] = {}
+        self._last_seq: dict[str, int | None] = {}
         self._t0 = time.monotonic()
         self._all_seen = False
         self._discover()
         # Wall clock: under use_sim_time a sim-time timer would wait for /clock, which in
         # lockstep only starts once this recorder has subscribed.
-        self.create_timer(0.1, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.1, self._discover, clock=steady)
+        self.create_timer(1.0, self._check_single_publishers, clock=steady)
         self.get_logger().info(f"recording {self.wanted} to {snap['output']}")
 
     def _discover(self) -> None:
@@ -165,23 +173,50 @@ class RecorderNode(Node):
             )
             self.writer.add_topic(topic, msgtype, qos_profiles=offered)
             self.counts[topic] = 0
+            if len(publishers) == 1:
+                self.lost[topic] = 0
+                self._last_seq[topic] = None
             self.subscribed[topic] = self.create_subscription(
                 _msg_class(msgtype), topic, self._callback(topic), qos, raw=True
             )
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
     def _callback(self, topic: str):
-        def on_message(data: bytes, info: Any = None) -> None:
+        # rclpy passes the MessageInfo only to a callback whose second argument has no default.
+        def on_message(data: bytes, info: dict[str, Any]) -> None:
             now = self.get_clock().now().nanoseconds
-            source = _source_ns(info, now)
-            self.writer.write(topic, data, now, source)
+            self.writer.write(topic, data, now, _source_ns(info, now))
             self.counts[topic] += 1
+            if topic in self._last_seq:
+                self._sequence(topic, info.get("publication_sequence_number"))
 
         return on_message
 
+    def _sequence(self, topic: str, seq: int | None) -> None:
+        """Count the messages a single publisher sent that never arrived (a KEEP_LAST writer
+        overwrites what a starved recorder has not taken yet); a restarted publisher starts
+        again at 1."""
+        if seq is None:
+            return
+        last, self._last_seq[topic] = self._last_seq[topic], seq
+        if last is not None and seq > last + 1:
+            self.lost[topic] += seq - last - 1
+            self.get_logger().warn(
+                f"lost messages on {topic}: {self.lost[topic]} so far (publisher sequence gaps)",
+                throttle_duration_sec=1.0,
+            )
+
+    def _check_single_publishers(self) -> None:
+        for topic in list(self._last_seq):
+            if self.count_publishers(topic) > 1:  # sequences of several writers interleave
+                del self._last_seq[topic]
+                self.get_logger().info(f"{topic}: several publishers, loss no longer counted")
+
     def close(self) -> None:
+        lost = {t: n for t, n in self.lost.items() if n}
+        self.writer.custom_metadata["messages_lost"] = str(lost)
         self.writer.close()
-        print(f"[{NODE_NAME}] bag closed: {self.counts}", file=sys.stderr)
+        print(f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}", file=sys.stderr)
 
 
 def _source_ns(info: Any, default: int) -> int:

@@ -92,6 +92,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         code = int(done.result() or 0) if done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # rclpy 7.1's EventsExecutor can raise "Unable to convert call argument '0' to Python
+        # object" when SIGINT shuts the context down in the middle of a spin: that is a shutdown.
+        if rclpy.ok():
+            raise
     except ParameterError as exc:
         print(f"invalid parameters: {exc}", file=sys.stderr)
         code = 2

@@ -193,7 +193,6 @@ def _check_k1_change_visible(bag: Path) -> None:
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
     """Killed after 5 s while splitting every 2 s: two finished files, one torn; recover joins
     them and rosbags reads at least everything that was on disk."""
-    from mcap.stream_reader import StreamReader
     from rosbags.highlevel import AnyReader
 
     from rig_common.bag.reader import is_finished_mcap, mcap_files
@@ -204,10 +203,13 @@ def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
         CHAPTER2, out, timing_mode="realtime", duration=30.0,
         overrides={"bag_recorder": {"max_bag_duration": 2.0}},
     )  # fmt: skip
+    torn = out / "recording" / "recording_2.mcap"
     graph.start()
     try:
-        _wait_for_file(out / "recording" / "recording_2.mcap", timeout=30.0)
-        time.sleep(0.8)
+        _wait_for_file(torn, timeout=30.0)
+        deadline = time.monotonic() + 10.0
+        while (on_disk := _messages_on_disk(torn)) < 100 and time.monotonic() < deadline:
+            time.sleep(0.1)  # until a flush has put messages into the third file
         os.kill(graph.procs["bag_recorder"].pid, signal.SIGKILL)
         time.sleep(0.5)
     finally:
@@ -215,15 +217,9 @@ def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
     files = mcap_files(out / "recording")
     assert not (out / "recording" / "metadata.yaml").exists()
     assert [is_finished_mcap(f) for f in files] == [True, True, False]
-    n = 0
-    for mcap in files:
-        with open(mcap, "rb") as f:
-            try:
-                for record in StreamReader(f, skip_magic=False).records:
-                    n += type(record).__name__ == "Message"
-            except Exception:  # the torn tail after the last complete chunk
-                pass
-    assert n > 4000, "messages up to the last flush are there"  # 2 s of 1 kHz joint states
+    counts = [_messages_on_disk(f) for f in files]
+    assert counts[2] >= on_disk >= 100, f"messages up to the last flush are there: {counts}"
+    n = sum(counts)
     recover(out / "recording")
     with AnyReader([out / "recording"]) as reader:
         assert sum(c.msgcount for c in reader.connections) >= n
@@ -234,3 +230,17 @@ def _wait_for_file(path: Path, timeout: float) -> None:
     while not path.exists():
         assert time.monotonic() < deadline, f"{path} did not appear within {timeout} s"
         time.sleep(0.05)
+
+
+def _messages_on_disk(mcap: Path) -> int:
+    """Messages in the whole records of an MCAP file, finished or not (what a crash keeps)."""
+    from mcap.stream_reader import StreamReader
+
+    n = 0
+    with open(mcap, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                n += type(record).__name__ == "Message"
+        except Exception:  # the torn tail after the last complete chunk
+            pass
+    return n

@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
+from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
@@ -43,19 +43,6 @@ def desired_message(joints: tuple[str, ...]) -> JointTrajectory:
     msg.joint_names = list(joints)
     msg.points = [JointTrajectoryPoint()]
     return msg
-
-
-def desired_qos(qos: QoSProfile) -> QoSProfile:
-    """The desired trajectory's QoS: ``qos`` made transient-local in lockstep (depth > 1), so
-    that the controller gets step 0 even if it matched the planner after it was sent."""
-    if qos.depth <= 1:
-        return qos
-    return QoSProfile(
-        depth=qos.depth,
-        history=qos.history,
-        reliability=qos.reliability,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
 
 
 class GraspPlannerNode(ControllerShell, Node):
@@ -73,12 +60,8 @@ class GraspPlannerNode(ControllerShell, Node):
         self._state = JointState()
         self._state.name = list(PLANNER_SIGNALS.names)
 
-        qos = QoSProfile(
-            depth=100 if self.lockstep else 1,
-            history=HistoryPolicy.KEEP_LAST,
-            reliability=ReliabilityPolicy.RELIABLE,
-        )
-        self.pub_desired = self.create_publisher(JointTrajectory, DESIRED_TOPIC, desired_qos(qos))
+        qos = stream_qos(self.lockstep)
+        self.pub_desired = self.create_publisher(JointTrajectory, DESIRED_TOPIC, with_history(qos))
         self.pub_state = self.create_publisher(JointState, "~/state", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.open_log(snap, "chapter4_grasp")

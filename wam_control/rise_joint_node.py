@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -35,10 +34,11 @@ from rig_common.inputs import (
     JointStateReader,
     finite_array,
 )
+from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
-from wam_control.grasp_planner_node import DESIRED_TOPIC, desired_qos
+from wam_control.grasp_planner_node import DESIRED_TOPIC
 from wam_control.rise_joint_params import RISE_JOINT_PARAMS
 from wam_control.task_space_node import command_message
 
@@ -83,15 +83,15 @@ class RiseJointNode(ControllerShell, Node):
         self._state = JointState()
         self._state.name = list(RISE_SIGNALS.names)
 
-        qos = QoSProfile(
-            depth=100 if self.lockstep else 1,
-            history=HistoryPolicy.KEEP_LAST,
-            reliability=ReliabilityPolicy.RELIABLE,
+        qos = stream_qos(self.lockstep)
+        self.pub_cmd = self.create_publisher(
+            Float64MultiArray, "effort_commands", with_history(qos)
         )
-        self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_commands", qos)
         self.pub_state = self.create_publisher(JointState, "~/state", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
-        self.create_subscription(JointTrajectory, DESIRED_TOPIC, self._on_desired, desired_qos(qos))
+        self.create_subscription(
+            JointTrajectory, DESIRED_TOPIC, self._on_desired, with_history(qos)
+        )
         self.open_log(snap, "chapter4_grasp")
         self.start_diagnostics(snap)
         if not self.lockstep:

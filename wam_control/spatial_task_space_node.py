@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
+from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.spatial_structure import JOINT_NAMES
@@ -73,11 +73,10 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         self._state.name = list(SIGNALS.names)
         self._last_state_ns = -(2**62)
 
-        depth = 100 if self.lockstep else 1
-        qos = QoSProfile(
-            depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+        qos = stream_qos(self.lockstep)
+        self.pub_cmd = self.create_publisher(
+            Float64MultiArray, "effort_commands", with_history(qos)
         )
-        self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_commands", qos)
         self.pub_state = self.create_publisher(JointState, "~/state", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.create_subscription(PoseStamped, "end_effector_pose", self._on_pose, qos)

@@ -865,6 +865,11 @@ class BackgroundBagWriter:
         return self._writer.mcap_path
 
     @property
+    def custom_metadata(self) -> dict[str, str]:
+        """What metadata.yaml's custom_data will hold (change it before close)."""
+        return self._writer.custom_metadata
+
+    @property
     def written(self) -> int:
         return self._written
 

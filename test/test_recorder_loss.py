@@ -1,0 +1,89 @@
+"""The recorder accounts for every message it did not get: a starved recorder (here: one that
+does not spin while 3000 messages come) loses the oldest ones from its queue, and says how many.
+The bag's publish times are the senders' source timestamps."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import yaml
+
+pytestmark = pytest.mark.timeout(120)
+
+
+@pytest.fixture
+def ros():
+    import rclpy
+
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def _spin_until(executor, condition, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def test_messages_a_starved_recorder_misses_are_counted(ros, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    from rig_common.bag.reader import read_messages
+    from rig_common.recorder_node import RecorderNode
+
+    source = Node("loss_source")
+    qos = QoSProfile(
+        depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+    )
+    pub = source.create_publisher(JointState, "/loss_topic", qos)
+    bag = tmp_path / "bag"
+    recorder = RecorderNode(
+        parameter_overrides=[
+            Parameter("topics", value=["/loss_topic"]),
+            Parameter("output", value=str(bag)),
+            Parameter("depth", value=200),
+        ]
+    )
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+    msg = JointState()
+    sent = 0
+    try:
+        # Until subscribed and the first messages arrive (discovery), publishing slowly.
+        deadline = time.monotonic() + 30
+        while recorder.counts.get("/loss_topic", 0) < 5 and time.monotonic() < deadline:
+            msg.position = [float(sent)]
+            pub.publish(msg)
+            sent += 1
+            executor.spin_once(timeout_sec=0.02)
+        assert recorder.counts.get("/loss_topic", 0) >= 5, "recorder never subscribed"
+        got_before = recorder.counts["/loss_topic"]
+        for _ in range(3000):  # the recorder does not spin: its queue keeps the newest 200
+            msg.position = [float(sent)]
+            pub.publish(msg)
+            sent += 1
+        time.sleep(0.5)
+        _spin_until(executor, lambda: False, 1.5)
+        got, lost = recorder.counts["/loss_topic"], recorder.lost["/loss_topic"]
+    finally:
+        recorder.close()
+        recorder.destroy_node()
+        source.destroy_node()
+    assert got - got_before <= 200 + 1 and lost >= 2700
+    # Every message sent after the first received one is either in the bag or counted as lost.
+    first_received = sent - got - lost
+    assert 0 <= first_received < 200
+    with AnyReader([bag]) as reader:
+        assert sum(1 for _ in reader.messages()) == got
+    times = [(log, pub) for _, _, log, pub, _ in read_messages(bag)]
+    # Publish time = the sender's source timestamp: before reception, and not a copy of it.
+    assert all(pub <= log for log, pub in times) and any(pub < log for log, pub in times)
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["custom_data"]["messages_lost"] == str({"/loss_topic": lost})
