@@ -6,7 +6,8 @@ that memory stays flat and that every control cycle is in the in-process logs.
 Samples every process's resident memory (VmRSS) every --sample-s seconds into rss.csv; at the
 end prints per process the RSS after warm-up, at the end, and the fitted growth in MiB per hour;
 per controller the cycles it computed (from its exit line) against the records in its log; and
-the deadline misses from its last /diagnostics totals.
+the deadline misses from its last /diagnostics totals; and what the recorder recorded and lost
+(publisher sequence gaps).
 """
 
 from __future__ import annotations
@@ -103,6 +104,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"  {node.name:<24} cycles computed {computed}, records in its log {logged}"
             f"{'' if computed in (None, logged) else '  MISSING'}"
         )
+    recorder = (out / "logs" / "bag_recorder.log").read_text(errors="replace")
+    if m := re.search(r"bag closed: (\{.*?\}); lost: (\{.*?\})", recorder):
+        print(f"  bag_recorder             recorded {m.group(1)}; lost {m.group(2)}")
     for name, v in final_diagnostics(out / "recording").items():
         print(
             f"  {name:<40} deadline misses {v.get('total.deadline_misses')} of "
