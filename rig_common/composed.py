@@ -52,7 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from rig_common.experiments import RECORDER, get_experiment
     from rig_common.parameters import ParameterError
-    from rig_common.ros_node import make_executor
+    from rig_common.ros_node import delivers_message_info, make_executor
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
@@ -75,12 +75,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     nodes: dict[str, object] = {}
     code = 0
     try:
+        executor = make_executor()
         for entry in experiment.nodes:
             overrides = [Parameter(k, value=v) for k, v in spec["nodes"][entry.name].items()]
-            nodes[entry.name] = node_class(entry.module)(parameter_overrides=overrides)
+            extra = {}
+            if entry.module == RECORDER:
+                extra["message_info"] = delivers_message_info(executor)
+            nodes[entry.name] = node_class(entry.module)(parameter_overrides=overrides, **extra)
         if os.environ.get(RT_PRIORITY_ENV):
             quiet_garbage_collector()
-        executor = make_executor()
         for node in nodes.values():
             executor.add_node(node)
         done = getattr(nodes[experiment.main_node], "done", None) or Future()

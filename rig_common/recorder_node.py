@@ -107,8 +107,12 @@ def qos_dict(qos) -> dict[str, Any]:
 
 
 class RecorderNode(Node):
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, message_info: bool = True, **kwargs: Any) -> None:
+        """message_info=False where the executor cannot deliver it (see
+        ros_node.delivers_message_info): publish time is then the reception time, and losses
+        are not counted."""
         super().__init__(NODE_NAME, **kwargs)
+        self._message_info = message_info
         self.params = NodeParameters(self, RECORDER_PARAMS)
         snap = self.params.snapshot
         meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
@@ -173,7 +177,7 @@ class RecorderNode(Node):
             )
             self.writer.add_topic(topic, msgtype, qos_profiles=offered)
             self.counts[topic] = 0
-            if len(publishers) == 1:
+            if len(publishers) == 1 and self._message_info:
                 self.lost[topic] = 0
                 self._last_seq[topic] = None
             self.subscribed[topic] = self.create_subscription(
@@ -190,7 +194,12 @@ class RecorderNode(Node):
             if topic in self._last_seq:
                 self._sequence(topic, info.get("publication_sequence_number"))
 
-        return on_message
+        def on_message_only(data: bytes) -> None:
+            now = self.get_clock().now().nanoseconds
+            self.writer.write(topic, data, now, now)
+            self.counts[topic] += 1
+
+        return on_message if self._message_info else on_message_only
 
     def _sequence(self, topic: str, seq: int | None) -> None:
         """Count the messages a single publisher sent that never arrived (a KEEP_LAST writer
@@ -235,7 +244,10 @@ def _msg_class(msgtype: str):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(RecorderNode, args)
+    from rclpy.executors import SingleThreadedExecutor
+
+    # The single-threaded executor delivers the MessageInfo (source time, sequence numbers).
+    return run_node(RecorderNode, args, executor_factory=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import gc
 import os
 import sys
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -65,7 +66,17 @@ def ns_to_stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+def delivers_message_info(executor: object) -> bool:
+    """rclpy 7.1's EventsExecutor fails ("null argument to internal routine") on a raw
+    subscription whose callback takes the MessageInfo; the other executors deliver it."""
+    return type(executor).__name__ != "EventsExecutor"
+
+
+def run_node(
+    factory: Callable[[], Node],
+    args: Sequence[str] | None = None,
+    executor_factory: Callable[[], Any] | None = None,
+) -> int:
     """Init rclpy, build the node, spin until Ctrl-C, SIGTERM or the node finishes.
 
     A node that finishes by itself (an experiment's duration is over) sets `node.done`
@@ -82,7 +93,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         node = factory()
         if scheduling != "normal scheduling":
             quiet_garbage_collector()
-        executor = make_executor()
+        executor = (executor_factory or make_executor)()
         executor.add_node(node)
         done = getattr(node, "done", None) or Future()
         # Bounded spins in a loop: rclpy 7.1's EventsExecutor never returns from an unbounded

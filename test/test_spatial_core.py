@@ -122,3 +122,17 @@ def test_cycle_holds_j3_and_takes_the_quaternion_in_the_desired_hemisphere():
     np.testing.assert_array_equal(outs[0].tau, outs[1].tau)  # q and -q: the same command
     np.testing.assert_allclose(outs[0].tau[2], -params["lock.kp"] * 0.01)  # lock servo, at rest
     assert outs[0].e_o > 0.999999
+
+
+def test_new_gains_take_effect_at_once():
+    """The core keeps float copies of the gains until the gains object changes (set_params
+    makes a new one): a changed gain gives the same command as a fresh controller."""
+    _, gains, theta, theta_dot, p, q, pd, qd, phi_hat, core = setup(21)
+    core.compute(theta, theta_dot, p, pd, gains, q, qd)
+    changed = type(gains)(**{**gains.__dict__, "k1": 2.0 * gains.k1, "k2": 0.5 * gains.k2})
+    out, phi_dot, phi_y_dot = core.compute(theta, theta_dot, p, pd, changed, q, qd)
+    fresh = TaskSpaceAdaptiveController(core.s, phi_hat, core.state.phi_y_hat)
+    ref, ref_phi_dot, ref_phi_y_dot = fresh.compute(theta, theta_dot, p, pd, changed, q, qd)
+    np.testing.assert_array_equal(out.tau, ref.tau)
+    np.testing.assert_array_equal(phi_dot, ref_phi_dot)
+    np.testing.assert_array_equal(phi_y_dot, ref_phi_y_dot)

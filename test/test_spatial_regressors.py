@@ -271,3 +271,63 @@ def test_dynamic_regressor_equals_2_38_from_the_simulator(sim):
         )
         np.testing.assert_allclose(w_y_phi, expected, rtol=1e-8, atol=1e-8)
         np.testing.assert_allclose(out.eta, theta_dot - v_r, atol=1e-12)  # (2.29)
+
+
+# --------------------------------------------------------------------- the controller's cycle terms
+
+
+def test_cycle_terms_equal_the_term_by_term_regressors(model):
+    """SerialArmCycle (what the controller uses: one kinematic chain shared by J_hat, W_j,
+    J_hat' and W_y, Coriolis as closed-form bilinear pair sums) against kinematics() and
+    dynamic_batch() (the term-by-term forms checked against PyBullet above), off-truth
+    lengths and random rates, to rounding."""
+    for theta, theta_dot, rng in random_states(10, seed=11):
+        v = rng.uniform(-1.5, 1.5, 6)
+        phi = WAM6.phi_j() * rng.uniform(0.5, 1.5, 5)
+        phi_dot = rng.normal(size=5)
+        acc = rng.normal(size=(6, 6))
+        kin = model.kinematics(theta, theta_dot)
+        cyc = model.cycle(theta, phi)
+        np.testing.assert_allclose(
+            cyc.j_hat, kin.j0 + np.tensordot(phi, kin.basis, axes=1), rtol=0, atol=1e-14
+        )
+        cyc.rates(theta_dot, v)
+        w_j = np.einsum("imn,n->mi", kin.basis, theta_dot)  # (2.13)
+        np.testing.assert_allclose(cyc.w_j.T, w_j[:3], rtol=0, atol=1e-14)
+        assert np.all(w_j[3:] == 0.0)
+        np.testing.assert_allclose(cyc.omega, kin.j0[3:] @ theta_dot, rtol=0, atol=1e-14)
+        j_hat_dot = (
+            kin.j0_dot
+            + np.tensordot(phi, kin.basis_dot, axes=1)
+            + np.tensordot(phi_dot, kin.basis, axes=1)
+        )
+        np.testing.assert_allclose(
+            cyc.j_hat_dot_times(phi_dot, v), j_hat_dot @ v, rtol=0, atol=1e-13
+        )
+        np.testing.assert_allclose(cyc.jac, kin.UV, rtol=0, atol=1e-15)
+        y, y_m = model.dynamic_batch(kin, theta_dot, v, acc[:, 0], acc[:, 1:].T)
+        expected = np.hstack([y[:, :76], *y_m, y[:, 76:]])  # the phi_y layout
+        np.testing.assert_allclose(cyc.regressor(theta_dot, acc), expected, rtol=0, atol=1e-12)
+
+
+def test_cycle_regressor_matches_pybullet(sim, model):
+    """Y phi_y = M a + V_m(theta, theta') v + G + F_d theta' and the product blocks
+    M b_k, straight from the simulator's terms."""
+    dyn = ReducedDynamics(sim, FREE, LOCKED)
+    phi_d, f_d = true_dynamic_parameters()
+    for theta, theta_dot, rng in random_states(5, seed=12):
+        v = rng.uniform(-1, 1, 6)
+        acc = rng.uniform(-3, 3, (6, 6))
+        cyc = model.cycle(theta, WAM6.phi_j())
+        cyc.rates(theta_dot, v)
+        y = cyc.regressor(theta_dot, acc)
+        blocks = y[:, :456].reshape(6, 6, 76)
+        M = dyn.M(theta)
+        np.testing.assert_allclose(
+            blocks[:, 0] @ phi_d + y[:, 456:] @ f_d,
+            M @ acc[:, 0] + dyn.Vm_times(theta, theta_dot, v) + dyn.G(theta) + dyn.Fd() @ theta_dot,
+            rtol=1e-8,
+            atol=1e-8,
+        )
+        for k in range(5):
+            np.testing.assert_allclose(blocks[:, 1 + k] @ phi_d, M @ acc[:, 1 + k], atol=1e-8)

@@ -3,11 +3,13 @@
     python -m wam_control.bench_spatial [--cycles 3000]
 
 Times, on this machine, (a) one full cycle of SpatialTaskSpaceCycle.update (velocity filter,
-desired pose, quaternion error, J_hat and its inverse, W_j, W_y of 6 x 462 from one batch of
-Newton-Euler passes, the torque (2.39), the rates (2.32), (2.40)), fed with states of a moving
-arm, and (b) the regressor parts alone; then the planar cycle for comparison. Prints medians and
-99th percentiles in microseconds of wall time and of the thread's CPU time (the robust figure on
-a shared machine), against the 1 ms cycle of the 1 kHz loop.
+desired pose, quaternion error, J_hat and its inverse, W_j, W_y of 6 x 462, the torque (2.39),
+the rates (2.32), (2.40)), fed with states of a moving arm; (b) its parts in
+SerialArmCycle (the kinematic chain once per cycle: frames, J_hat, link Jacobians; the rates
+and centripetal-Coriolis features; W_y); (c) for comparison the term-by-term forms the tests
+check against PyBullet (kinematics(), dynamic_batch()) and the planar cycle. Prints medians
+and 99th percentiles in microseconds of wall time and of the thread's CPU time (the robust
+figure on a shared machine), against the 1 ms cycle of the 1 kHz loop.
 """
 
 from __future__ import annotations
@@ -72,6 +74,12 @@ def main(argv: list[str] | None = None) -> int:
     t_full = _timed(lambda k: full(k + 200), n)
 
     theta, theta_dot = q0[list(FREE)], 0.3 * np.ones(6)
+    phi = np.array(params["phi_j_initial"])
+    accelerations = rng.normal(size=(6, 6))
+    t_chain = _timed(lambda k: model.cycle(theta, phi), n)
+    cyc = model.cycle(theta, phi)
+    t_rates = _timed(lambda k: cyc.rates(theta_dot, theta_dot), n)
+    t_w_y = _timed(lambda k: cyc.regressor(theta_dot, accelerations), n)
     kin = model.kinematics(theta, theta_dot)
     t_kin = _timed(lambda k: model.kinematics(theta, theta_dot), n)
     bs = rng.normal(size=(5, 6))
@@ -86,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"chapter 2 compute time per cycle ({n} cycles; wall: perf_counter, CPU: thread_time)")
     print(f"  6 DOF full cycle            {_stats(t_full)}")
+    print(f"    kinematic chain, J_hat    {_stats(t_chain)}")
+    print(f"    rates, Coriolis features  {_stats(t_rates)}")
+    print(f"    W_y (6 x 462)             {_stats(t_w_y)}")
+    print("  term-by-term forms (tests)")
     print(f"    kinematics (frames, J_k)  {_stats(t_kin)}")
     print(f"    W_y batch (8 N-E passes)  {_stats(t_dyn)}")
     print(f"  planar full cycle           {_stats(t_planar)}")

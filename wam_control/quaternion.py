@@ -15,14 +15,103 @@ Conventions checked against the text:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+Rows3 = tuple[Vec3, Vec3, Vec3]
+
+
+# ----------------------------------------------------------------------------------------------
+# The algebra on plain floats (sequences of Python floats), for the per-cycle paths: numpy's
+# per-call overhead is many times the arithmetic on one 3- or 4-vector. The array functions
+# below are these with numpy at the boundary.
+
+
+def cross3(a: Sequence[float], b: Sequence[float]) -> Vec3:
+    """a x b."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
+def mat_vec(R: Rows3, v: Sequence[float]) -> Vec3:
+    """R v for R given by its rows."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    x, y, z = v
+    return (r00 * x + r01 * y + r02 * z, r10 * x + r11 * y + r12 * z, r20 * x + r21 * y + r22 * z)
+
+
+def mat_t_vec(R: Rows3, v: Sequence[float]) -> Vec3:
+    """R^T v for R given by its rows."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    x, y, z = v
+    return (r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z)
+
+
+def rotation_rows(q: Sequence[float]) -> Rows3:
+    """The rows of R(q) (2.7), q = (q_o, q_v)."""
+    o, x, y, z = q
+    s = o * o - (x * x + y * y + z * z)
+    return (
+        (s + 2.0 * x * x, 2.0 * (x * y - o * z), 2.0 * (x * z + o * y)),
+        (2.0 * (x * y + o * z), s + 2.0 * y * y, 2.0 * (y * z - o * x)),
+        (2.0 * (x * z - o * y), 2.0 * (y * z + o * x), s + 2.0 * z * z),
+    )
+
+
+def multiply4(a: Sequence[float], b: Sequence[float]) -> Quat:
+    """Hamilton product a (x) b, scalar first."""
+    ao, ax, ay, az = a
+    bo, bx, by, bz = b
+    return (
+        ao * bo - (ax * bx + ay * by + az * bz),
+        ao * bx + bo * ax + (ay * bz - az * by),
+        ao * by + bo * ay + (az * bx - ax * bz),
+        ao * bz + bo * az + (ax * by - ay * bx),
+    )
+
+
+def error4(q: Sequence[float], q_d: Sequence[float]) -> tuple[float, Vec3]:
+    """(e_o, e_v) of (2.22), the quaternion of R_d^T R: q_d^* (x) q."""
+    qo, qx, qy, qz = q
+    do, dx, dy, dz = q_d
+    return (
+        qo * do + (qx * dx + qy * dy + qz * dz),
+        (
+            do * qx - qo * dx + (qy * dz - qz * dy),
+            do * qy - qo * dy + (qz * dx - qx * dz),
+            do * qz - qo * dz + (qx * dy - qy * dx),
+        ),
+    )
+
+
+def error_rate3(e_o: float, e_v: Sequence[float], w: Sequence[float]) -> tuple[float, Vec3]:
+    """(2.23): (e_o', e_v') = (-1/2 e_v^T w~, 1/2 (e_o I - e_v^x) w~)."""
+    ex, ey, ez = e_v
+    wx, wy, wz = w
+    return (
+        -0.5 * (ex * wx + ey * wy + ez * wz),
+        (
+            0.5 * (e_o * wx - (ey * wz - ez * wy)),
+            0.5 * (e_o * wy - (ez * wx - ex * wz)),
+            0.5 * (e_o * wz - (ex * wy - ey * wx)),
+        ),
+    )
+
+
+def _floats(a: Sequence[float] | np.ndarray) -> list[float]:
+    return a.tolist() if isinstance(a, np.ndarray) else [float(x) for x in a]
+
+
+# ----------------------------------------------------------------------------------------------
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of two 3-vectors (np.cross is slow on one small pair)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    return np.array(cross3(_floats(a), _floats(b)))
 
 
 def skew(a: np.ndarray) -> np.ndarray:
@@ -42,15 +131,7 @@ def to_xyzw(q: np.ndarray) -> np.ndarray:
 
 def rotation(q: np.ndarray) -> np.ndarray:
     """R(q) of (2.7): (q_o^2 - q_v^T q_v) I + 2 q_v q_v^T + 2 q_o q_v^x."""
-    o, x, y, z = q
-    s = o * o - (x * x + y * y + z * z)
-    return np.array(
-        [
-            [s + 2.0 * x * x, 2.0 * (x * y - o * z), 2.0 * (x * z + o * y)],
-            [2.0 * (x * y + o * z), s + 2.0 * y * y, 2.0 * (y * z - o * x)],
-            [2.0 * (x * z - o * y), 2.0 * (y * z + o * x), s + 2.0 * z * z],
-        ]
-    )
+    return np.array(rotation_rows(_floats(q)))
 
 
 def from_rotation(R: np.ndarray) -> np.ndarray:
@@ -83,11 +164,7 @@ def from_rotation(R: np.ndarray) -> np.ndarray:
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a (x) b, scalar first: rotation(a (x) b) == rotation(a) @ rotation(b)."""
-    ao, av, bo, bv = a[0], a[1:], b[0], b[1:]
-    out = np.empty(4)
-    out[0] = ao * bo - av @ bv
-    out[1:] = ao * bv + bo * av + cross(av, bv)
-    return out
+    return np.array(multiply4(_floats(a), _floats(b)))
 
 
 def conjugate(q: np.ndarray) -> np.ndarray:
@@ -103,15 +180,14 @@ def B(q: np.ndarray) -> np.ndarray:
 
 def error(q: np.ndarray, q_d: np.ndarray) -> tuple[float, np.ndarray]:
     """(e_o, e_v) of (2.22): the unit quaternion of R_tilde = R_d^T R (2.19)."""
-    qo, qv, qod, qvd = q[0], q[1:], q_d[0], q_d[1:]
-    e_o = qo * qod + qv @ qvd
-    e_v = qod * qv - qo * qvd + cross(qv, qvd)
-    return float(e_o), e_v
+    e_o, e_v = error4(_floats(q), _floats(q_d))
+    return e_o, np.array(e_v)
 
 
 def error_rate(e_o: float, e_v: np.ndarray, omega_tilde: np.ndarray) -> tuple[float, np.ndarray]:
     """(2.23): (e_o', e_v') = (-1/2 e_v^T w~, 1/2 (e_o I - e_v^x) w~), w~ = R_d^T (w - w_d)."""
-    return -0.5 * float(e_v @ omega_tilde), 0.5 * (e_o * omega_tilde - cross(e_v, omega_tilde))
+    de_o, de_v = error_rate3(float(e_o), _floats(e_v), _floats(omega_tilde))
+    return de_o, np.array(de_v)
 
 
 def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

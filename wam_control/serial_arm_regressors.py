@@ -129,31 +129,82 @@ class ArmKinematics:
     #                 zero where link i does not follow joint j (the link frame's Jacobian^T)
 
 
-def _rot(theta: float, alpha: float) -> np.ndarray:
-    """Rz(theta) Rx(alpha)."""
-    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+_P1 = np.array([1, 2, 0])
+_P2 = np.array([2, 0, 1])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (broadcasting), cheaper than np.cross for small arrays."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    c0 = a1 * b2 - a2 * b1
-    out = np.empty((*c0.shape, 3))
-    out[..., 0] = c0
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
+    """Cross product over the last axis (broadcasting): (a1 b2 - a2 b1, a2 b0 - a0 b2,
+    a0 b1 - a1 b0) from four gathers, far cheaper than np.cross for small arrays."""
+    return a.take(_P1, -1) * b.take(_P2, -1) - a.take(_P2, -1) * b.take(_P1, -1)
+
+
+# Row scales (theta_dot, v, v / 2, theta_dot / 2) for the bilinear forms of SerialArmCycle.rates
+_HALVES = np.array([[1.0], [1.0], [0.5], [0.5]])
+# (u x v)_k = M[_VEX_PLUS[k]] - M[_VEX_MINUS[k]] for M = u v^T flattened by rows
+_VEX_PLUS = np.array([5, 6, 1])
+_VEX_MINUS = np.array([7, 2, 3])
+# vec(skew(e_m)) by rows, so that a @ _SKEW = vec(skew(a)): every entry is one +-a_m (exact)
+_SKEW = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ]
+)
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
-    """(..., 3) -> (..., 3, 3) skew matrices."""
-    out = np.zeros((*a.shape[:-1], 3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
-    return out
+    """(..., 3) -> (..., 3, 3) skew matrices: skew(a) @ b = a x b, b @ skew(a) = b x a."""
+    return (a @ _SKEW).reshape(*a.shape[:-1], 3, 3)
+
+
+def _lmat(v: np.ndarray) -> np.ndarray:
+    """(..., 3) -> (..., 3, 6): I v = L(v) (Ixx, Ixy, Ixz, Iyy, Iyz, Izz) for symmetric I."""
+    L = np.zeros((*v.shape[:-1], 3, 6))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    L[..., 0, 0], L[..., 0, 1], L[..., 0, 2] = x, y, z
+    L[..., 1, 1], L[..., 1, 3], L[..., 1, 4] = x, y, z
+    L[..., 2, 2], L[..., 2, 4], L[..., 2, 5] = x, y, z
+    return L
+
+
+def _wrench_map(w: np.ndarray, wd: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """A (..., 6, 10) with A pi = (moment about the origin, force) that a link with parameters
+    pi (module docstring) needs for angular velocity w, angular acceleration wd and origin
+    acceleration a, all (..., 3) in its own frame (Newton-Euler, Property 5):
+        force  = m a + wd x (m c) + w x (w x (m c)),
+        moment = (m c) x a + I wd + w x (I w)."""
+    Sw = _skew(w)
+    A = np.zeros((*w.shape[:-1], 6, N_LINK))
+    A_n, A_f = A[..., :3, :], A[..., 3:, :]
+    A_f[..., 0] = a
+    A_f[..., 1:4] = _skew(wd) + Sw @ Sw
+    A_n[..., 1:4] = -_skew(a)
+    A_n[..., 4:] = _lmat(wd) + Sw @ _lmat(w)
+    return A
+
+
+def _wrench_tensor() -> np.ndarray:
+    """Q (6, 10, 15) with _wrench_map(w, wd, a) = Q @ f for the features
+    f = (wd, a, vec(w w^T)): the map is linear in (wd, a) and a quadratic form in w (exact
+    small integers, so Q @ f rounds like the map itself up to the order of the sums)."""
+    Q = np.zeros((6, N_LINK, 15))
+    e = np.eye(3)
+    zero = np.zeros(3)
+    for k in range(3):
+        Q[:, :, k] = _wrench_map(zero, e[k], zero)
+        Q[:, :, 3 + k] = _wrench_map(zero, zero, e[k])
+    quad = [_wrench_map(e[k], zero, zero) for k in range(3)]
+    for k in range(3):
+        for m in range(3):
+            if k == m:
+                Q[:, :, 6 + 3 * k + m] = quad[k]
+            else:  # polarisation of the quadratic form, split over w_k w_m and w_m w_k
+                Q[:, :, 6 + 3 * k + m] = 0.5 * (
+                    _wrench_map(e[k] + e[m], zero, zero) - quad[k] - quad[m]
+                )
+    return Q
 
 
 class SerialArmModel:
@@ -161,7 +212,7 @@ class SerialArmModel:
 
     def __init__(self, arm: SerialArm) -> None:
         self.arm = arm
-        n, nf = arm.n_links, arm.n_free
+        n, nf, n1 = arm.n_links, arm.n_free, arm.n_kinematic
         self.free = np.array(arm.free)
         self.alpha = np.array([r[1] for r in arm.dh])
         self.a = np.array([r[0] for r in arm.dh])
@@ -180,21 +231,81 @@ class SerialArmModel:
         self._act = self.free[None, :] < self._u_frame[:, None]
         self._known_len = np.array([arm.length(r, k) for r, k in self.known])
         self._nf = nf
+        self._sizes = (n, nf, n1, arm.n_inertial)  # (links, free joints, phi_j, inertial)
+        # ---- structure of the frames and of the per-cycle terms (SerialArmCycle), once
+        q_fixed = arm.full_angles(np.zeros(nf))  # the locked angles, 0 at the free joints
+        self._dh_floats = tuple(
+            zip(
+                q_fixed.tolist(),
+                np.cos(self.alpha).tolist(),
+                np.sin(self.alpha).tolist(),
+                self.a.tolist(),
+                self.d.tolist(),
+                strict=True,
+            )
+        )
+        # Vectors gathered from the frames in one go: the free joint axes z_j (frame j, axis z),
+        # then the directions u_k of the lengths (z_r for d_r, x_{r+1} for a_r).
+        self._zu_frame = np.concatenate((self.free, self._u_frame))
+        self._zu_axis = np.concatenate((np.full(nf, 2), self._u_axis))
+        # ... as flat indices into R (n+1, 3, 3) by rows: R[f, c, axis] = R.flat[9 f + 3 c + axis]
+        self._zu_flat = 9 * self._zu_frame[:, None] + 3 * np.arange(3) + self._zu_axis[:, None]
+        # (nf + nl, nf, 1): 1 where free joint j turns the frame carrying z_r or u_k
+        self._zu_follow = (self.free[None, :] < self._zu_frame[:, None]).astype(float)[..., None]
+        # Weights of the centripetal-Coriolis pair sums (SerialArmCycle): wd over a < b, a over
+        # a <= b (twice for a < b).
+        upper = np.triu(np.ones((nf, nf)), 1)
+        self._coriolis_weights = np.stack((upper, 2.0 * upper + np.eye(nf)))
+        self._act_kin = self._act[:n1].T.astype(float)  # (nf, n1): length k moves with joint j
+        self._act_known = self._act[n1:].T.astype(float)
+        self._known_u = self._known_len[:, None]
+        self._jac_mask = self.mask.T[..., None].copy()  # (n, nf, 1)
+        # The wrench map A(f) = Q f (_wrench_tensor) as a (6 x 10, 15) matrix.
+        self._wrench_q = _wrench_tensor().reshape(6 * N_LINK, 15)
+        # Where W_y's entries go in the phi_y layout (phi_d, phi_j[0] phi_d, ..., f_d): links'
+        # columns from y[i, j, p, c] (link i, joint j, parameter p, block c), then the
+        # armatures diag(theta_ddot of block c), then the friction diag(theta_dot).
+        ni, nc = arm.n_inertial, 1 + n1
+        width = ni * nc + nf
+        i, j, p, c = np.meshgrid(
+            np.arange(n), np.arange(nf), np.arange(N_LINK), np.arange(nc), indexing="ij"
+        )
+        links = j * width + c * ni + N_LINK * i + p
+        jj, cc = np.meshgrid(np.arange(nf), np.arange(nc), indexing="ij")
+        armature = jj * width + cc * ni + N_LINK * n + jj
+        friction = np.arange(nf) * width + ni * nc + np.arange(nf)
+        self._w_y_index = np.concatenate((links.ravel(), armature.ravel(), friction))
 
     # ------------------------------------------------------------------ kinematics
     def frames(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R (n+1, 3, 3), o (n+1, 3)): DH frames 0..n in B for the actuated angles theta."""
-        arm = self.arm
-        q = arm.full_angles(theta)
-        n = arm.n_links
-        R = np.empty((n + 1, 3, 3))
-        o = np.empty((n + 1, 3))
-        R[0] = np.eye(3)
-        o[0] = arm.base
-        for i in range(n):
-            R[i + 1] = R[i] @ _rot(q[i], self.alpha[i])
-            o[i + 1] = o[i] + self.d[i] * R[i][:, 2] + self.a[i] * R[i + 1][:, 0]
-        return R, o
+        """(R (n+1, 3, 3), o (n+1, 3)): DH frames 0..n in B for the actuated angles theta.
+
+        R_{i+1} = R_i Rz(theta_i) Rx(alpha_i), o_{i+1} = o_i + d_i z_i + a_i x_{i+1}, on plain
+        floats: with the columns x, y, z of R_i, R_i Rz = (c x + s y, c y - s x, z), then
+        Rx(alpha) turns the last two, (ca y' + sa z, ca z - sa y')."""
+        cos, sin = math.cos, math.sin
+        q = [t for t, *_ in self._dh_floats]
+        for j, t in zip(self.arm.free, theta.tolist(), strict=True):
+            q[j] = t
+        x0, x1, x2, y0, y1, y2, z0, z1, z2 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        ox, oy, oz = self.arm.base
+        rows = [x0, y0, z0, x1, y1, z1, x2, y2, z2]  # R_0 by rows
+        origins = [ox, oy, oz]
+        for qi, (_, ca, sa, a, d) in zip(q, self._dh_floats, strict=True):
+            c, s = cos(qi), sin(qi)
+            ox += d * z0
+            oy += d * z1
+            oz += d * z2
+            t0, t1, t2 = c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2
+            x0, x1, x2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+            y0, y1, y2 = ca * t0 + sa * z0, ca * t1 + sa * z1, ca * t2 + sa * z2
+            z0, z1, z2 = ca * z0 - sa * t0, ca * z1 - sa * t1, ca * z2 - sa * t2
+            ox += a * x0
+            oy += a * x1
+            oz += a * x2
+            rows += (x0, y0, z0, x1, y1, z1, x2, y2, z2)
+            origins += (ox, oy, oz)
+        return np.array(rows).reshape(-1, 3, 3), np.array(origins).reshape(-1, 3)
 
     def forward(self, theta: np.ndarray, phi_j: np.ndarray | None = None):
         """(p (3,) m, R (3, 3)) of the tool frame n, with the lengths phi_j (default: the
@@ -212,7 +323,8 @@ class SerialArmModel:
         return p, R[-1].copy()
 
     def kinematics(self, theta: np.ndarray, theta_dot: np.ndarray) -> ArmKinematics:
-        """Frames, J_k, J_0 and their rates along theta_dot (rad/s)."""
+        """Frames, J_k, J_0 and their rates along theta_dot (rad/s): the term-by-term form
+        of (2.10), (2.13) (the controller's cycle uses SerialArmCycle, checked against it)."""
         arm = self.arm
         n, nf, n1 = arm.n_links, arm.n_free, arm.n_kinematic
         R, o = self.frames(theta)
@@ -248,6 +360,10 @@ class SerialArmModel:
         UV *= self.mask.T[:, :, None]
         return ArmKinematics(R, o, basis, basis_dot, j0, j0_dot, UV)
 
+    def cycle(self, theta: np.ndarray, phi_j: np.ndarray) -> SerialArmCycle:
+        """The per-cycle terms of the 6-DOF law at theta and the length estimates phi_j."""
+        return SerialArmCycle(self, theta, phi_j)
+
     # ------------------------------------------------------------------ dynamics
     def newton_euler(
         self, kin: ArmKinematics, qd: np.ndarray, qdd: np.ndarray, grav: np.ndarray
@@ -275,24 +391,7 @@ class SerialArmModel:
         X = np.empty((b, n, 3, 3))
         X[..., 0], X[..., 1], X[..., 2] = w, wd, acc
         X = R[1:].transpose(0, 2, 1)[None] @ X  # into the link frames
-        w_l, wd_l, a_l = X[..., 0], X[..., 1], X[..., 2]
-        Sw = _skew(w_l)
-        # A[..., :3, :] maps pi to the moment about the origin, A[..., 3:, :] to the force
-        A = np.zeros((b, n, 6, N_LINK))
-        A_n, A_f = A[..., :3, :], A[..., 3:, :]
-        A_f[..., 0] = a_l
-        A_f[..., 1:4] = _skew(wd_l) + Sw @ Sw
-        A_n[..., 1:4] = -_skew(a_l)
-
-        def lmat(v: np.ndarray) -> np.ndarray:  # I v = L(v) (Ixx, Ixy, Ixz, Iyy, Iyz, Izz)
-            L = np.zeros((*v.shape[:-1], 3, 6))
-            x, y, zz = v[..., 0], v[..., 1], v[..., 2]
-            L[..., 0, 0], L[..., 0, 1], L[..., 0, 2] = x, y, zz
-            L[..., 1, 1], L[..., 1, 3], L[..., 1, 4] = x, y, zz
-            L[..., 2, 2], L[..., 2, 4], L[..., 2, 5] = x, y, zz
-            return L
-
-        A_n[..., 4:] = lmat(wd_l) + Sw @ lmat(w_l)
+        A = _wrench_map(X[..., 0], X[..., 1], X[..., 2])  # (b, n, 6, 10)
         Y = kin.UV[None] @ A  # (b, n, nf, 10): tau = J^T (moment, force) per link
         out = np.empty((b, nf, arm.n_inertial))
         out[:, :, : N_LINK * n] = Y.transpose(0, 2, 1, 3).reshape(b, nf, N_LINK * n)
@@ -309,7 +408,8 @@ class SerialArmModel:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(Y, Y_M) with Y phi_d = M w + V_m(theta, theta_dot) v + G + F_d theta_dot, shape
         (nf, n_inertial + nf), and Y_M[i] phi_d[:n_inertial] = M bs[i], shape (len(bs), nf,
-        n_inertial): one batch of len(bs) + 3 Newton-Euler passes."""
+        n_inertial): one batch of len(bs) + 3 Newton-Euler passes (the term-by-term form; the
+        controller's cycle uses SerialArmCycle.regressor, checked against it)."""
         nf = self._nf
         nb = len(bs)
         qd = np.zeros((3 + nb, nf))
@@ -324,6 +424,135 @@ class SerialArmModel:
         y[:, : ne.shape[2]] = 0.25 * (ne[0] - ne[1]) + ne[2]  # polarisation: V_m(theta_dot) v
         y[:, ne.shape[2] :] = np.diag(theta_dot)  # F_d theta_dot
         return y, ne[3:]
+
+
+class SerialArmCycle:
+    """One control cycle's terms of the 6-DOF law (2.29)-(2.40) for a SerialArmModel.
+
+    The kinematic chain is evaluated once, at construction (frames, joint axes z_j, length
+    directions u_k, link Jacobians, J_hat), and shared by J_hat, W_j, J_hat' and W_y; the
+    structure (index arrays, follow masks, the wrench map as a constant matrix) is the
+    model's. Use in the order of the law: j_hat, rates(theta_dot, theta_dot_r), then
+    j_hat_dot_times(phi_j_hat', x) and regressor(theta_dot, accelerations).
+
+    Forms used (module docstring; u_k is fixed in frame f_k, act[j, k]: joint j moves u_k):
+      J_hat = J_0 + sum_k phi_k J_k: column j is (z_j x P_j; z_j), P_j = sum_k act phi_k u_k,
+      W_j[:, k] = J_k theta_dot = (omega_{f_k} x u_k; 0) = (u_k'; 0)                    (2.13)
+      J_hat' x: column j is (z_j' x P_j + z_j x P_j'; z_j'),  z_j' = omega_j x z_j,
+      W_y from Newton-Euler features per link, (angular acceleration, origin acceleration,
+      w w^T) in the link frame, on which the link's wrench is linear (_wrench_tensor). With
+      the link Jacobian columns (Jw_ia, Jv_ia) (link i, free joint a; zero where the link does
+      not follow the joint): at zero joint rates the accelerations are Jacobians times
+      theta'' (gravity a lift of the origins); at zero joint accelerations they are quadratic
+      in the rates x (Newton-Euler's recursion, summed, with the Jacobi identity):
+          wd_i = sum_{a < b} x_a x_b Jw_ia x Jw_ib,
+          a_i = sum_{a <= b} (2 if a < b else 1) x_a x_b Jw_ia x Jv_ib,   w_i = sum_a x_a Jw_ia,
+      and their symmetric bilinear forms in (theta_dot, theta_dot_r) give the Christoffel
+      V_m(theta, theta_dot) theta_dot_r (the polarisation of dynamic_batch, in closed form).
+    """
+
+    def __init__(self, model: SerialArmModel, theta: np.ndarray, phi_j: np.ndarray) -> None:
+        m = model
+        n, nf, n1, _ = m._sizes
+        nzu = nf + len(m._u_frame)
+        self.m = m
+        self.R, self.o = m.frames(theta)
+        # (nf + nl, 3): the free joint axes z_j, then the length directions u_k
+        self.zu = self.R.reshape(-1).take(m._zu_flat)  # R[f, :, axis] for each
+        self.zf = zf = self.zu[:nf]
+        u = self.zu[nf:]
+        self._act_phi = m._act_kin * phi_j  # (nf, n1)
+        # z_j crossed with, for every free joint j: o_{i+1} - o_j (link i), P_j, then z_r, u_k
+        arms = np.empty((n + 1 + nzu, nf, 3))
+        np.subtract(self.o[1:, None], self.o.take(m.free, axis=0), out=arms[:n])
+        np.matmul(self._act_phi, u[:n1], out=arms[n])  # P_j = sum_k act phi_k u_k
+        if m.known:
+            arms[n] += m._act_known @ (m._known_u * u[n1:])
+        np.multiply(self.zu[:, None], m._zu_follow, out=arms[n + 1 :])  # where j turns them
+        zx = _cross(zf, arms)
+        # J_hat(theta, phi_j) (2.10), (2.13)
+        self.j_hat = np.concatenate((zx[n].T, zf.T))
+        # Rates of z_r, u_k along theta_dot: sum_j theta_dot_j z_j x (.) over the joints that
+        # turn their frame, as a (nf, 3 (nf + nl)) matrix.
+        self._zu_turn = zx[n + 1 :].transpose(1, 0, 2).reshape(nf, 3 * nzu)
+        # Rows (z_j', z_j) and (P_j, P_j') of J_hat' (the primed ones in rates(), jdot).
+        self._zz = np.empty((2, nf, 3))
+        self._zz[1] = zf
+        self._pp = np.empty((2, nf, 3))
+        self._pp[0] = arms[n]
+        # Link Jacobians in the link frames, rows (R_i^T z_j, R_i^T (z_j x (o_{i+1} - o_j))),
+        # zero where link i does not follow joint j.
+        jac = np.empty((n, nf, 2, 3))
+        jac[:, :, 0] = zf
+        jac[:, :, 1] = zx[:n]
+        self.jac = (jac.reshape(n, 2 * nf, 3) @ self.R[1:]).reshape(n, nf, 6)
+        self.jac *= m._jac_mask
+        # (n, 2, nf, 3): the columns Jw_ia, Jv_ia, contiguous for the products in rates()
+        self._jt = self.jac.reshape(n, nf, 2, 3).transpose(0, 2, 1, 3).copy()
+        self._jw = self._jt[:, 0]
+        self._gravity = m.arm.gravity * self.R[1:, 2]  # R_i^T (0, 0, g): gravity as a lift
+
+    def rates(self, theta_dot: np.ndarray, theta_dot_r: np.ndarray) -> None:
+        """Rates along theta_dot (z_j', u_k', the tool's omega, W_j) and the centripetal-
+        Coriolis features of V_m(theta, theta_dot) theta_dot_r (class docstring)."""
+        m = self.m
+        n, nf, n1, _ = m._sizes
+        self.zu_dot = (theta_dot @ self._zu_turn).reshape(-1, 3)  # z_j', u_k'
+        self._zz[0] = self.zu_dot[:nf]
+        self.z_dot = self._zz[0]
+        self.w_j = self.zu_dot[nf : nf + n1]  # (n1, 3): u_k', W_j's position rows
+        self.omega = theta_dot @ self.zf  # omega = J_0[3:] theta_dot: no uncertain length
+        # Symmetric bilinear forms in (theta_dot, v = theta_dot_r): x_a x_b -> s_ab =
+        # (theta_dot_a v_b + v_a theta_dot_b) / 2, w w^T -> (w_1 w_2^T + w_2 w_1^T) / 2 with the
+        # links' angular velocities w_1, w_2 along theta_dot and v; and for the pair sums,
+        # sum_ab U_ab Jw_ia x J_ib = sum_a Jw_ia x (U @ J_i)_a, U the weights of wd and a.
+        x = np.array((theta_dot, theta_dot_r, theta_dot_r, theta_dot)) * _HALVES
+        pairs = (m._coriolis_weights * (x[:2].T @ x[2:])) @ self._jt  # (n, 2, nf, 3)
+        # sum_a u_a x v_a = vex of the antisymmetric part of M = sum_a u_a v_a^T
+        M = (self._jw.transpose(0, 2, 1)[:, None] @ pairs).reshape(n, 2, 9)
+        lin = M.take(_VEX_PLUS, -1) - M.take(_VEX_MINUS, -1)  # (n, 2, 3): wd, a
+        w = x @ self._jw  # (n, 4, 3)
+        # The first regressor column's features beyond the joint accelerations: these and
+        # gravity.
+        f0 = np.empty((n, 5, 3))
+        f0[:, :2] = lin
+        f0[:, 1] += self._gravity
+        np.matmul(w[:, :2].transpose(0, 2, 1), w[:, 2:], out=f0[:, 2:])
+        self._f0 = f0.reshape(n, 15)
+
+    def j_hat_dot_times(self, phi_dot: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """J_hat' x (6,): d/dt J_hat = J_0' + sum_k (phi_k J_k' + phi_k' J_k), after rates()."""
+        m = self.m
+        _, nf, n1, _ = m._sizes
+        u, u_dot = self.zu[nf:], self.zu_dot[nf:]
+        P_dot = self._pp[1]
+        np.add(self._act_phi @ u_dot[:n1], (m._act_kin * phi_dot) @ u[:n1], out=P_dot)
+        if m.known:
+            P_dot += m._act_known @ (m._known_u * u_dot[n1:])
+        pos = _cross(self._zz, self._pp)  # z_j' x P_j, z_j x P_j'
+        return np.concatenate((x @ (pos[0] + pos[1]), x @ self.z_dot))
+
+    def regressor(self, theta_dot: np.ndarray, accelerations: np.ndarray) -> np.ndarray:
+        """Y (nf, n_inertial (1 + n1) + nf) of the columns c of ``accelerations`` (nf, 1 + n1):
+        for phi_y = (phi_d, phi_j[0] phi_d, ..., f_d) (wam_control/task_space_adaptive.py),
+            Y[:, phi_d] phi_d = M accelerations[:, 0] + V_m(theta, theta_dot) theta_dot_r + G,
+            Y[:, phi_j[k] phi_d] phi_d = M accelerations[:, 1 + k],   Y[:, f_d] = F_d theta_dot,
+        after rates(theta_dot, theta_dot_r); W_y of (2.38) is -Y."""
+        m = self.m
+        n, nf, _, ni = m._sizes
+        nc = accelerations.shape[1]
+        # Features (wd, a, w w^T) per link (rows) and column: jac^T theta'', then column 0's
+        # gravity and centripetal-Coriolis terms.
+        f = np.zeros((n, 15, nc))
+        np.matmul(self.jac.transpose(0, 2, 1), accelerations, out=f[:, :6])
+        f[:, :, 0] += self._f0
+        # tau_j = sum_i jac_ij^T A(f_i) pi_i: A(f) = Q f per link, then the link Jacobians
+        y = self.jac @ (m._wrench_q @ f).reshape(n, 6, N_LINK * nc)  # y[i, j, p, c]
+        out = np.zeros((nf, ni * nc + nf))
+        out.reshape(-1)[m._w_y_index] = np.concatenate(
+            (y.reshape(-1), accelerations.reshape(-1), theta_dot)
+        )
+        return out
 
 
 def link_parameters(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:

@@ -65,8 +65,7 @@ def spatial_structure(model: SerialArmModel | None = None) -> ArmStructure:
             m.kinematics(th, np.zeros(arm.n_free)), np.zeros(arm.n_free), 0 * w, w, w[None]
         )[1][0],
         dynamic_regressor=None,
-        kinematics=m.kinematics,
-        regressor_batch=m.dynamic_batch,
+        cycle=m.cycle,
     )
 
 

@@ -20,7 +20,6 @@ import numpy as np
 
 from rig_common.signals import SignalLayout
 from sim_bridge.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
-from wam_control import quaternion
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.spatial_structure import (
     FREE,
@@ -68,6 +67,8 @@ SIGNALS = SignalLayout(
 
 MAX_DT_PERIODS = 10.0
 TORQUE_LIMITS = np.array(_TORQUE_LIMITS)  # N m, continuous, J1..J7
+_NEG_TORQUE_LIMITS = -TORQUE_LIMITS
+assert list(FREE) == sorted(set(range(N_WAM)) - {LOCKED_JOINT})  # update() inserts the lock
 
 
 def gains_from(params: Mapping[str, Any], n_inertial: int, n_kin: int) -> TaskSpaceGains:
@@ -165,25 +166,27 @@ class SpatialTaskSpaceCycle:
         t = self.time(stamp_ns)
         pd = self.trajectory.position(t)
         qd = self.trajectory.orientation(t)
-        q = quaternion.from_xyzw(quat_xyzw)
-        if q @ qd[0] < 0.0:
-            q = -q
-        self.q = q
+        x, y, z, w = np.asarray(quat_xyzw, float).tolist()
+        qo, qx, qy, qz = qd[0].tolist()
+        if w * qo + x * qx + y * qy + z * qz < 0.0:  # q^T q_d < 0: take -q
+            x, y, z, w = -x, -y, -z, -w
+        self.q = q = np.array((w, x, y, z))
         f = self.free
         out, phi_j_dot, phi_y_dot = self.core.compute(
             theta[f], theta_dot[f], p, pd, self.gains, q, qd
         )
         self._rates = (phi_j_dot, phi_y_dot)
-        tau = np.zeros(N_WAM)
-        tau[f] = out.tau
         j = LOCKED_JOINT
-        tau[j] = (
-            -self.params["lock.kp"] * (theta[j] - LOCKED[j]) - self.params["lock.kd"] * theta_dot[j]
+        tau = out.tau.tolist()  # the free joints in order, then the lock servo in its place
+        tau.insert(
+            j,
+            -self.params["lock.kp"] * (float(theta[j]) - LOCKED[j])
+            - self.params["lock.kd"] * float(theta_dot[j]),
         )
         # The WAM's continuous limits, as the bridge would clamp them: a command it can apply
         # (a start from a large error, e.g. an arm that fell before the first command in real
-        # time, would otherwise be refused whole).
-        out.tau = np.clip(tau, -TORQUE_LIMITS, TORQUE_LIMITS)
+        # time, would otherwise be refused whole); np.clip's values.
+        out.tau = np.minimum(np.maximum(np.array(tau), _NEG_TORQUE_LIMITS), TORQUE_LIMITS)
         return out
 
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -12,7 +12,9 @@ Plain numpy; quaternions scalar first (wam_control/quaternion.py).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -56,30 +58,61 @@ class PoseTrajectory:
             np.asarray(rates, float),
         )
 
+    @cached_property
+    def _floats(self) -> tuple:
+        """The constants as Python floats, R_0 by rows (per-cycle arithmetic on floats)."""
+        return (
+            self.center.tolist(),
+            self.u.tolist(),
+            self.v.tolist(),
+            quaternion.rotation_rows(self.q0.tolist()),
+            self.q0.tolist(),
+            self.n1.tolist(),
+            self.n2.tolist(),
+            self.beta.tolist(),
+            self.rates.tolist(),
+        )
+
     def position(self, t: float) -> np.ndarray:
         """Rows p_d, p_d', p_d'' (m, m/s, m/s^2), shape (3, 3)."""
         w, r = self.omega, self.radius
-        c, s = np.cos(w * t), np.sin(w * t)
+        c, s = math.cos(w * t), math.sin(w * t)
+        (cx, cy, cz), (ux, uy, uz), (vx, vy, vz) = self._floats[:3]
+        rw, rww = r * w, -r * w * w
         return np.array(
-            [
-                self.center + r * (c * self.u + s * self.v),
-                r * w * (-s * self.u + c * self.v),
-                -r * w * w * (c * self.u + s * self.v),
-            ]
+            (
+                (
+                    cx + r * (c * ux + s * vx),
+                    cy + r * (c * uy + s * vy),
+                    cz + r * (c * uz + s * vz),
+                ),
+                (rw * (-s * ux + c * vx), rw * (-s * uy + c * vy), rw * (-s * uz + c * vz)),
+                (rww * (c * ux + s * vx), rww * (c * uy + s * vy), rww * (c * uz + s * vz)),
+            )
         )
 
     def orientation(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d (4,), w_d (3,) rad/s, w_d' (3,) rad/s^2), angular rates in the base frame."""
-        (b1, b2), (W1, W2) = self.beta, self.rates
-        phi1, phi2 = b1 * np.sin(W1 * t), b2 * np.sin(W2 * t)
-        d1, d2 = b1 * W1 * np.cos(W1 * t), b2 * W2 * np.cos(W2 * t)
+        _, _, _, R0, q0, n1, n2, (b1, b2), (W1, W2) = self._floats
+        phi1, phi2 = b1 * math.sin(W1 * t), b2 * math.sin(W2 * t)
+        d1, d2 = b1 * W1 * math.cos(W1 * t), b2 * W2 * math.cos(W2 * t)
         dd1, dd2 = -W1 * W1 * phi1, -W2 * W2 * phi2
-        q1 = quaternion.axis_angle(self.n1, phi1)
-        q_d = quaternion.multiply(
-            quaternion.multiply(self.q0, q1), quaternion.axis_angle(self.n2, phi2)
+        c1, s1 = math.cos(0.5 * phi1), math.sin(0.5 * phi1)
+        c2, s2 = math.cos(0.5 * phi2), math.sin(0.5 * phi2)
+        q1 = (c1, s1 * n1[0], s1 * n1[1], s1 * n1[2])  # Rot(n1, phi1)
+        q2 = (c2, s2 * n2[0], s2 * n2[1], s2 * n2[2])
+        q_d = quaternion.multiply4(quaternion.multiply4(q0, q1), q2)
+        R1n2 = quaternion.mat_vec(quaternion.rotation_rows(q1), n2)
+        n1xR1n2 = quaternion.cross3(n1, R1n2)
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = n1, R1n2, n1xR1n2
+        w_d = quaternion.mat_vec(R0, (a0 * d1 + b0 * d2, a1 * d1 + b1 * d2, a2 * d1 + b2 * d2))
+        d12 = d1 * d2
+        w_dd = quaternion.mat_vec(
+            R0,
+            (
+                a0 * dd1 + d12 * c0 + b0 * dd2,
+                a1 * dd1 + d12 * c1 + b1 * dd2,
+                a2 * dd1 + d12 * c2 + b2 * dd2,
+            ),
         )
-        R0 = quaternion.rotation(self.q0)
-        R1n2 = quaternion.rotation(q1) @ self.n2
-        w_d = R0 @ (self.n1 * d1 + R1n2 * d2)
-        w_dd = R0 @ (self.n1 * dd1 + d1 * d2 * quaternion.cross(self.n1, R1n2) + R1n2 * dd2)
-        return q_d, w_d, w_dd
+        return np.array(q_d), np.array(w_d), np.array(w_dd)

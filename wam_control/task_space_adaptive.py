@@ -38,7 +38,7 @@ a, b_i and W_y keep their form (b_i has zero orientation rows since J_i has).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,11 +60,10 @@ class ArmStructure:
     jacobian_basis_dot: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (n1, m, n)
     inertia_regressor: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (n, n_inertial)
     dynamic_regressor: Callable[..., np.ndarray] | None  # (n, n_inertial + n_friction)
-    # General serial arm (wam_control/serial_arm_regressors.py): one workspace per cycle,
-    # kinematics(theta, theta_dot) -> ArmKinematics (basis, basis_dot, j0, j0_dot), and
-    # regressor_batch(kin, theta_dot, v, w, bs) -> (Y, Y_M stack); None for hand-written arms.
-    kinematics: Callable[[np.ndarray, np.ndarray], Any] | None = None
-    regressor_batch: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
+    # General serial arm in 6 DOF (wam_control/serial_arm_regressors.py): cycle(theta) ->
+    # SerialArmCycle, the kinematic chain evaluated once per cycle and shared by J_hat, W_j,
+    # J_hat' and W_y; None for hand-written (position-only) arms.
+    cycle: Callable[[np.ndarray], Any] | None = None
 
     @property
     def orientation(self) -> bool:
@@ -114,10 +113,42 @@ def _combine(phi: np.ndarray, basis: np.ndarray) -> np.ndarray:
 
 def projection(y: np.ndarray, phi: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """proj{y} of (2.34), element-wise: stop an estimate at a bound from moving outwards."""
-    out = y.copy()
-    out[(phi <= lower) & (y < 0.0)] = 0.0
-    out[(phi >= upper) & (y > 0.0)] = 0.0
-    return out
+    return np.array(_projection(y.tolist(), phi.tolist(), lower.tolist(), upper.tolist()))
+
+
+def _projection(
+    y: Sequence[float], phi: Sequence[float], lower: Sequence[float], upper: Sequence[float]
+) -> list[float]:
+    """projection() on plain floats (a handful of elements)."""
+    return [
+        0.0 if (p <= lo and v < 0.0) or (p >= hi and v > 0.0) else v
+        for v, p, lo, hi in zip(y, phi, lower, upper, strict=True)
+    ]
+
+
+@dataclass(frozen=True)
+class _GainFloats:
+    """TaskSpaceGains as plain floats and the signed arrays of the general-arm path."""
+
+    k1: tuple[float, ...]
+    k2: tuple[float, ...]
+    gamma1: tuple[float, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    neg_k1: np.ndarray  # (3, 1): -k1 as a column
+    neg_gamma2: np.ndarray  # -Gamma_2's diagonal
+
+    @classmethod
+    def of(cls, g: TaskSpaceGains) -> _GainFloats:
+        return cls(
+            tuple(g.k1.tolist()),
+            tuple(g.k2.tolist()),
+            tuple(g.gamma1.tolist()),
+            tuple(g.phi_j_lower.tolist()),
+            tuple(g.phi_j_upper.tolist()),
+            -g.k1[:, None],
+            -g.gamma2,
+        )
 
 
 @dataclass
@@ -160,6 +191,9 @@ class TaskSpaceAdaptiveController:
             raise ValueError(f"phi_j_hat0 must have {structure.n_kinematic} elements")
         if self.state.phi_y_hat.shape != (structure.n_dynamic,):
             raise ValueError(f"phi_y_hat0 must have {structure.n_dynamic} elements")
+        if structure.orientation and structure.cycle is None:
+            raise ValueError("a 6-DOF (orientation) structure needs the general-arm cycle hook")
+        self._gain_cache: tuple[TaskSpaceGains, _GainFloats] | None = None
 
     def compute(
         self,
@@ -179,33 +213,16 @@ class TaskSpaceAdaptiveController:
         acceleration in the base frame (rad/s, rad/s^2).
         """
         s, st = self.s, self.state
+        if s.cycle is not None:
+            return self._compute_serial(theta, theta_dot, p, pd_derivs, gains, q, qd_derivs)
         p_d, pd_dot, pd_ddot = pd_derivs[0], pd_derivs[1], pd_derivs[2]
         e_p = p_d - p  # (2.16)
 
-        if s.kinematics is not None:
-            kin = s.kinematics(theta, theta_dot)
-            basis, basis_dot = kin.basis, kin.basis_dot
-        else:
-            kin = None
-            basis = s.jacobian_basis(theta)  # J_i
+        basis = s.jacobian_basis(theta)  # J_i
         j_hat = _combine(st.phi_j_hat, basis)  # J_hat(theta, phi_j_hat)
-        if kin is not None:
-            j_hat = j_hat + kin.j0  # the length-free part (orientation rows)
-        w_j = np.einsum(
-            "imn,n->mi", basis, theta_dot
-        )  # (2.13): J theta_dot = J_0 theta_dot + W_j phi_j
-
-        e_o = e_v = None
-        if s.orientation:
-            e_o, e_v = quaternion.error(q, qd_derivs[0])  # (2.22)
-            q_d, w_d, w_d_dot = qd_derivs
-            R_d = quaternion.rotation(q_d)  # (2.17)
-            Rd_ev = R_d @ e_v
-            lam_t_e = np.concatenate((-e_p, Rd_ev))  # Lambda^T (e_p, e_v), (2.26)
-            u = np.concatenate((pd_dot + gains.k1 * e_p, w_d - gains.k2 * Rd_ev))  # v_r
-        else:
-            lam_t_e = -e_p  # Lambda = -I
-            u = pd_dot + gains.k1 * e_p
+        w_j = np.einsum("imn,n->mi", basis, theta_dot)  # (2.13): J theta_dot = W_j phi_j
+        lam_t_e = -e_p  # Lambda = -I
+        u = pd_dot + gains.k1 * e_p
 
         # (2.33), then the projection (2.32), (2.34)
         y = gains.gamma1 * (w_j.T @ lam_t_e)
@@ -215,33 +232,14 @@ class TaskSpaceAdaptiveController:
         theta_dot_r = j_inv @ u
         eta = theta_dot - theta_dot_r  # (2.29): eta = (Lambda J_hat)^-1 r + theta_dot
 
-        # d/dt J_hat = J_0' + sum_i (phi_i J_i' + phi_i' J_i)
-        if kin is None:
-            basis_dot = s.jacobian_basis_dot(theta, theta_dot)
+        # d/dt J_hat = sum_i (phi_i J_i' + phi_i' J_i)
+        basis_dot = s.jacobian_basis_dot(theta, theta_dot)
         j_hat_dot = _combine(st.phi_j_hat, basis_dot) + _combine(phi_j_dot, basis)
-        if s.orientation:
-            j_hat_dot = j_hat_dot + kin.j0_dot
-            omega = kin.j0[3:] @ theta_dot  # no uncertain length in omega
-            w_tilde = R_d.T @ (omega - w_d)  # (2.24)
-            _, e_v_dot = quaternion.error_rate(e_o, e_v, w_tilde)  # (2.23)
-            known = np.concatenate(
-                (
-                    pd_ddot + gains.k1 * pd_dot,
-                    w_d_dot - gains.k2 * (quaternion.cross(w_d, Rd_ev) + R_d @ e_v_dot),
-                )
-            )
-            a = j_inv @ (known - j_hat_dot @ theta_dot_r)
-            k_task = np.concatenate((gains.k1, np.zeros(3)))  # W_j has no orientation rows
-        else:
-            a = j_inv @ (pd_ddot + gains.k1 * pd_dot - j_hat_dot @ theta_dot_r)
-            k_task = gains.k1
-        w_y = self.regressor(theta, theta_dot, theta_dot_r, a, j_inv, w_j, k_task, kin)
+        a = j_inv @ (pd_ddot + gains.k1 * pd_dot - j_hat_dot @ theta_dot_r)
+        w_y = self.regressor(theta, theta_dot, theta_dot_r, a, j_inv, w_j, gains.k1)
 
         # (2.39); in the plane (Lambda J_hat)^T = -J_hat^T
-        if s.orientation:
-            tau = -w_y @ st.phi_y_hat - gains.kr * eta - j_hat.T @ lam_t_e
-        else:
-            tau = -w_y @ st.phi_y_hat - gains.kr * eta + j_hat.T @ e_p
+        tau = -w_y @ st.phi_y_hat - gains.kr * eta + j_hat.T @ e_p
         phi_y_dot = gains.gamma2 * (w_y.T @ eta)  # (2.40)
 
         out = TaskSpaceOutput(
@@ -252,11 +250,106 @@ class TaskSpaceAdaptiveController:
             phi_j_hat=st.phi_j_hat.copy(),
             phi_y_hat=st.phi_y_hat.copy(),
             phi_j_hat_dot=phi_j_dot,
-            e_o=e_o,
-            e_v=e_v,
             q_d=None if qd_derivs is None else qd_derivs[0].copy(),
         )
         return out, phi_j_dot, phi_y_dot
+
+    def _compute_serial(
+        self,
+        theta: np.ndarray,
+        theta_dot: np.ndarray,
+        p: np.ndarray,
+        pd_derivs: np.ndarray,
+        gains: TaskSpaceGains,
+        q: np.ndarray,
+        qd_derivs: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> tuple[TaskSpaceOutput, np.ndarray, np.ndarray]:
+        """compute() for a general serial arm in 6 DOF (module docstring): the kinematic chain
+        is evaluated once (s.cycle) and shared by J_hat, W_j, J_hat' and W_y."""
+        s, st = self.s, self.state
+        gf = self._gain_floats(gains)
+        p_d, q_d = pd_derivs[0], qd_derivs[0]
+        e_p = p_d - p  # (2.16)
+        # The orientation algebra and the task-space 3-vectors on plain floats (quaternion.py)
+        (ex, ey, ez), (pd1, pd2) = e_p.tolist(), pd_derivs[1:].tolist()
+        w_d, w_d_dot, qd_f = qd_derivs[1].tolist(), qd_derivs[2].tolist(), q_d.tolist()
+        (k1x, k1y, k1z), (k2x, k2y, k2z) = gf.k1, gf.k2
+        e_o, e_v = quaternion.error4(q.tolist(), qd_f)  # (2.22)
+        R_d = quaternion.rotation_rows(qd_f)  # (2.17)
+        Rd_ev = rx, ry, rz = quaternion.mat_vec(R_d, e_v)
+        lam_t_e = np.array((-ex, -ey, -ez, rx, ry, rz))  # Lambda^T (e_p, e_v), (2.26)
+        # (Lambda J_hat)^-1 r = -J_hat^-1 v_r, v_r = (p_d' + k1 e_p, w_d - k2 R_d e_v) (2.29)
+        v_r = np.array(
+            (
+                pd1[0] + k1x * ex,
+                pd1[1] + k1y * ey,
+                pd1[2] + k1z * ez,
+                w_d[0] - k2x * rx,
+                w_d[1] - k2y * ry,
+                w_d[2] - k2z * rz,
+            )
+        )
+
+        cyc = s.cycle(theta, st.phi_j_hat)
+        j_hat = cyc.j_hat  # J_0 + sum_i phi_j_hat[i] J_i
+        j_inv = np.linalg.inv(j_hat)
+        theta_dot_r = j_inv @ v_r
+        eta = theta_dot - theta_dot_r  # (2.29): eta = (Lambda J_hat)^-1 r + theta_dot
+        cyc.rates(theta_dot, theta_dot_r)
+
+        # (2.33) with W_j = (J_i theta_dot; 0) (2.13): W_j^T Lambda^T (e_p, e_v) = W_j^T (-e_p);
+        # then the projection (2.32), (2.34)
+        y = [
+            g * -(a * ex + b * ey + c * ez)
+            for g, (a, b, c) in zip(gf.gamma1, cyc.w_j.tolist(), strict=True)
+        ]
+        phi_j_dot = np.array(_projection(y, st.phi_j_hat.tolist(), gf.lower, gf.upper))
+
+        # The measurable part of v_r' (module docstring), omega = J_0[3:] theta_dot:
+        # d/dt(w_d - k2 R_d e_v) = w_d' - k2 (w_d x R_d e_v + R_d e_v')
+        ox, oy, oz = cyc.omega.tolist()
+        w_tilde = quaternion.mat_t_vec(R_d, (ox - w_d[0], oy - w_d[1], oz - w_d[2]))  # (2.24)
+        _, e_v_dot = quaternion.error_rate3(e_o, e_v, w_tilde)  # (2.23)
+        t0, t1, t2 = quaternion.cross3(w_d, Rd_ev)
+        d0, d1, d2 = quaternion.mat_vec(R_d, e_v_dot)
+        known = (
+            pd2[0] + k1x * pd1[0],
+            pd2[1] + k1y * pd1[1],
+            pd2[2] + k1z * pd1[2],
+            w_d_dot[0] - k2x * (t0 + d0),
+            w_d_dot[1] - k2y * (t1 + d1),
+            w_d_dot[2] - k2z * (t2 + d2),
+        )
+        # theta_ddot_r = a + sum_i phi_j[i] b_i (module docstring): J_hat^-1 times the columns
+        # (v_r' known part - J_hat' theta_dot_r, then -k1 W_j[:, i]; W_j has no orientation rows)
+        rhs = np.zeros((6, 1 + s.n_kinematic))
+        np.subtract(known, cyc.j_hat_dot_times(phi_j_dot, theta_dot_r), out=rhs[:, 0])
+        np.multiply(cyc.w_j.T, gf.neg_k1, out=rhs[:3, 1:])
+        y_dyn = cyc.regressor(theta_dot, j_inv @ rhs)  # W_y = -y_dyn (2.38), columns as phi_y
+
+        tau = y_dyn @ st.phi_y_hat - gains.kr * eta - j_hat.T @ lam_t_e  # (2.39)
+        phi_y_dot = gf.neg_gamma2 * (y_dyn.T @ eta)  # (2.40), W_y = -y_dyn
+
+        out = TaskSpaceOutput(
+            tau=tau,
+            p_d=p_d.copy(),
+            e_p=e_p,
+            eta=eta,
+            phi_j_hat=st.phi_j_hat.copy(),
+            phi_y_hat=st.phi_y_hat.copy(),
+            phi_j_hat_dot=phi_j_dot,
+            e_o=e_o,
+            e_v=np.array(e_v),
+            q_d=q_d.copy(),
+        )
+        return out, phi_j_dot, phi_y_dot
+
+    def _gain_floats(self, gains: TaskSpaceGains) -> _GainFloats:
+        """The gains as _compute_serial uses them, kept until the gains object changes."""
+        cached = self._gain_cache
+        if cached is None or cached[0] is not gains:
+            cached = self._gain_cache = (gains, _GainFloats.of(gains))
+        return cached[1]
 
     def regressor(
         self,
@@ -267,18 +360,13 @@ class TaskSpaceAdaptiveController:
         j_inv: np.ndarray,
         w_j: np.ndarray,
         k1: np.ndarray,
-        kin: Any = None,
     ) -> np.ndarray:
-        """W_y of (2.38), columns ordered as phi_y (module docstring).
+        """W_y of (2.38) for a hand-written arm, columns ordered as phi_y (module docstring).
 
-        theta_ddot_r = a + sum_i phi_j[i] b_i with b_i = -J_hat^-1 (k1 W_j[:, i]); k1 is padded
-        with zeros in the orientation rows (where W_j is zero) in 6 DOF.
+        theta_ddot_r = a + sum_i phi_j[i] b_i with b_i = -J_hat^-1 (k1 W_j[:, i]). (General
+        serial arms: SerialArmCycle.regressor, in _compute_serial.)
         """
         s = self.s
-        if kin is not None:
-            bs = np.array([-j_inv @ (k1 * w_j[:, i]) for i in range(s.n_kinematic)])
-            y, y_m = s.regressor_batch(kin, theta_dot, theta_dot_r, a, bs)
-            return -np.hstack([y[:, : s.n_inertial], *y_m, y[:, s.n_inertial :]])
         y = s.dynamic_regressor(theta, theta_dot, theta_dot_r, a)
         cols = [y[:, : s.n_inertial]]
         for i in range(s.n_kinematic):
@@ -293,7 +381,8 @@ class TaskSpaceAdaptiveController:
         """Advance the estimates by dt (explicit Euler); the projection keeps phi_j in bounds."""
         st = self.state
         st.phi_j_hat += dt * phi_j_dot
-        np.clip(st.phi_j_hat, gains.phi_j_lower, gains.phi_j_upper, out=st.phi_j_hat)
+        # np.clip's values, without its wrapper
+        np.minimum(np.maximum(st.phi_j_hat, gains.phi_j_lower), gains.phi_j_upper, out=st.phi_j_hat)
         st.phi_y_hat += dt * phi_y_dot
 
     def step(
