@@ -14,12 +14,12 @@ nn_rise_controller:
   ros__parameters:
     control_rate: 500.0
     timing_mode: realtime
-    ks: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
-    lambda_1: 12.0
+    ks: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    lambda_1: 8.0
     lambda_2: 3.0
     beta: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 10.0]
     network: {enabled: true, hidden: 15, gamma_1: 10.0, gamma_2: 500.0, alpha_w: 0.001, alpha_v: 0.001,
-      epsilon: 0.01, xi_min: 0.05, xi_max: 0.05}
+      epsilon: 0.01, xi_min: 0.01, xi_max: 0.01}
     trajectory:
       l_min: [0.28, 0.265, 0.325]
       extension: [0.08, 0.07, 0.05]

@@ -4,7 +4,7 @@ Two checks, both headless and ROS-free:
 
     python -m octarm_control.chapter3_diagnose substeps [--duration 4]
         the feedback alone (network off, the node's gains) with the physics integrated in
-        1, 2, 3, 4 sub-steps per 2 ms cycle: max |e_1| per half second and the fraction of
+        1, 2, 4, 8 sub-steps per 2 ms cycle: max |e_1| per half second and the fraction of
         saturated commands. A loop whose stability depends on the integration step size is
         resting on a numerical artefact of the plant, not on its physics.
 
@@ -35,7 +35,7 @@ from octarm_control.nn_rise_params import NN_RISE_PARAMS
 
 
 def substep_table(
-    duration: float, controller: Mapping[str, Any] | None = None, substeps=(1, 2, 3, 4)
+    duration: float, controller: Mapping[str, Any] | None = None, substeps=(1, 2, 4, 8)
 ) -> dict[int, tuple[list[float], float]]:
     """{n: (max |e_1| per 0.5 s window, fraction of commands at 0 or 130 psi)}, network off."""
     out = {}

@@ -18,8 +18,8 @@ from rig_common.parameters import Param, ParamTable, log_params
 TIMING_MODES = ("realtime", "lockstep")
 
 # Feedback gains tuned with the network off (see tuning.py); section 3's beta is smaller.
-KS_TUNED = (1.0,) * 9
-LAMBDA_1_TUNED = 12.0
+KS_TUNED = (0.0,) * 9
+LAMBDA_1_TUNED = 8.0
 LAMBDA_2_TUNED = 3.0
 BETA_TUNED = (20.0,) * 6 + (10.0,) * 3
 
@@ -76,10 +76,10 @@ NN_RISE_PARAMS = ParamTable(
             unit="s",
         ),
         Param(
-            "network.xi_min", float, 0.05, "sat() lower magnitude xi_min (cm/s, as e_2)", (0.0, 1e3)
+            "network.xi_min", float, 0.01, "sat() lower magnitude xi_min (cm/s, as e_2)", (0.0, 1e3)
         ),
         Param(
-            "network.xi_max", float, 0.05, "sat() upper magnitude xi_max (cm/s, as e_2)", (0.0, 1e3)
+            "network.xi_max", float, 0.01, "sat() upper magnitude xi_max (cm/s, as e_2)", (0.0, 1e3)
         ),
         Param(
             "trajectory.l_min",

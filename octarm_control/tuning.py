@@ -1,4 +1,5 @@
-"""Tuning the feedback gains K_s, lambda_1, lambda_2, beta on the model, network off.
+"""Tuning the feedback gains K_s, lambda_1, lambda_2, beta on the model, network off (--substeps:
+the plant's physics sub-steps per cycle, to check a candidate on a finer integration).
 
 The dissertation's values were lost (NOTES.md); it tuned the feedback alone "to obtain a fast
 system response while minimizing the overshoot and oscillations", then added the network with
@@ -22,8 +23,10 @@ from octarm_control.chapter3_headless import run_chapter3
 from octarm_control.chapter3_report import measures
 
 
-def score(gains: dict, duration: float) -> dict:
-    log = run_chapter3(duration, {"network.enabled": False, **gains})
+def score(gains: dict, duration: float, substeps: int = 1) -> dict:
+    log = run_chapter3(
+        duration, {"network.enabled": False, **gains}, {"physics_substeps": substeps}
+    )
     t, e = log.t, log.group("e1_cm")
     p = log.group("p_cmd_psi")
     late = t >= 5.0
@@ -49,6 +52,7 @@ def main() -> None:
     ap.add_argument("--lambda2", type=float, nargs="+", default=[1.0, 3.0])
     ap.add_argument("--beta", type=float, nargs="+", default=[0.0, 20.0])
     ap.add_argument("--beta3-ratio", type=float, default=0.5, help="section 3 beta / others")
+    ap.add_argument("--substeps", type=int, default=1, help="the plant's physics sub-steps")
     args = ap.parse_args()
     for ks, l1, l2, b in itertools.product(args.ks, args.lambda1, args.lambda2, args.beta):
         g = {
@@ -58,7 +62,7 @@ def main() -> None:
             "beta": [b] * 6 + [b * args.beta3_ratio] * 3,
         }
         t0 = time.perf_counter()
-        s = score(g, args.duration)
+        s = score(g, args.duration, args.substeps)
         print(
             f"ks {ks:7.3f} l1 {l1:6.2f} l2 {l2:6.2f} beta {b:7.2f}: M_e {s['M_e']:10.4f} "
             f"max|e|>5s {s['max_e_after_5s']:8.3f} cm  de rms {s['rate_rms']:8.3f} cm/s  "

@@ -7,6 +7,21 @@ where a name ends in _psi (the dissertation's and the regulators' pressure unit)
 Actuator placement (facts/octarm.md, Jones and Walker 2006): actuator i of a section sits at
 distance d from the backbone at angle psi_i = 90, 210, 330 deg; with that placement the
 constant-curvature maps below are exact inverses.
+
+Changes of the chapter 3 third pass (octarm_control/README.md), and why:
+- Actuator elasticity halved (1164, 347, 120 -> 582, 173.5, 60 N/m): axial modes of about
+  4 Hz instead of 5.6 ("lightly damped modes of a few Hz", facts/octarm.md). The static
+  compliance is fixed by the published limits (0.11-0.17 cm/psi), so the crossover of the
+  law's fixed derivative gain (K_s + I) >= 1 psi s/cm of (3.9) is about that compliance times
+  the squared axial frequency; at 5.6 Hz it sat near 20-26 Hz, above the 10 ms regulators,
+  and with the chain integrated to convergence even the lowest gains diverged (a 40 Hz
+  oscillation of sections 2 and 3). The rig ran that law, so its arm cannot have been that
+  stiff for its mass. Damping and friction keep their values (now about 7 % of critical).
+- Actuator distance d 8, 9, 9 cm (was 8, 7, 7): with the softer actuators sections 2 and 3
+  could not bend the hanging arm through the trajectory's length differences (gravity pulls
+  a bent section back) without an actuator held at 0 psi for seconds; the bending moment per
+  psi grows with d. Still "a few cm" (facts/octarm.md).
+- Internal damping of the segments' non-uniform motion (below; the chain's internal modes).
 """
 
 from __future__ import annotations
@@ -36,14 +51,23 @@ class OctarmParameters:
 
     l_min: tuple[float, float, float] = L_MIN  # m, actuator length at 0 psi (static)
     l_max: tuple[float, float, float] = L_MAX  # m, actuator length at 130 psi, all three
-    radius: tuple[float, float, float] = (0.08, 0.07, 0.07)  # m, actuator distance d
+    radius: tuple[float, float, float] = (0.08, 0.09, 0.09)  # m, actuator distance d
     mass: tuple[float, float, float] = (2.0, 0.6, 0.25)  # kg per section
     # Elasticity of bladder + braid per actuator, N/m: the static calibration (below) fixes
-    # the rest of the force law from it; axial modes of 5-9 Hz with the masses above.
-    stiffness: tuple[float, float, float] = (1164.0, 347.0, 120.0)
+    # the rest of the force law from it; axial modes of about 4 Hz with the masses above.
+    stiffness: tuple[float, float, float] = (582.0, 173.5, 60.0)
     axial_damping: tuple[float, float, float] = (3.3, 1.0, 0.4)  # N s/m per actuator
     bending_damping: tuple[float, float, float] = (0.1, 0.02, 0.005)  # N m s/rad per section
-    # N per actuator (smoothed Coulomb): braid-on-bladder friction, ~1 % of the force range.
+    # Damping of a section's non-uniform deformation (its segments moving against each other:
+    # the chain's internal modes, which stand for the continuum's higher modes), per joint, on
+    # the deviation of each segment's coordinate from the section's mean: half critical or more
+    # for those modes (material damping of latex and braid grows with frequency, and those
+    # modes are partly an artefact of the discretisation). The section's constant-curvature
+    # motion (the modes of a few Hz) stays as lightly damped as above. Without it, on the
+    # stiffer earlier variant, the chain at 8 sub-steps oscillated under the lowest gains.
+    internal_axial_damping: tuple[float, float, float] = (80.0, 25.0, 10.0)  # N s/m
+    internal_bending_damping: tuple[float, float, float] = (2.0, 0.6, 0.1)  # N m s/rad
+    # N per actuator (smoothed Coulomb): braid-on-bladder friction, ~1-2 % of the force range.
     coulomb_friction: tuple[float, float, float] = (2.0, 0.7, 0.3)
     friction_velocity: float = 0.005  # m/s, smoothing of the Coulomb term (tanh)
     braid_length_ratio: float = 1.2  # L_b / l_max: the braid's free length (F = 0 there)

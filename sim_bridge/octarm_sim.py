@@ -5,7 +5,7 @@ Nine pressure commands in (psi), nine actuator lengths out (m). The simulator on
 Pseudo-rigid-body chain (facts/octarm.md): each of the three sections is `segments` rigid
 segments; each segment has two revolute joints (bending about its x and y axes) and one
 prismatic joint (its length, along z), in that order, with the segment's mass lumped at its
-distal end. The arm hangs from its base (base z axis pointing down), so gravity extends the
+distal end. The arm hangs from its base (along the base z axis), so gravity extends the
 sections and pulls bent ones back toward the vertical.
 
 Actuator lengths from the segment geometry: for actuator i of section k at angle psi_i and
@@ -16,10 +16,23 @@ segments is the constant-curvature relation l_i = s (1 - kappa d cos(psi_i - phi
 section length and kappa s the total bend. The map is linear, L = A q, and the actuator forces F
 act on the joints through its transpose (virtual work): Q = A^T F.
 
-Per joint: springs and light viscous damping (the material, derived in octarm_model.derive);
+Per joint: springs and light viscous damping (the material, derived in octarm_model.derive),
+plus damping of each section's segments moving against each other (internal_*_damping);
 per actuator: the McKibben push P a (1 - (L/L_b)^2) and a smoothed Coulomb friction (unmodelled
-by any controller). Regulators: first-order lag to the command clamped to 0..130 psi.
-Encoders: lengths quantised to encoder_resolution.
+by any controller). Regulators: first-order lag to the command clamped to 0..130 psi, solved
+exactly over each sub-step (the force uses the mean pressure over it). Encoders: lengths
+quantised to encoder_resolution.
+
+Integration. PyBullet advances the chain by semi-implicit Euler with the generalised forces
+given to it. The elastic forces are handed over as they are; the dissipative ones (viscous
+damping, and the friction, whose tanh has a slope of up to 400 N s/m per actuator at 5 mm/s)
+are integrated linearly implicitly: step() solves (M - h J) dv = h (f - b) with PyBullet's
+own mass matrix M and bias forces b and hands over f + J dv (J = df/dv), so that PyBullet's
+step lands on the backward-Euler velocity. The explicit version chattered at 250 Hz at one
+step per 2 ms and its closed-loop results depended on the step size; now fixed-gain closed
+loops agree for 1, 2, 4 and 8 sub-steps (octarm_control.chapter3_diagnose substeps).
+Gravity is set along +z of the world with the base unrotated (the arm hangs along base +z):
+PyBullet's inverse dynamics ignores a rotated base.
 """
 
 from __future__ import annotations
@@ -84,7 +97,9 @@ class OctarmSim:
             raise
         self.pressure_psi = np.zeros(N_ACTUATORS)  # regulator outputs
         self.force = np.zeros(N_ACTUATORS)
-        self._alpha = 1.0 - math.exp(-self.h / self.params.regulator_time_constant)
+        tau = self.params.regulator_time_constant
+        self._decay = math.exp(-self.h / tau)
+        self._mean_factor = (1.0 - self._decay) * tau / self.h
         self.reset()
 
     # --- construction -------------------------------------------------------------------
@@ -110,15 +125,31 @@ class OctarmSim:
                 k[iz] = mdl.k_prismatic[s]
                 c[iz] = mdl.c_prismatic[s]
                 q_rest[iz] = mdl.rest_length[s] / n
+        # Internal damping: per section and coordinate (x, y, z), c_int (I - 1 1^T / n) on the
+        # segments' rates (zero on the section's mean rate, the constant-curvature motion).
+        C = np.diag(c)
+        if n > 1:
+            dev = np.eye(n) - np.full((n, n), 1.0 / n)
+            for s in range(3):
+                ca = self.params.internal_axial_damping[s]
+                cb = self.params.internal_bending_damping[s]
+                for axis, ci in ((0, cb), (1, cb), (2, ca)):
+                    idx = [3 * (s * n + j) + axis for j in range(n)]
+                    C[np.ix_(idx, idx)] += ci * dev
         self.A = A
         self.AT = np.ascontiguousarray(A.T)
         self._k, self._c, self._q_rest = k, c, q_rest
+        self._C = C
         self._friction = np.repeat(np.asarray(self.params.coulomb_friction, dtype=float), 3)
         self._v_s = self.params.friction_velocity
+        self._zero = [0.0] * self.n_joints
 
     def _load(self, gravity: float) -> None:
         c, n, prm = self._client, self.params.segments, self.params
-        c.setGravity(0.0, 0.0, -gravity)
+        # The arm hangs along its base's z axis: gravity is given along +z of the world, with
+        # the base unrotated (same physics as a base turned upside down under -z gravity, and
+        # PyBullet's inverse dynamics, used in step(), ignores the base's orientation).
+        c.setGravity(0.0, 0.0, gravity)
         c.setTimeStep(self.h)
         c.setPhysicsEngineParameter(numSubSteps=0, deterministicOverlappingPairs=1)
         masses, types, axes, inertias = [], [], [], []
@@ -133,13 +164,12 @@ class OctarmSim:
                 axes += [(1, 0, 0), (0, 1, 0), (0, 0, 1)]
                 inertias += [(1e-6,) * 3, (1e-6,) * 3, (ixx, ixx, m * r * r / 2.0)]
         nl = len(masses)
-        down = c.getQuaternionFromEuler((math.pi, 0.0, 0.0))  # base z axis points down
         self._body = c.createMultiBody(
             baseMass=0.0,
             baseCollisionShapeIndex=-1,
             baseVisualShapeIndex=-1,
             basePosition=(0.0, 0.0, 1.5),
-            baseOrientation=down,
+            baseOrientation=(0.0, 0.0, 0.0, 1.0),
             linkMasses=masses,
             linkCollisionShapeIndices=[-1] * nl,
             linkVisualShapeIndices=[-1] * nl,
@@ -191,24 +221,48 @@ class OctarmSim:
         return q, qd
 
     def step(self, command_psi: np.ndarray) -> None:
-        """Regulators follow `command_psi` (9,) (clamped to 0..130 psi) for dt; physics steps."""
+        """Regulators follow `command_psi` (9,) (clamped to 0..130 psi) for dt; physics steps.
+
+        Damping and friction are integrated linearly implicitly (module docstring): with
+        M (q) the chain's mass matrix, b the bias forces (gravity, Coriolis: PyBullet's inverse
+        dynamics at zero acceleration), f (q, v) our generalised forces and J = df/dv (the
+        viscous damping and the friction's slope, negative semi-definite),
+            (M - h J) dv = h (f - b),
+        and the force handed to PyBullet is f + J dv, so that its semi-implicit Euler step
+        lands on v + dv: the backward-Euler velocity for the dissipative terms.
+        """
         cmd = np.clip(np.asarray(command_psi, dtype=float), 0.0, P_MAX_PSI)
-        mdl = self.model
+        mdl, c, h = self.model, self._client, self.h
         for _ in range(self.substeps):
-            self.pressure_psi += self._alpha * (cmd - self.pressure_psi)  # first-order lag
+            # First-order lag, solved exactly over the sub-step for the held command: the force
+            # uses the pressure's mean over the sub-step, the state its value at the end.
+            gap = self.pressure_psi - cmd
+            p_mean = cmd + self._mean_factor * gap
+            self.pressure_psi[:] = cmd + self._decay * gap
             q, qd = self._q_qd()
+            ql = q.tolist()
             L = self.A @ q
             Ld = self.A @ qd
             # McKibben extensor push, per actuator; friction on the actuator's own velocity.
             # (An extensor only pushes: the shape factor is held at 0 beyond the braid length.)
-            F = self.pressure_psi * PSI * mdl.a * np.maximum(1.0 - (L / mdl.L_b) ** 2, 0.0)
-            F -= self._friction * np.tanh(Ld / self._v_s)
+            F = p_mean * PSI * mdl.a * np.maximum(1.0 - (L / mdl.L_b) ** 2, 0.0)
+            th = np.tanh(Ld / self._v_s)
+            F -= self._friction * th
             self.force[:] = F
-            Q = self.AT @ F - self._k * (q - self._q_rest) - self._c * qd
-            self._client.setJointMotorControlArray(
+            Q = self.AT @ F - self._k * (q - self._q_rest) - self._C @ qd
+            # J = -C - A^T diag(friction slope) A
+            slope = self._friction / self._v_s * (1.0 - th * th)
+            J = -(self.AT * slope) @ self.A
+            J -= self._C
+            M = np.asarray(c.calculateMassMatrix(self._body, ql))
+            bias = np.asarray(c.calculateInverseDynamics(self._body, ql, qd.tolist(), self._zero))
+            M -= h * J
+            dv = np.linalg.solve(M, h * (Q - bias))
+            Q += J @ dv
+            c.setJointMotorControlArray(
                 self._body, self._joints, p.TORQUE_CONTROL, forces=Q.tolist()
             )
-            self._client.stepSimulation()
+            c.stepSimulation()
         self.step_count += 1
 
     def step_pa(self, command_pa: np.ndarray) -> None:

@@ -124,3 +124,16 @@ def test_short_closed_loop_on_the_model_tracks_within_bounds():
     # With it, the weights have moved off zero and stay bounded: sat() bounds the forcing.
     on = logs[True]
     assert 0.0 < on.group("norm_W")[-1, 0] < 1e3
+
+
+def test_closed_loop_does_not_depend_on_the_plant_step_size():
+    """The tuned feedback on the plant integrated in 1 and in 4 physics sub-steps per cycle:
+    the same loop (a loop that only works at one step size rests on a numerical artefact)."""
+    from octarm_control.chapter3_headless import run_chapter3
+
+    e = {
+        n: run_chapter3(1.5, {"network.enabled": False}, {"physics_substeps": n}).group("e1_cm")
+        for n in (1, 4)
+    }
+    assert np.abs(e[1]).max() < 1.0
+    assert np.abs(e[1] - e[4]).max() < 0.1

@@ -131,3 +131,50 @@ def test_the_controller_imports_nothing_of_the_model():
 # reads its exact lengths, for diagnosis only); the core, cycle, node, parameters and
 # trajectory never do.
 _RUNNERS = {"chapter3_headless.py", "tuning.py", "bench.py", "chapter3_diagnose.py"}
+
+
+def test_implicit_dissipation_lands_pybullet_on_the_backward_euler_velocity():
+    """step() hands PyBullet f + J dv with (M - h J) dv = h (f - b): its semi-implicit Euler
+    step must then give exactly v + dv (the sim's docstring); and the friction's stiff slope
+    must not chatter: two sub-steps give nearly the same motion as one (open loop)."""
+    import numpy.linalg as la
+
+    runs = {}
+    for n in (1, 2):
+        with OctarmSim(substeps=n) as sim:
+            for k in range(150):
+                sim.step(np.full(9, 60.0) + 20.0 * np.sin(k / 15.0 + np.arange(9)))
+            runs[n] = sim.true_lengths()[0]
+            if n == 1:
+                _, v0 = sim.joint_q_qd()
+                captured = {}
+                solve = la.solve
+
+                def spy(a, b):
+                    captured["dv"] = solve(a, b)
+                    return captured["dv"]
+
+                np.linalg.solve = spy
+                try:
+                    sim.step(np.full(9, 70.0))
+                finally:
+                    np.linalg.solve = solve
+                _, v1 = sim.joint_q_qd()
+                np.testing.assert_allclose(v1 - v0, captured["dv"], atol=1e-12)
+    assert np.abs(runs[1] - runs[2]).max() < 2e-3
+
+
+def test_the_plant_stays_physical_under_bang_bang_pressures():
+    """Any command within the regulators' range must keep the simulation finite: every 10 ms
+    each actuator jumps between 0 and 130 psi at random (the plant before implicit damping
+    exploded within 4 s of this)."""
+    rng = np.random.default_rng(0)
+    with OctarmSim() as sim:
+        cmd = np.zeros(9)
+        for k in range(4000):  # 8 s at 500 Hz
+            if k % 5 == 0:
+                cmd = rng.choice([0.0, 130.0], size=9)
+            sim.step(cmd)
+            lengths, rates = sim.true_lengths()
+            assert np.all(np.isfinite(lengths)) and np.all(np.isfinite(rates)), k
+            assert np.all((lengths > 0.05) & (lengths < 0.8)), (k * sim.dt, lengths)
