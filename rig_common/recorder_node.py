@@ -7,9 +7,11 @@ their QoS goes into the bag. Recording starts when every topic has a publisher (
 START_WAIT_S after start), so that a lockstep graph, which starts once its subscribers are
 there, loses no first messages; topics that appear later are picked up when they appear.
 SIGINT/SIGTERM finish the bag (metadata.yaml written); a SIGKILL loses at most one flush period.
-Messages that never arrived (a topic's single publisher skipped sequence numbers: a KEEP_LAST
-writer overwrote them while this node was starved of CPU) are logged as they are noticed and
-counted in the close line and in metadata.yaml's custom_data `messages_lost`.
+With the MessageInfo (RIG_EXECUTOR=single; rclpy 7.1's events executor cannot deliver it to raw
+subscriptions), publish time is the sender's source timestamp, and messages that never arrived (a
+topic's single publisher skipped sequence numbers: a KEEP_LAST writer overwrote them while this
+node was starved of CPU) are logged, counted in the close line and in metadata.yaml's custom_data
+`messages_lost`. Without it (the default, for speed), publish time is the reception time.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from rig_common.bag.writer import BackgroundBagWriter
 from rig_common.parameters import Param, ParamTable
-from rig_common.ros_node import run_node
+from rig_common.ros_node import default_executor_delivers_message_info, run_node
 from rig_common.ros_parameters import NodeParameters
 from rig_common.version import software
 
@@ -107,11 +109,15 @@ def qos_dict(qos) -> dict[str, Any]:
 
 
 class RecorderNode(Node):
-    def __init__(self, message_info: bool = True, **kwargs: Any) -> None:
-        """message_info=False where the executor cannot deliver it (see
-        ros_node.delivers_message_info): publish time is then the reception time, and losses
-        are not counted."""
+    def __init__(self, message_info: bool | None = None, **kwargs: Any) -> None:
+        """message_info: take each message's MessageInfo (source timestamp as publish time,
+        losses counted from sequence numbers). It needs the single-threaded executor
+        (RIG_EXECUTOR=single), which keeps up with a few hundred messages a second on this
+        machine, against thousands for the events executor; None: as the executor run_node
+        builds allows (ros_node.delivers_message_info)."""
         super().__init__(NODE_NAME, **kwargs)
+        if message_info is None:
+            message_info = default_executor_delivers_message_info()
         self._message_info = message_info
         self.params = NodeParameters(self, RECORDER_PARAMS)
         snap = self.params.snapshot
@@ -244,10 +250,7 @@ def _msg_class(msgtype: str):
 
 
 def main(args: list[str] | None = None) -> int:
-    from rclpy.executors import SingleThreadedExecutor
-
-    # The single-threaded executor delivers the MessageInfo (source time, sequence numbers).
-    return run_node(RecorderNode, args, executor_factory=SingleThreadedExecutor)
+    return run_node(RecorderNode, args)
 
 
 if __name__ == "__main__":

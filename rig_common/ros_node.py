@@ -66,6 +66,11 @@ def ns_to_stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def default_executor_delivers_message_info() -> bool:
+    """Whether make_executor() builds an executor that delivers the MessageInfo."""
+    return os.environ.get("RIG_EXECUTOR", "events") != "events"
+
+
 def delivers_message_info(executor: object) -> bool:
     """rclpy 7.1's EventsExecutor fails ("null argument to internal routine") on a raw
     subscription whose callback takes the MessageInfo; the other executors deliver it."""

@@ -6,8 +6,8 @@ that memory stays flat and that every control cycle is in the in-process logs.
 Samples every process's resident memory (VmRSS) every --sample-s seconds into rss.csv; at the
 end prints per process the RSS after warm-up, at the end, and the fitted growth in MiB per hour;
 per controller the cycles it computed (from its exit line) against the records in its log; and
-the deadline misses from its last /diagnostics totals; and what the recorder recorded and lost
-(publisher sequence gaps).
+the deadline misses from its last /diagnostics totals; and the joint states recorded against the
+bridge's steps (the recording's loss).
 """
 
 from __future__ import annotations
@@ -104,9 +104,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"  {node.name:<24} cycles computed {computed}, records in its log {logged}"
             f"{'' if computed in (None, logged) else '  MISSING'}"
         )
-    recorder = (out / "logs" / "bag_recorder.log").read_text(errors="replace")
-    if m := re.search(r"bag closed: (\{.*?\}); lost: (\{.*?\})", recorder):
-        print(f"  bag_recorder             recorded {m.group(1)}; lost {m.group(2)}")
+    bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
+    bridge_log = (out / "logs" / f"{bridge}.log").read_text(errors="replace")
+    steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)
+    recorded = sum(1 for _ in read_messages(out / "recording", ["/joint_states"]))
+    print(
+        f"  bag_recorder             joint states recorded {recorded} of "
+        f"{steps.group(1) if steps else '?'} published (one per bridge step)"
+    )
     for name, v in final_diagnostics(out / "recording").items():
         print(
             f"  {name:<40} deadline misses {v.get('total.deadline_misses')} of "

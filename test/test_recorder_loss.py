@@ -1,6 +1,7 @@
-"""The recorder accounts for every message it did not get: a starved recorder (here: one that
-does not spin while 3000 messages come) loses the oldest ones from its queue, and says how many.
-The bag's publish times are the senders' source timestamps."""
+"""With the MessageInfo (message_info=True, the single-threaded executor) the recorder accounts
+for every message it did not get: a starved recorder (here: one that does not spin while 3000
+messages come) loses the oldest ones from its queue, and says how many. The bag's publish times
+are then the senders' source timestamps."""
 
 from __future__ import annotations
 
@@ -45,11 +46,12 @@ def test_messages_a_starved_recorder_misses_are_counted(ros, tmp_path):
     pub = source.create_publisher(JointState, "/loss_topic", qos)
     bag = tmp_path / "bag"
     recorder = RecorderNode(
+        message_info=True,
         parameter_overrides=[
             Parameter("topics", value=["/loss_topic"]),
             Parameter("output", value=str(bag)),
             Parameter("depth", value=200),
-        ]
+        ],
     )
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
