@@ -57,7 +57,7 @@ def _restart(graph: ProcessGraph, name: str) -> None:
     node = next(n for n in graph.nodes if n.name == name)
     with open(graph.log_dir / f"{name}.restarted.log", "wb") as log:
         graph.procs[name] = subprocess.Popen(
-            node.command(), stdout=log, stderr=subprocess.STDOUT, env=graph.env,
+            node.command(), stdout=log, stderr=subprocess.STDOUT, env={**graph.env, **node.env},
             start_new_session=True,
         )  # fmt: skip
 
@@ -104,6 +104,7 @@ def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
         os.kill(graph.procs["wam_bridge"].pid, signal.SIGKILL)
         graph.procs["wam_bridge"].wait(10)
         _wait_for(ctrl_log, "old: not computing", timeout=10.0)
+        time.sleep(1.0)  # down for a while, however fast the restart
         _restart(graph, "wam_bridge")
         _wait_for(out / "logs" / "wam_bridge.restarted.log", "ready")
         # Discovery of the new participant can take a few seconds (Fast DDS announces a new
