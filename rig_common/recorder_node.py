@@ -195,7 +195,7 @@ class RecorderNode(Node):
         # rclpy passes the MessageInfo only to a callback whose second argument has no default.
         def on_message(data: bytes, info: dict[str, Any]) -> None:
             now = self.get_clock().now().nanoseconds
-            self.writer.write(topic, data, now, _source_ns(info, now))
+            self.writer.write(topic, data, now, int(info["source_timestamp"]))
             self.counts[topic] += 1
             if topic in self._last_seq:
                 self._sequence(topic, info.get("publication_sequence_number"))
@@ -232,15 +232,6 @@ class RecorderNode(Node):
         self.writer.custom_metadata["messages_lost"] = str(lost)
         self.writer.close()
         print(f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}", file=sys.stderr)
-
-
-def _source_ns(info: Any, default: int) -> int:
-    if info is None:
-        return default
-    try:
-        return int(info["source_timestamp"])
-    except (KeyError, TypeError):
-        return int(getattr(info, "source_timestamp", default))
 
 
 def _msg_class(msgtype: str):

@@ -6,7 +6,6 @@ import gc
 import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -77,11 +76,7 @@ def delivers_message_info(executor: object) -> bool:
     return type(executor).__name__ != "EventsExecutor"
 
 
-def run_node(
-    factory: Callable[[], Node],
-    args: Sequence[str] | None = None,
-    executor_factory: Callable[[], Any] | None = None,
-) -> int:
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C, SIGTERM or the node finishes.
 
     A node that finishes by itself (an experiment's duration is over) sets `node.done`
@@ -98,7 +93,7 @@ def run_node(
         node = factory()
         if scheduling != "normal scheduling":
             quiet_garbage_collector()
-        executor = (executor_factory or make_executor)()
+        executor = make_executor()
         executor.add_node(node)
         done = getattr(node, "done", None) or Future()
         # Bounded spins in a loop: rclpy 7.1's EventsExecutor never returns from an unbounded
