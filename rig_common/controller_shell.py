@@ -15,7 +15,7 @@ older than stale_timeout (the node then stops commanding, and the bridge's watch
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from rig_common.diagnostics import NodeDiagnostics
@@ -29,6 +29,25 @@ T = TypeVar("T")
 class ControllerShell:
     log_: Any = None
     _rate_checks: dict[str, RateCheck] | None = None
+    _armed: bool | None = None
+
+    # --- start-up in real time -------------------------------------------------------------
+    def start_when_applied(self, applied: Sequence[float], fresh_cycle: Callable[[], Any]) -> None:
+        """Real time: until a joint state shows the bridge applying a command (a nonzero
+        effort), each cycle starts afresh (`self.cycle = fresh_cycle()`), so that the
+        trajectory clock and the adaptation do not run open loop while discovery completes.
+        Seen: the planar controller computed 31 ms before the bridge heard it, its torque wound
+        up to 270 N m, and the kick made the loop diverge. The bridge's zero torque after a
+        controller restart looks the same. Lockstep starts with the bridge's first step."""
+        if self._armed is None:
+            self._armed = bool(self.lockstep)
+        if self._armed:
+            return
+        if any(v != 0.0 for v in applied):
+            self._armed = True
+            self.get_logger().info("the bridge applies the commands: experiment time starts")
+        elif self.stats["cycles"]:
+            self.cycle = fresh_cycle()
 
     # --- inputs ----------------------------------------------------------------------------
     def read_input(

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -26,6 +27,27 @@ import yaml
 
 # SCHED_FIFO priority a node process asks for (rig_common.ros_node.apply_realtime_priority).
 RT_PRIORITY_ENV = "RIG_RT_PRIORITY"
+# A node killed with SIGKILL leaves its Fast DDS shared-memory port behind. Restarted at once,
+# the new process takes the same port number, finds the port a zombie and recreates it, and the
+# processes still running can go on writing into the old segment, so it never hears them (Fast
+# DDS 2.14, eProsima/Fast-DDS issue 5053 / pull request 4728): here 1 restart in 6 to 10, 2 s
+# after the kill. The survivors' port health check (1 s timeout once the dead port fills) has
+# to run first.
+RESTART_DELAY_S = 5.0
+
+
+def clean_dead_shared_memory() -> bool:
+    """`fastdds shm clean`: remove the shared-memory ports and segments of dead Fast DDS
+    processes (their lock files are free). A process killed with SIGKILL leaves them behind,
+    messages still queued in them; a new process that got the same port number (they are
+    numbered from 7000 up on the whole machine, whatever the domain) was seen to receive those
+    stale messages of another, dead graph. Safe beside live graphs. False if fastdds is absent."""
+    exe = shutil.which("fastdds") or shutil.which("fastdds", path=str(Path(sys.prefix) / "bin"))
+    if exe is None:
+        return False
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        subprocess.run([exe, "shm", "clean"], capture_output=True, timeout=30, check=False)
+    return True
 
 
 @dataclass
@@ -99,23 +121,39 @@ class ProcessGraph:
         self.procs: dict[str, subprocess.Popen] = {}
         self._stop = threading.Event()
         self._stop_reason = "interrupted"
+        self.restarts: dict[str, int] = {}
 
     def start(self, settle_s: float = 0.0) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self._cpu0 = _children_cpu()
+        clean_dead_shared_memory()
         for node in self.nodes:
-            log = open(self.log_dir / f"{node.name}.log", "wb")  # noqa: SIM115 - closed by the child
-            out = None if self.echo else log
-            self.procs[node.name] = subprocess.Popen(
-                node.command(),
-                stdout=out,
-                stderr=subprocess.STDOUT if not self.echo else None,
-                env={**self.env, **node.env},
-                start_new_session=True,  # Ctrl-C reaches us only; we forward it in order
-            )
-            log.close()
+            self._spawn(node, f"{node.name}.log")
             if settle_s:
                 time.sleep(settle_s)
+
+    def restart(self, name: str, delay_s: float = RESTART_DELAY_S) -> subprocess.Popen:
+        """Start node `name` again after it died: wait delay_s (see RESTART_DELAY_S), then
+        start it, logging to <name>.restarted[.N].log."""
+        if self.procs[name].poll() is None:
+            raise RuntimeError(f"{name} is still running")
+        time.sleep(delay_s)
+        clean_dead_shared_memory()
+        n = self.restarts[name] = self.restarts.get(name, 0) + 1
+        suffix = "restarted" if n == 1 else f"restarted.{n}"
+        return self._spawn(next(x for x in self.nodes if x.name == name), f"{name}.{suffix}.log")
+
+    def _spawn(self, node: NodeProcess, log_name: str) -> subprocess.Popen:
+        log = open(self.log_dir / log_name, "wb")  # noqa: SIM115 - closed by the child
+        proc = self.procs[node.name] = subprocess.Popen(
+            node.command(),
+            stdout=None if self.echo else log,
+            stderr=subprocess.STDOUT if not self.echo else None,
+            env={**self.env, **node.env},
+            start_new_session=True,  # Ctrl-C reaches us only; we forward it in order
+        )
+        log.close()
+        return proc
 
     def request_stop(self, reason: str = "interrupted") -> None:
         self._stop_reason = reason

@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 
 from rig_common.experiments import build_graph
-from rig_common.launcher import ProcessGraph
 from wam_control.chapter2_experiment import CHAPTER2
 
 REPO = Path(__file__).resolve().parents[1]
@@ -53,15 +52,6 @@ def _wait_for(path: Path, text: str, timeout: float = 30.0, count: int = 1) -> N
     raise AssertionError(f"{path}: {text!r} not {count} time(s) within {timeout} s")
 
 
-def _restart(graph: ProcessGraph, name: str) -> None:
-    node = next(n for n in graph.nodes if n.name == name)
-    with open(graph.log_dir / f"{name}.restarted.log", "wb") as log:
-        graph.procs[name] = subprocess.Popen(
-            node.command(), stdout=log, stderr=subprocess.STDOUT, env={**graph.env, **node.env},
-            start_new_session=True,
-        )  # fmt: skip
-
-
 def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
     out = tmp_path / "kill_ctrl"
     graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
@@ -75,7 +65,7 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
         os.kill(graph.procs["task_space_controller"].pid, signal.SIGKILL)
         graph.procs["task_space_controller"].wait(10)
         time.sleep(2.0)
-        _restart(graph, "task_space_controller")
+        graph.restart("task_space_controller")
         _wait_for(bridge_log, "commands arriving", count=2)
         time.sleep(1.5)
     finally:
@@ -105,7 +95,7 @@ def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
         graph.procs["wam_bridge"].wait(10)
         _wait_for(ctrl_log, "old: not computing", timeout=10.0)
         time.sleep(1.0)  # down for a while, however fast the restart
-        _restart(graph, "wam_bridge")
+        graph.restart("wam_bridge")
         _wait_for(out / "logs" / "wam_bridge.restarted.log", "ready")
         # Discovery of the new participant can take a few seconds (Fast DDS announces a new
         # participant a few times, then every 3 s): give it two announcement periods.

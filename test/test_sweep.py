@@ -1,6 +1,7 @@
 """Headless sweeps: points from a grid or at random, any Executor, results in point order."""
 
-from concurrent.futures import ThreadPoolExecutor
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import pytest
 
@@ -18,9 +19,10 @@ def test_grid_and_random_points():
     assert all(5.0 <= p["k1"][0] <= 10.0 and p["k1"][0] == p["k1"][1] for p in r1)
 
 
-def test_sweep_on_any_executor_matches_single_runs():
+def test_sweep_on_a_process_pool_matches_single_runs():
     points = [{"kr": [30.0, 30.0]}, {"kr": [60.0, 60.0]}]
-    with ThreadPoolExecutor(max_workers=2) as ex:
+    spawn = multiprocessing.get_context("spawn")  # no fork of this process's DDS threads
+    with ProcessPoolExecutor(max_workers=2, mp_context=spawn) as ex:
         rows = sweep(CHAPTER2, points, 0.5, ex, progress=False)
     for point, row in zip(points, rows, strict=True):
         single = sweep_point(0.5, point)
@@ -32,3 +34,8 @@ def test_sweep_on_any_executor_matches_single_runs():
 def test_a_bad_point_is_refused_before_anything_runs():
     with pytest.raises(ParameterError, match="kr"):
         sweep(CHAPTER2, [{"kr": [1.0, 1.0]}, {"kr": [1.0]}], 0.5, progress=False)
+
+
+def test_a_thread_pool_is_refused():
+    with ThreadPoolExecutor(max_workers=1) as ex, pytest.raises(ValueError, match="OpenBLAS"):
+        sweep(CHAPTER2, [{"kr": [30.0, 30.0]}], 0.5, ex, progress=False)

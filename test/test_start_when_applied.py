@@ -1,0 +1,40 @@
+"""Real time: a controller's cycle starts afresh until the bridge applies its commands."""
+
+import logging
+
+from rig_common.controller_shell import ControllerShell
+
+
+class _Node(ControllerShell):
+    def __init__(self, lockstep: bool) -> None:
+        self.lockstep = lockstep
+        self.stats = {"cycles": 0}
+        self.cycle = "first"
+        self.made = 0
+
+    def get_logger(self):
+        return logging.getLogger("test")
+
+    def fresh(self) -> str:
+        self.made += 1
+        return f"fresh {self.made}"
+
+
+def test_cycles_restart_until_a_nonzero_effort_then_run_on():
+    node = _Node(lockstep=False)
+    node.start_when_applied([0.0, 0.0], node.fresh)
+    assert node.cycle == "first"  # nothing computed yet: nothing to undo
+    node.stats["cycles"] = 3
+    node.start_when_applied([0.0, 0.0], node.fresh)
+    node.start_when_applied([0.0, 0.0], node.fresh)
+    assert node.cycle == "fresh 2"
+    node.start_when_applied([0.0, 80.4], node.fresh)
+    node.start_when_applied([0.0, 0.0], node.fresh)  # the watchdog later: keep the state
+    assert node.cycle == "fresh 2" and node.made == 2
+
+
+def test_lockstep_never_restarts():
+    node = _Node(lockstep=True)
+    node.stats["cycles"] = 5
+    node.start_when_applied([0.0, 0.0], node.fresh)
+    assert node.cycle == "first" and node.made == 0
