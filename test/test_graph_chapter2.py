@@ -191,8 +191,8 @@ def _check_k1_change_visible(bag: Path) -> None:
 
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
-    """Killed after 5 s while splitting every 2 s: two finished files, one torn; recover joins
-    them and rosbags reads at least everything that was on disk."""
+    """Killed in its third file while splitting every 4 s: two finished files, one torn; recover
+    joins them and rosbags reads at least everything that was on disk."""
     from rosbags.highlevel import AnyReader
 
     from rig_common.bag.reader import is_finished_mcap, mcap_files
@@ -201,7 +201,7 @@ def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
     out = tmp_path / "kill"
     graph = build_graph(
         CHAPTER2, out, timing_mode="realtime", duration=30.0,
-        overrides={"bag_recorder": {"max_bag_duration": 2.0}},
+        overrides={"bag_recorder": {"max_bag_duration": 4.0}},
     )  # fmt: skip
     torn = out / "recording" / "recording_2.mcap"
     graph.start()

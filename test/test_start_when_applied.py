@@ -23,18 +23,16 @@ class _Node(ControllerShell):
 def test_cycles_restart_until_a_nonzero_effort_then_run_on():
     node = _Node(lockstep=False)
     node.start_when_applied([0.0, 0.0], node.fresh)
-    assert node.cycle == "first"  # nothing computed yet: nothing to undo
-    node.stats["cycles"] = 3
     node.start_when_applied([0.0, 0.0], node.fresh)
-    node.start_when_applied([0.0, 0.0], node.fresh)
-    assert node.cycle == "fresh 2"
-    node.start_when_applied([0.0, 80.4], node.fresh)
+    assert node.cycle == "fresh 2" and not node.started
+    node.start_when_applied([0.0, 80.4], node.fresh)  # this cycle is the experiment's first
+    assert node.cycle == "fresh 3" and node.started
     node.start_when_applied([0.0, 0.0], node.fresh)  # the watchdog later: keep the state
-    assert node.cycle == "fresh 2" and node.made == 2
+    assert node.cycle == "fresh 3" and node.made == 3
 
 
 def test_lockstep_never_restarts():
     node = _Node(lockstep=True)
     node.stats["cycles"] = 5
     node.start_when_applied([0.0, 0.0], node.fresh)
-    assert node.cycle == "first" and node.made == 0
+    assert node.cycle == "first" and node.made == 0 and node.started

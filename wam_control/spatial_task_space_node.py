@@ -172,6 +172,8 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         self.pub_cmd.publish(self._cmd)
         self._last_computed_ns = stamp_ns
         self._pose_fresh = False
+        if not self.started:
+            return  # the bridge has not applied a command yet: not part of the experiment
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
         rate = self.params.snapshot["state_rate"]
         if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
