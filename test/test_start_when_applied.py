@@ -31,6 +31,12 @@ def test_cycles_restart_until_a_nonzero_effort_then_run_on():
     assert node.cycle == "fresh 3" and node.made == 3
 
 
+def test_a_source_without_efforts_starts_at_once():
+    node = _Node(lockstep=False)
+    node.start_when_applied([], node.fresh)
+    assert node.started and node.made == 1
+
+
 def test_lockstep_never_restarts():
     node = _Node(lockstep=True)
     node.stats["cycles"] = 5
