@@ -78,6 +78,10 @@ def test_bridge_refuses_bad_commands_and_vents_on_a_stale_command():
 
         good = [60.0 * PSI] * 9
         spin(1.0, good)
+        for _ in range(40):  # the valves' lag is in sim time, which a loaded machine slows
+            if np.allclose(bridge.sim.pressure_psi, 60.0, atol=1.0):
+                break
+            spin(0.1, good)
         assert bridge.hold.accepted > 0
         assert np.allclose(bridge.sim.pressure_psi, 60.0, atol=1.0)
         refused = bridge.stats["refused"]

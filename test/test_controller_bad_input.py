@@ -626,6 +626,8 @@ def test_stale_measurements_stop_the_commands(make_rig, controller):
     quiet_from = time.monotonic()
     time.sleep(0.4)
     assert rig.stats["stale"] > 0
-    assert int(rig.diagnostics()["count.stale"]) == rig.stats["stale"]
+    before = rig.stats["stale"]  # the timer goes on counting while diagnostics are built
+    published = int(rig.diagnostics()["count.stale"])
+    assert before <= published <= rig.stats["stale"]
     assert [t for t in rig.outputs if t > quiet_from] == [], "outputs from stale measurements"
     assert rig.warnings("old: not")
