@@ -60,6 +60,8 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
     try:
         # In charge once the bridge applies its commands (discovery can take seconds under load).
         _wait_for(bridge_log, "commands arriving")
+        # ... and recorded: the recorder subscribes as it discovers the topics (seconds, loaded)
+        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
         time.sleep(2.5)
         t_kill = time.time()
         os.kill(graph.procs["task_space_controller"].pid, signal.SIGKILL)
