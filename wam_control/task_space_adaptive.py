@@ -242,17 +242,8 @@ class TaskSpaceAdaptiveController:
         tau = -w_y @ st.phi_y_hat - gains.kr * eta + j_hat.T @ e_p
         phi_y_dot = gains.gamma2 * (w_y.T @ eta)  # (2.40)
 
-        out = TaskSpaceOutput(
-            tau=tau,
-            p_d=p_d.copy(),
-            e_p=e_p,
-            eta=eta,
-            phi_j_hat=st.phi_j_hat.copy(),
-            phi_y_hat=st.phi_y_hat.copy(),
-            phi_j_hat_dot=phi_j_dot,
-            q_d=None if qd_derivs is None else qd_derivs[0].copy(),
-        )
-        return out, phi_j_dot, phi_y_dot
+        q_d = None if qd_derivs is None else qd_derivs[0]
+        return self._output(tau, p_d, e_p, eta, phi_j_dot, q_d), phi_j_dot, phi_y_dot
 
     def _compute_serial(
         self,
@@ -330,7 +321,22 @@ class TaskSpaceAdaptiveController:
         tau = y_dyn @ st.phi_y_hat - gains.kr * eta - j_hat.T @ lam_t_e  # (2.39)
         phi_y_dot = gf.neg_gamma2 * (y_dyn.T @ eta)  # (2.40), W_y = -y_dyn
 
-        out = TaskSpaceOutput(
+        out = self._output(tau, p_d, e_p, eta, phi_j_dot, q_d, e_o=e_o, e_v=np.array(e_v))
+        return out, phi_j_dot, phi_y_dot
+
+    def _output(
+        self,
+        tau: np.ndarray,
+        p_d: np.ndarray,
+        e_p: np.ndarray,
+        eta: np.ndarray,
+        phi_j_dot: np.ndarray,
+        q_d: np.ndarray | None,
+        **orientation: Any,
+    ) -> TaskSpaceOutput:
+        """The cycle's output, with copies of what the state and the trajectory reuse."""
+        st = self.state
+        return TaskSpaceOutput(
             tau=tau,
             p_d=p_d.copy(),
             e_p=e_p,
@@ -338,11 +344,9 @@ class TaskSpaceAdaptiveController:
             phi_j_hat=st.phi_j_hat.copy(),
             phi_y_hat=st.phi_y_hat.copy(),
             phi_j_hat_dot=phi_j_dot,
-            e_o=e_o,
-            e_v=np.array(e_v),
-            q_d=q_d.copy(),
+            q_d=None if q_d is None else q_d.copy(),
+            **orientation,
         )
-        return out, phi_j_dot, phi_y_dot
 
     def _gain_floats(self, gains: TaskSpaceGains) -> _GainFloats:
         """The gains as _compute_serial uses them, kept until the gains object changes."""
