@@ -32,20 +32,20 @@ class ControllerShell:
     _armed: bool | None = None
 
     # --- start-up in real time -------------------------------------------------------------
-    def start_when_applied(self, applied: Sequence[float], fresh_cycle: Callable[[], Any]) -> None:
+    def start_when_applied(self, applied: Sequence[float], cycle_type: Callable[..., Any]) -> None:
         """Real time: until a joint state shows the bridge applying a command (a nonzero
         effort; one without efforts does not make it wait), every cycle starts afresh
-        (`self.cycle = fresh_cycle()`), the one of that joint state included, so that the
-        trajectory clock and the adaptation do not run open loop while discovery completes;
-        cycles before it are not `started` (not logged). Seen: the planar controller computed
-        31 ms before the bridge heard it, its torque wound up to 270 N m, and the kick made the
-        loop diverge. The bridge's zero torque after a controller restart looks the same.
-        Lockstep starts with the bridge's first step."""
+        (`self.cycle = cycle_type(self.params.snapshot)`), the one of that joint state
+        included, so that the trajectory clock and the adaptation do not run open loop while
+        discovery completes; cycles before it are not `started` (not logged). Seen: the planar
+        controller computed 31 ms before the bridge heard it, its torque wound up to 270 N m,
+        and the kick made the loop diverge. The bridge's zero torque after a controller restart
+        looks the same. Lockstep starts with the bridge's first step."""
         if self._armed is None:
             self._armed = bool(self.lockstep)
         if self._armed:
             return
-        self.cycle = fresh_cycle()
+        self.cycle = cycle_type(self.params.snapshot)
         if len(applied) == 0 or any(v != 0.0 for v in applied):  # no effort field: no wait
             self._armed = True
             self.get_logger().info("the bridge applies the commands: experiment time starts")

@@ -1,6 +1,7 @@
 """Real time: a controller's cycle starts afresh until the bridge applies its commands."""
 
 import logging
+from types import SimpleNamespace
 
 from rig_common.controller_shell import ControllerShell
 
@@ -9,13 +10,15 @@ class _Node(ControllerShell):
     def __init__(self, lockstep: bool) -> None:
         self.lockstep = lockstep
         self.stats = {"cycles": 0}
+        self.params = SimpleNamespace(snapshot={"k1": (2.5, 2.0)})
         self.cycle = "first"
         self.made = 0
 
     def get_logger(self):
         return logging.getLogger("test")
 
-    def fresh(self) -> str:
+    def fresh(self, snapshot) -> str:
+        assert snapshot is self.params.snapshot  # built with the parameters in force
         self.made += 1
         return f"fresh {self.made}"
 

@@ -103,7 +103,7 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         )
         if q is None:
             return
-        self.start_when_applied(msg.effort, lambda: SpatialTaskSpaceCycle(self.params.snapshot))
+        self.start_when_applied(msg.effort, SpatialTaskSpaceCycle)
         self._joint = (stamp, q)
         if self.lockstep:
             self._try_lockstep()

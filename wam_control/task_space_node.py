@@ -89,7 +89,7 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         )
         if q is None:
             return
-        self.start_when_applied(msg.effort, lambda: TaskSpaceCycle(self.params.snapshot))
+        self.start_when_applied(msg.effort, TaskSpaceCycle)
         self._joint = (stamp, q)
         if self.lockstep:
             self._try_lockstep()
