@@ -20,6 +20,14 @@ task_space_controller:
     kr: [80.0, 40.0]
     gamma1: [8.0, 1.0]
     gamma2: [20.0, 45.0, 10.0, 500.0, 1.0, 3.0, 8.0, 15.0, 20.0, 5.0, 500.0, 25.0, 20.0, 20.0]
+    adaptation_hold: {delay: 2}
+    start:
+      positions: [0.05759586531581287, 0.7871434926494426]
+      tolerance: 0.005
+      max_speed: 0.02
+    homing:
+      kp: [100.0, 30.0]
+      kd: [20.0, 5.0]
     phi_j_initial: [0.42, 0.22]
     phi_j_lower: [0.1, 0.1]
     phi_j_upper: [1.0, 1.0]

@@ -18,6 +18,8 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
+import numpy as np
+
 from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.loop_timing import LoopTiming
@@ -28,32 +30,62 @@ T = TypeVar("T")
 
 class ControllerShell:
     log_: Any = None
+    homing: Any = None  # wam_control.homing.Homing, for the nodes that bring the arm to a start
     _rate_checks: dict[str, RateCheck] | None = None
     _armed: bool | None = None
 
     # --- start-up in real time -------------------------------------------------------------
-    def start_when_applied(self, applied: Sequence[float], cycle_type: Callable[..., Any]) -> None:
+    def start_when_applied(
+        self, applied: Sequence[float], cycle_type: Callable[..., Any], at_start: bool = True
+    ) -> None:
         """Real time: until a joint state shows the bridge applying a command (a nonzero
-        effort; one without efforts does not make it wait), every cycle starts afresh
-        (`self.cycle = cycle_type(self.params.snapshot)`), the one of that joint state
-        included, so that the trajectory clock and the adaptation do not run open loop while
-        discovery completes; cycles before it are not `started` (not logged). Seen: the planar
-        controller computed 31 ms before the bridge heard it, its torque wound up to 270 N m,
-        and the kick made the loop diverge. The bridge's zero torque after a controller restart
-        looks the same. Lockstep starts with the bridge's first step."""
+        effort; one without efforts does not make it wait) with the arm `at_start` (see
+        wam_control/homing.py), every cycle starts afresh (`self.cycle =
+        cycle_type(self.params.snapshot)`), the one of that joint state included, so that the
+        trajectory clock and the adaptation do not run open loop while discovery completes or
+        the arm is brought to the start; cycles before it are not `started` (not logged). Seen:
+        the planar controller computed 31 ms before the bridge heard it, its torque wound up to
+        270 N m, and the kick made the loop diverge. The bridge's zero torque after a
+        controller restart looks the same. Lockstep starts with the bridge's first step."""
         if self._armed is None:
             self._armed = bool(self.lockstep)
         if self._armed:
             return
         self.cycle = cycle_type(self.params.snapshot)
-        if len(applied) == 0 or any(v != 0.0 for v in applied):  # no effort field: no wait
+        applying = len(applied) == 0 or any(v != 0.0 for v in applied)  # no effort: no wait
+        if applying and at_start:
             self._armed = True
             self.get_logger().info("the bridge applies the commands: experiment time starts")
+
+    def pre_start_command(self, law: Any, homing: Any) -> Any:
+        """What to send: the law's command, or the homing's while the experiment has not
+        started and the arm is not at the start (saying so once a second)."""
+        if self.started or homing.arrived:
+            return law
+        self.get_logger().info(
+            f"bringing the arm to the start: {np.degrees(np.abs(homing.error)).max():.2f} deg "
+            "away",
+            throttle_duration_sec=1.0,
+        )
+        return homing.command()
 
     @property
     def started(self) -> bool:
         """Whether the experiment runs (see start_when_applied); cycles before are not logged."""
         return bool(self._armed)
+
+    def report_hold(self, hold: Any) -> None:
+        """Count (`adaptation_held`) and say, rate-limited, when a cycle held its adaptation
+        (rig_common.applied_delay.AdaptationHold): the commands act too late."""
+        if not hold.holding:
+            return
+        self.stats["adaptation_held"] += 1
+        d = hold.measured
+        late = "not applied" if d is None else f"applied {d} cycles late"
+        self.get_logger().warn(
+            f"the previous command was {late}: holding the dynamic estimates this cycle",
+            throttle_duration_sec=1.0,
+        )
 
     # --- inputs ----------------------------------------------------------------------------
     def read_input(
@@ -131,6 +163,8 @@ class ControllerShell:
 
     def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
         self.cycle.set_params(snapshot)
+        if self.homing is not None:
+            self.homing.set_params(snapshot)
         if self.log_ is not None:
             self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
         self.get_logger().info(f"parameters changed: {dict(changes)}")

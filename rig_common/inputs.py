@@ -70,6 +70,13 @@ class JointStateReader:
             qd = finite_array(msg.velocity, n, "joint_states.velocity")[order]
         return q, qd
 
+    def efforts(self, msg) -> np.ndarray | None:
+        """The efforts in this reader's joint order; None when the message has none."""
+        if not len(msg.effort):
+            return None
+        order = self._order(msg.name)
+        return finite_array(msg.effort, len(msg.name), "joint_states.effort")[order]
+
 
 class RateCheck:
     """Measurements on one topic should come once per nominal period (judged by their stamps):

@@ -1,12 +1,26 @@
-"""The planar loop's delay margin at the default gains: missed cycles are tolerated, a 5 ms
-transport delay is not (why real time needs round trips under ~2 ms)."""
+"""The planar loop's delay margin at the default gains (headless): missed cycles are tolerated,
+sustained transport delay of 2 ms or more is not, unless the dynamic adaptation is held while
+the commands act late (adaptation_hold.delay, the default)."""
 
-from wam_control.chapter2_delay_margin import peak_torque
+from wam_control.chapter2_delay_margin import run_with_delay
 
 
-def test_missed_cycles_are_tolerated_but_a_5_ms_delay_diverges():
-    base = peak_torque()
-    assert base < 100.0
-    assert peak_torque(missed=range(2, 7)) < 1.5 * base
-    assert peak_torque(delay=1) < 1.2 * base
-    assert peak_torque(delay=5) > 10.0 * base
+def test_without_the_hold_a_sustained_delay_diverges_and_missed_cycles_do_not():
+    base = run_with_delay(hold=False)
+    assert base.peak_tau < 100.0
+    assert run_with_delay(missed=range(2, 7), hold=False).peak_tau < 1.5 * base.peak_tau
+    assert run_with_delay(delay=1, hold=False).peak_tau < 1.2 * base.peak_tau
+    assert run_with_delay(delay=5, hold=False).peak_tau > 100.0 * base.peak_tau
+
+
+def test_the_hold_keeps_a_5_ms_delay_bounded_and_changes_nothing_without_delay():
+    base = run_with_delay()
+    assert base.held == 0
+    assert base == run_with_delay(hold=False)  # lockstep timing: bit for bit the same
+    late = run_with_delay(delay=5)
+    assert late.held > 2900  # of 3000 cycles
+    assert late.peak_tau < 1.5 * base.peak_tau
+    assert late.late_error_mm < 1.5 * base.late_error_mm
+    burst = run_with_delay(delay=lambda k: 5 if k < 500 else 0)
+    assert 450 <= burst.held <= 520
+    assert burst.late_error_mm < 1.5 * base.late_error_mm

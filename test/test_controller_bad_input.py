@@ -24,7 +24,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -260,6 +260,7 @@ class Controller:
     node: Callable[[], type]  # -> the node class (imported on use)
     output: tuple[str, type]
     inputs: tuple[Input, ...]
+    params: Mapping[str, Any] = field(default_factory=dict)  # besides the test's own
 
 
 def _reverse_joint_state(m: JointState) -> JointState:
@@ -335,6 +336,7 @@ CONTROLLERS = (
             joint_input(WAM2, (0.3, 1.2), "_joint"),
             pose_input(planar_pose, PLANAR_POSE_BAD, np.array([0.5, 0.2])),
         ),
+        {"start.positions": [0.3, 1.2]},  # the probe's arm is at the start (no homing)
     ),
     Controller(
         "spatial",
@@ -392,7 +394,12 @@ def _params(cases: Callable[[Input], list[str]]) -> list:
 class Rig:
     def __init__(self, spec: Controller, **overrides: Any) -> None:
         self.spec = spec
-        params = {"timing_mode": "realtime", "stale_timeout": STALE_TIMEOUT_S, **overrides}
+        params = {
+            "timing_mode": "realtime",
+            "stale_timeout": STALE_TIMEOUT_S,
+            **spec.params,
+            **overrides,
+        }
         self.ctrl = spec.node()(
             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]
         )

@@ -83,6 +83,12 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
     assert t_safe <= 0.1 + 0.15  # command_timeout + scheduling slack
     resumed = (t > t[zero][0] + 1.0) & np.any(eff != 0.0, axis=1)
     assert resumed.any(), "the restarted controller did not take over"
+    # ... sanely: it brought the coasted arm back to the start before the experiment resumed,
+    # and the bridge never had to refuse a command (seen before: 10^4 N m within 10 ms)
+    restarted = (out / "logs" / "task_space_controller.restarted.log").read_text()
+    assert "bringing the arm to the start" in restarted
+    assert "experiment time starts" in restarted
+    assert "refused command" not in bridge_log.read_text()
 
 
 def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):

@@ -45,3 +45,12 @@ def test_lockstep_never_restarts():
     node.stats["cycles"] = 5
     node.start_when_applied([0.0, 0.0], node.fresh)
     assert node.cycle == "first" and node.made == 0 and node.started
+
+
+def test_an_arm_away_from_the_start_keeps_the_cycle_fresh_until_it_is_there():
+    node = _Node(lockstep=False)
+    node.start_when_applied([12.0, -3.0], node.fresh, at_start=False)  # homing torques
+    node.start_when_applied([8.0, -1.0], node.fresh, at_start=False)
+    assert not node.started and node.made == 2
+    node.start_when_applied([0.4, 0.1], node.fresh, at_start=True)
+    assert node.started and node.cycle == "fresh 3"

@@ -1,9 +1,11 @@
-"""How much loop delay the chapter 2 planar controller tolerates at its default gains (headless).
+"""How much loop delay the chapter 2 planar controller tolerates at its default gains (headless),
+with and without the adaptation hold (adaptation_hold.delay, rig_common/applied_delay.py).
 
 The torque computed from measurement k is applied `delay` steps later than in lockstep (where
 it acts over step k -> k + 1), as a real-time graph does when a round trip takes longer than a
-period; or cycles are missed and the last torque held. Prints the peak |tau| of the first
-1.5 s for each case:
+period; or cycles are missed and the last torque held. The controller sees the applied torque
+in each measurement, as it does in joint_states. Prints the peak |tau| over 3 s and the largest
+position error in its last second for each case:
 
     python -m wam_control.chapter2_delay_margin
 """
@@ -11,7 +13,8 @@ period; or cycles are missed and the last torque held. Prints the peak |tau| of 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,38 +23,68 @@ from sim_bridge.wam_sim import WamSim
 from wam_control.task_space_cycle import TaskSpaceCycle
 from wam_control.task_space_params import TASK_SPACE_PARAMS
 
+DURATION_S = 3.0
 
-def peak_torque(delay: int = 0, missed: Iterable[int] = (), duration: float = 1.5) -> float:
-    """Peak |tau| (N m) commanded over `duration` s with `delay` steps of transport delay and
-    the cycles of the step indices in `missed` not computed (the last torque is held)."""
+
+@dataclass(frozen=True)
+class Margin:
+    peak_tau: float  # N m, commanded and applied
+    late_error_mm: float  # max |e_p| over the last second
+    held: int  # cycles on which phi_y_hat was held
+
+
+def run_with_delay(
+    delay: int | Callable[[int], int] = 0,
+    missed: Iterable[int] = (),
+    hold: bool = True,
+    duration: float = DURATION_S,
+) -> Margin:
+    """`delay` steps of transport delay (or a function of the step index), the cycles of the
+    step indices in `missed` not computed (the last torque is held); hold=False turns the
+    adaptation hold off (adaptation_hold.delay = 0)."""
     bridge = WAM_BRIDGE_PARAMS.snapshot({"configuration": "wam_planar2"})
-    cycle = TaskSpaceCycle(TASK_SPACE_PARAMS.snapshot())
+    cycle = TaskSpaceCycle(TASK_SPACE_PARAMS.snapshot({} if hold else {"adaptation_hold.delay": 0}))
+    delay_at = delay if callable(delay) else (lambda _k, d=delay: d)
     dt_ns = int(round(1e9 / bridge["physics_rate"]))
     skip = set(missed)
-    pending: deque[np.ndarray] = deque([np.zeros(2)] * delay)
+    sent: deque[np.ndarray] = deque(maxlen=64)
     tau = np.zeros(2)
-    peak = 0.0
+    peak, late, held = 0.0, 0.0, 0
     steps = int(round(duration * bridge["physics_rate"]))
     with WamSim("wam_planar2", dt=dt_ns * 1e-9, q0=bridge["initial_positions"]) as sim:
         for k in range(steps):
             if k not in skip:
-                q, _, _ = sim.joint_state()
+                q, _, applied = sim.joint_state()
                 p, _ = sim.end_effector_pose()
-                tau = cycle.update(k * dt_ns, q, p[:2]).tau
-            pending.append(tau)
-            applied = pending.popleft()
-            peak = max(peak, float(np.abs(applied).max()))
-            sim.step(applied)
-    return peak
+                out = cycle.update(k * dt_ns, q, p[:2], applied)
+                held += cycle.hold.holding
+                tau = out.tau
+                if k >= steps - int(bridge["physics_rate"]):
+                    late = max(late, float(np.abs(out.e_p).max()))
+            sent.append(tau)
+            d = min(delay_at(k), len(sent) - 1)
+            applied_now = sent[-1 - d] if k >= delay_at(k) else np.zeros(2)
+            peak = max(peak, float(np.abs(applied_now).max()))
+            sim.step(applied_now)
+    return Margin(peak, late * 1e3, held)
 
 
 def main() -> None:
-    for d in (0, 1, 2, 3, 5):
-        print(f"delay {d} ms: peak |tau| {peak_torque(delay=d):8.1f} N m")
-    print(f"5 ms hold at start:  peak |tau| {peak_torque(missed=range(2, 7)):8.1f} N m")
     rng = np.random.default_rng(1)
-    missed = np.nonzero(rng.random(1500) < 0.3)[0].tolist()
-    print(f"30 % cycles missed:  peak |tau| {peak_torque(missed=missed):8.1f} N m")
+    cases: list[tuple[str, dict]] = [(f"delay {d} ms", {"delay": d}) for d in (0, 1, 2, 3, 5)]
+    cases += [
+        ("5 ms delay for the first 0.5 s", {"delay": lambda k: 5 if k < 500 else 0}),
+        ("5 ms hold at start", {"missed": range(2, 7)}),
+        ("30 % cycles missed", {"missed": np.nonzero(rng.random(3000) < 0.3)[0].tolist()}),
+    ]
+    print(f"{'case':32s} {'without the hold':>32s}   {'with it (default)':>40s}")
+    for name, kw in cases:
+        a, b = run_with_delay(hold=False, **kw), run_with_delay(**kw)
+        print(
+            f"{name:32s} peak |tau| {a.peak_tau:10.4g} N m, late |e| {a.late_error_mm:7.4g} mm"
+            f"   peak |tau| {b.peak_tau:7.1f} N m, late |e| {b.late_error_mm:6.2f} mm,"
+            f" held {b.held}"
+        )
 
 
 if __name__ == "__main__":

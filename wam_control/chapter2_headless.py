@@ -35,9 +35,9 @@ def run_chapter2(
     rows = np.empty((steps, len(SIGNALS.names)))
     with WamSim(bparams["configuration"], dt=dt, q0=bparams["initial_positions"]) as sim:
         for k in range(steps):
-            q, _, _ = sim.joint_state()
+            q, _, applied = sim.joint_state()
             p, _ = sim.end_effector_pose()
-            out = cycle.update(int(stamps[k]), q, p[:2])
+            out = cycle.update(int(stamps[k]), q, p[:2], applied)
             rows[k] = cycle.signals(out, q, p[:2])
             sim.step(out.tau)
     return SignalLog(stamps, tuple(SIGNALS.names), rows)

@@ -38,9 +38,9 @@ def run_chapter2_spatial(
     rows = np.empty((steps, len(SIGNALS.names)))
     with WamSim(bparams["configuration"], dt=dt, q0=bparams["initial_positions"]) as sim:
         for k in range(steps):
-            q, _, _ = sim.joint_state()
+            q, _, applied = sim.joint_state()
             p, quat = sim.end_effector_pose()
-            out = cycle.update(int(stamps[k]), q, p, quat)
+            out = cycle.update(int(stamps[k]), q, p, quat, applied)
             rows[k] = cycle.signals(out, q, p)
             sim.step(out.tau)
     return SignalLog(stamps, tuple(SIGNALS.names), rows)

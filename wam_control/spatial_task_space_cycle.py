@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from rig_common.applied_delay import AdaptationHold
 from rig_common.signals import SignalLayout
 from sim_bridge.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
 from wam_control.filters import FilteredBackwardDifference
@@ -62,6 +63,7 @@ SIGNALS = SignalLayout(
         ("phi_j_hat", KINEMATIC_NAMES),
         ("phi_y_hat", tuple(phi_y_names()[i] for i in LOGGED_PHI_Y)),
         ("tau", JOINT_SLOTS),
+        ("applied_delay", ("cycles",)),  # rig_common/applied_delay.py
     ]
 )
 
@@ -141,6 +143,7 @@ class SpatialTaskSpaceCycle:
         self.free = np.array(FREE)
         self.q = np.zeros(4)
         self.tau = np.zeros(N_WAM)
+        self.hold = AdaptationHold(N_WAM)
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         self.params = params
@@ -151,9 +154,16 @@ class SpatialTaskSpaceCycle:
         return (stamp_ns - (self.t0_ns if self.t0_ns is not None else stamp_ns)) * 1e-9
 
     def update(
-        self, stamp_ns: int, theta: np.ndarray, p: np.ndarray, quat_xyzw: np.ndarray
+        self,
+        stamp_ns: int,
+        theta: np.ndarray,
+        p: np.ndarray,
+        quat_xyzw: np.ndarray,
+        applied: np.ndarray | None = None,
     ) -> TaskSpaceOutput | None:
-        """The torques (7,) for the measurement taken at stamp_ns (out.tau); None if not newer."""
+        """The torques (7,) for the measurement taken at stamp_ns (out.tau); None if not newer.
+        `applied`: the efforts that came with the measurement, for the adaptation hold (as
+        TaskSpaceCycle.update)."""
         if self.last_ns is not None and stamp_ns <= self.last_ns:
             return None
         if self.t0_ns is None:
@@ -161,8 +171,10 @@ class SpatialTaskSpaceCycle:
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
         theta_dot = self.velocity.update(theta, dt)
+        hold = self.hold.judge(applied, self.params["adaptation_hold.delay"])  # as planar
         if self._rates is not None and 0.0 < dt <= self.max_dt:
-            self.core.integrate(*self._rates, dt, self.gains)
+            phi_j_dot, phi_y_dot = self._rates
+            self.core.integrate(phi_j_dot, phi_y_dot * 0.0 if hold else phi_y_dot, dt, self.gains)
         t = self.time(stamp_ns)
         pd = self.trajectory.position(t)
         qd = self.trajectory.orientation(t)
@@ -187,6 +199,7 @@ class SpatialTaskSpaceCycle:
         # (a start from a large error, e.g. an arm that fell before the first command in real
         # time, would otherwise be refused whole); np.clip's values.
         out.tau = np.minimum(np.maximum(np.array(tau), _NEG_TORQUE_LIMITS), TORQUE_LIMITS)
+        self.hold.sent(out.tau)
         return out
 
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -204,4 +217,5 @@ class SpatialTaskSpaceCycle:
             phi_j_hat=out.phi_j_hat,
             phi_y_hat=out.phi_y_hat[LOGGED_PHI_Y],
             tau=out.tau,
+            applied_delay=self.hold.logged(),
         )

@@ -63,8 +63,9 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
-        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0, adaptation_held=0)
         self._joint: tuple[int, np.ndarray] | None = None
+        self._applied: np.ndarray | None = None  # efforts of the newest joint state
         self._pose: tuple[int, np.ndarray, np.ndarray] | None = None
         self._pose_fresh = False
         self._last_computed_ns: int | None = None
@@ -98,11 +99,13 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
         last = None if self._joint is None else self._joint[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
+        read = self.read_input(
+            "joint_states", stamp, last,
+            lambda: (self.reader.positions_velocities(msg)[0], self.reader.efforts(msg)),
+        )  # fmt: skip
+        if read is None:
             return
+        q, self._applied = read
         self.start_when_applied(msg.effort, SpatialTaskSpaceCycle)
         self._joint = (stamp, q)
         if self.lockstep:
@@ -165,9 +168,11 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         self._compute(self._joint[0])
 
     def _compute(self, stamp_ns: int) -> None:
-        out = self.cycle.update(stamp_ns, self._joint[1], self._pose[1], self._pose[2])
+        joint, pose = self._joint, self._pose
+        out = self.cycle.update(stamp_ns, joint[1], pose[1], pose[2], self._applied)
         if out is None:
             return
+        self.report_hold(self.cycle.hold)
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
         self._last_computed_ns = stamp_ns

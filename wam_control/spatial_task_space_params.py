@@ -12,6 +12,7 @@ from typing import Any
 
 from rig_common.parameters import Param, ParamTable, log_params
 from wam_control.spatial_structure import KINEMATIC_NAMES, WAM6
+from wam_control.task_space_params import adaptation_hold_param
 
 TIMING_MODES = ("realtime", "lockstep")
 N_KIN = len(KINEMATIC_NAMES)
@@ -257,6 +258,7 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
             unit="N m/rad",
         ),
         Param("lock.kd", float, 30.0, "damping of the J3 servo", (0.0, 1e4), unit="N m s/rad"),
+        adaptation_hold_param(),
         Param(
             "velocity_filter.cutoff_hz",
             float,

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from rig_common.applied_delay import AdaptationHold
 from rig_common.signals import SignalLayout
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.planar2_structure import phi_y_names
@@ -34,6 +35,7 @@ SIGNALS = SignalLayout(
         ("phi_j_hat", ("l1", "l2")),
         ("phi_y_hat", phi_y_names()),
         ("tau", ("1", "2")),
+        ("applied_delay", ("cycles",)),  # rig_common/applied_delay.py (NOT_FOUND, ...)
     ]
 )
 
@@ -78,6 +80,7 @@ class TaskSpaceCycle:
         self.last_ns: int | None = None
         self._rates: tuple[np.ndarray, np.ndarray] | None = None
         self.theta_dot = self.velocity.velocity
+        self.hold = AdaptationHold(2)
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         """Take a new (validated) snapshot; effective from the next update()."""
@@ -89,8 +92,16 @@ class TaskSpaceCycle:
         """Experiment time (s) of a stamp: zero at the first measurement."""
         return (stamp_ns - (self.t0_ns if self.t0_ns is not None else stamp_ns)) * 1e-9
 
-    def update(self, stamp_ns: int, theta: np.ndarray, p: np.ndarray) -> TaskSpaceOutput | None:
-        """Compute the torque for the measurement taken at stamp_ns; None if not newer."""
+    def update(
+        self,
+        stamp_ns: int,
+        theta: np.ndarray,
+        p: np.ndarray,
+        applied: np.ndarray | None = None,
+    ) -> TaskSpaceOutput | None:
+        """Compute the torque for the measurement taken at stamp_ns; None if not newer.
+        `applied`: the efforts that came with the measurement (the torque the bridge applied
+        over the last step), for the adaptation hold; None = not known (never held)."""
         if self.last_ns is not None and stamp_ns <= self.last_ns:
             return None
         if self.t0_ns is None:
@@ -98,11 +109,17 @@ class TaskSpaceCycle:
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
         theta_dot = self.velocity.update(theta, dt)
+        # (2.40) pauses while commands act adaptation_hold.delay cycles late or more (real time
+        # only: in lockstep and headless the delay is 0). At the experiment's gains, 2-5 ms of
+        # delay for a few hundred ms makes phi_y_hat diverge; the kinematic law (2.32) copes.
+        hold = self.hold.judge(applied, self.params["adaptation_hold.delay"])
         if self._rates is not None and 0.0 < dt <= self.max_dt:
-            self.core.integrate(*self._rates, dt, self.gains)
+            phi_j_dot, phi_y_dot = self._rates
+            self.core.integrate(phi_j_dot, phi_y_dot * 0.0 if hold else phi_y_dot, dt, self.gains)
         pd = self.trajectory.derivatives(self.time(stamp_ns), order=2)
         out, phi_j_dot, phi_y_dot = self.core.compute(theta, theta_dot, p, pd, self.gains)
         self._rates = (phi_j_dot, phi_y_dot)
+        self.hold.sent(out.tau)
         return out
 
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -117,4 +134,5 @@ class TaskSpaceCycle:
             phi_j_hat=out.phi_j_hat,
             phi_y_hat=out.phi_y_hat,
             tau=out.tau,
+            applied_delay=self.hold.logged(),
         )

@@ -27,6 +27,7 @@ from rig_common.inputs import JointStateReader, finite_array
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
+from wam_control.homing import Homing
 from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
 from wam_control.task_space_params import TASK_SPACE_PARAMS
 
@@ -47,11 +48,13 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         self.params = NodeParameters(self, TASK_SPACE_PARAMS, on_change=self._on_params)
         snap = self.params.snapshot
         self.cycle = TaskSpaceCycle(snap)
+        self.homing = Homing(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
-        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0, adaptation_held=0)
         self._joint: tuple[int, np.ndarray] | None = None
+        self._applied: np.ndarray | None = None  # efforts of the newest joint state
         self._pose: tuple[int, np.ndarray] | None = None
         self._pose_fresh = False
         self._last_computed_ns: int | None = None
@@ -84,12 +87,16 @@ class TaskSpaceControllerNode(ControllerShell, Node):
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
         last = None if self._joint is None else self._joint[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
+        read = self.read_input(
+            "joint_states", stamp, last,
+            lambda: (self.reader.positions_velocities(msg)[0], self.reader.efforts(msg)),
+        )  # fmt: skip
+        if read is None:
             return
-        self.start_when_applied(msg.effort, TaskSpaceCycle)
+        q, self._applied = read
+        if not self.started:
+            self.homing.observe(stamp, q)
+        self.start_when_applied(msg.effort, TaskSpaceCycle, self.homing.arrived)
         self._joint = (stamp, q)
         if self.lockstep:
             self._try_lockstep()
@@ -153,10 +160,11 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         self._compute(self._joint[0])
 
     def _compute(self, stamp_ns: int) -> None:
-        out = self.cycle.update(stamp_ns, self._joint[1], self._pose[1])
+        out = self.cycle.update(stamp_ns, self._joint[1], self._pose[1], self._applied)
         if out is None:
             return
-        self._cmd.data = out.tau.tolist()
+        self.report_hold(self.cycle.hold)
+        self._cmd.data = self.pre_start_command(out.tau, self.homing).tolist()
         self.pub_cmd.publish(self._cmd)
         self._last_computed_ns = stamp_ns
         self._pose_fresh = False

@@ -2,13 +2,100 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
 from rig_common.parameters import Param, ParamTable, log_params
 from wam_control.planar2_structure import phi_y_names
 
+# theta(0) of the experiment, rad (the bridge's wam_planar2 initial_positions)
+START = (math.radians(3.3), math.radians(45.1))
+
 # Gamma_2 of the experiment, in the order of phi_y (wam_control/task_space_adaptive.py).
+def adaptation_hold_param() -> Param:
+    """Both chapter 2 controllers (rig_common/applied_delay.py)."""
+    return Param(
+        "adaptation_hold.delay",
+        int,
+        2,
+        "hold phi_y_hat (2.40) on a cycle whose previous command the bridge applied this "
+        "many control cycles late or later, or not at all (read from the applied efforts in "
+        "joint_states); 0 = never hold",
+        (0, 32),
+    )
+
+
+def homing_params(
+    start: tuple[float, ...],
+    kp: tuple[float, ...],
+    kd: tuple[float, ...],
+    ki: tuple[float, ...] | None = None,
+) -> list[Param]:
+    """The start pose and the joint-space homing gains of a chapter 2 controller
+    (wam_control/homing.py): before the experiment, in real time, the arm is brought there."""
+    n = len(start)
+    out = [
+        Param(
+            "start.positions",
+            (float,),
+            start,
+            "joint angles the experiment starts from; in real time a controller whose arm is "
+            "elsewhere (e.g. restarted after a kill) brings it there first",
+            (-math.pi, math.pi),
+            length=n,
+            unit="rad",
+        ),
+        Param(
+            "start.tolerance",
+            float,
+            0.005,
+            "the experiment starts once every joint is this close to start.positions",
+            (1e-5, 1.0),
+            unit="rad",
+        ),
+        Param(
+            "start.max_speed",
+            float,
+            0.02,
+            "... and slower than this",
+            (1e-5, 10.0),
+            unit="rad/s",
+        ),
+        Param(
+            "homing.kp",
+            (float,),
+            kp,
+            "proportional gain of the joint-space homing before the experiment",
+            (0.0, 1e4),
+            length=n,
+            unit="N m/rad",
+        ),
+        Param(
+            "homing.kd",
+            (float,),
+            kd,
+            "damping gain of the homing",
+            (0.0, 1e3),
+            length=n,
+            unit="N m s/rad",
+        ),
+    ]
+    if ki is not None:
+        out.append(
+            Param(
+                "homing.ki",
+                (float,),
+                ki,
+                "integral gain of the homing (against gravity)",
+                (0.0, 1e4),
+                length=n,
+                unit="N m/(rad s)",
+            )
+        )
+    return out
+
+
 GAMMA2_EXPERIMENT = (
     20.0,
     45.0,
@@ -106,6 +193,8 @@ TASK_SPACE_PARAMS = ParamTable(
             (0.0, 1e5),
             length=N_PHI_Y,
         ),
+        adaptation_hold_param(),
+        *homing_params(START, kp=(100.0, 30.0), kd=(20.0, 5.0)),
         Param(
             "phi_j_initial",
             (float,),

@@ -54,11 +54,31 @@ def measurements(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(stamps, dtype=np.int64), np.array(theta), np.array(p)
 
 
+def recorded_delays(run: Run, stamps: np.ndarray) -> np.ndarray | None:
+    """The controller's measured applied delay (AdaptationHold.logged) at each stamp,
+    from its log (NOTHING_TO_JUDGE where it logged no cycle); None for a log from before it
+    was measured: the re-run then never holds the adaptation."""
+    from rig_common.analysis.runs import load_signals
+    from rig_common.applied_delay import NOTHING_TO_JUDGE
+
+    log = load_signals(run.named_signal_topics()[STATE_TOPIC], STATE_TOPIC)
+    if "applied_delay.cycles" not in log.names:
+        return None
+    out = np.full(len(stamps), float(NOTHING_TO_JUDGE))
+    logged = log.group("applied_delay")[:, 0]
+    i = np.searchsorted(log.stamps_ns, stamps)
+    i_ok = np.minimum(i, len(logged) - 1)
+    hit = log.stamps_ns[i_ok] == stamps
+    out[hit] = logged[i_ok[hit]]
+    return out
+
+
 def compute(run: Run, snapshot: Mapping[str, Any], changes: Sequence[ParameterChange]) -> Signals:
     from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
     from wam_control.task_space_params import TASK_SPACE_PARAMS
 
     stamps, theta, p = measurements(run)
+    delays = recorded_delays(run, stamps)
     cycle = TaskSpaceCycle(snapshot)
     params = snapshot
     pending = sorted(changes, key=lambda c: c.stamp_ns)
@@ -71,7 +91,8 @@ def compute(run: Run, snapshot: Mapping[str, Any], changes: Sequence[ParameterCh
         if changed:
             params = TASK_SPACE_PARAMS.apply(params, changed)
             cycle.set_params(params)
-        out = cycle.update(int(stamps[k]), theta[k], p[k])
+        applied = None if delays is None else cycle.hold.recorded_applied(delays[k])
+        out = cycle.update(int(stamps[k]), theta[k], p[k], applied)
         if out is None:
             continue
         rows.append(cycle.signals(out, theta[k], p[k]).copy())
