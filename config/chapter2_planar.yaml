@@ -20,7 +20,7 @@ task_space_controller:
     kr: [80.0, 40.0]
     gamma1: [8.0, 1.0]
     gamma2: [20.0, 45.0, 10.0, 500.0, 1.0, 3.0, 8.0, 15.0, 20.0, 5.0, 500.0, 25.0, 20.0, 20.0]
-    adaptation_hold: {delay: 2}
+    adaptation_hold: {max_age: 0.0025}
     start:
       positions: [0.05759586531581287, 0.7871434926494426]
       tolerance: 0.005

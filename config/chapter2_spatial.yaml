@@ -37,7 +37,7 @@ spatial_task_space_controller:
       nod_amplitude: [0.2, 0.15]
       nod_rate: [0.5, 0.3]
     lock: {kp: 3000.0, kd: 30.0}
-    adaptation_hold: {delay: 2}
+    adaptation_hold: {max_age: 0.0025}
     velocity_filter: {cutoff_hz: 200.0}
     stale_timeout: 0.05
     state_rate: 100.0

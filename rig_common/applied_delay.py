@@ -10,7 +10,7 @@ has none) and no clock shared with the bridge.
 
 Why it matters (docs/reliability.md, "Real-time margin"): the chapter 2 dynamic adaptation (2.40)
 at the experiment's gains diverges when commands act 2 ms or more late for a few hundred ms;
-holding phi_y_hat while they do keeps the loop stable.
+holding phi_y_hat while they do keeps the loop stable (AdaptationHold).
 """
 
 from __future__ import annotations
@@ -32,15 +32,23 @@ class AppliedDelay:
     def __init__(self, depth: int = DEPTH) -> None:
         self.depth = depth
         self._ring: np.ndarray | None = None
+        self._stamps = np.zeros(depth, dtype=np.int64)  # of the measurements they answered
         self._count = 0  # commands sent so far
         self._last: int | None = NOTHING_TO_JUDGE  # the newest informative measurement
 
-    def sent(self, command: np.ndarray) -> None:
-        """The command computed this cycle, in the order the cycles ran."""
+    def sent(self, command: np.ndarray, stamp_ns: int = 0) -> None:
+        """The command computed this cycle from the measurement stamped `stamp_ns`, in the
+        order the cycles ran."""
         if self._ring is None:
             self._ring = np.zeros((self.depth, len(command)))
         self._ring[self._count % self.depth] = command
+        self._stamps[self._count % self.depth] = stamp_ns
         self._count += 1
+
+    def stamp(self, delay: int) -> int:
+        """The measurement stamp of the command `delay` cycles before the newest."""
+        self.command(delay)  # range check
+        return int(self._stamps[(self._count - 1 - delay) % self.depth])
 
     def command(self, delay: int) -> np.ndarray:
         """The command sent `delay` cycles before the newest (0 = the newest): what a bridge
@@ -84,24 +92,34 @@ class AppliedDelay:
 
 
 class AdaptationHold:
-    """The hold decision of a controller cycle (chapter 2's adaptation_hold.delay): measure the
-    delay of each applied effort, hold when it is `limit` cycles or more, or not found."""
+    """The hold decision of a chapter 2 cycle (adaptation_hold.max_age): find the command the
+    bridge applied over the last step and hold when the measurement it was computed from is
+    more than `max_age` older than the newest measurement, or when it is not found. Judged in
+    time, not in cycles: a controller that falls behind and computes every other sample has
+    cycles 2 ms apart, and one cycle late is then 4 ms (seen in a soak: it diverged)."""
 
     def __init__(self, n_commands: int) -> None:
         self.delay = AppliedDelay()
-        self.measured: int | None = NOTHING_TO_JUDGE  # of the newest judge()
+        self.measured: int | None = NOTHING_TO_JUDGE  # of the newest judge(), in cycles
+        self.age_s = float("nan")  # of the newest judge(): age of the applied command
         self.holding = False  # the newest judge()'s answer
         self._not_applied = np.full(n_commands, np.nan)  # matches no command
 
-    def judge(self, applied: np.ndarray | None, limit: int) -> bool:
-        """Whether to hold this cycle; limit 0 never holds."""
+    def judge(self, applied: np.ndarray | None, stamp_ns: int, max_age_s: float) -> bool:
+        """Whether to hold this cycle (measurement stamped `stamp_ns`); max_age_s 0 never
+        holds. Ideally (lockstep, or real time with round trips under a period) the applied
+        command is one physics step old."""
         self.measured = d = self.delay.measure(applied)
-        self.holding = limit > 0 and d != NOTHING_TO_JUDGE and (d is None or d >= limit)
+        self.age_s = float("nan")
+        if d is not None and d != NOTHING_TO_JUDGE:
+            self.age_s = (stamp_ns - self.delay.stamp(d)) * 1e-9
+        late = d is None or self.age_s > max_age_s
+        self.holding = max_age_s > 0.0 and d != NOTHING_TO_JUDGE and late
         return self.holding
 
-    def sent(self, command: np.ndarray) -> None:
+    def sent(self, command: np.ndarray, stamp_ns: int) -> None:
         """The command computed this cycle (AppliedDelay.sent)."""
-        self.delay.sent(command)
+        self.delay.sent(command, stamp_ns)
 
     def logged(self) -> int:
         """The measurement as a number for the cycle log (None as NOT_FOUND)."""

@@ -63,8 +63,7 @@ class ControllerShell:
         if self.started or homing.arrived:
             return law
         self.get_logger().info(
-            f"bringing the arm to the start: {np.degrees(np.abs(homing.error)).max():.2f} deg "
-            "away",
+            f"bringing the arm to the start: {np.degrees(np.abs(homing.error)).max():.2f} deg away",
             throttle_duration_sec=1.0,
         )
         return homing.command()
@@ -81,7 +80,7 @@ class ControllerShell:
             return
         self.stats["adaptation_held"] += 1
         d = hold.measured
-        late = "not applied" if d is None else f"applied {d} cycles late"
+        late = "not applied" if d is None else f"{hold.age_s * 1e3:.0f} ms old when applied"
         self.get_logger().warn(
             f"the previous command was {late}: holding the dynamic estimates this cycle",
             throttle_duration_sec=1.0,

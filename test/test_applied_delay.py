@@ -64,32 +64,45 @@ def test_all_saturated_keeps_the_previous_measurement():
     assert d2.measure([62.6, 26.8]) == NOTHING_TO_JUDGE  # nothing informative yet
 
 
+MS = 1_000_000
+
+
 @pytest.mark.parametrize(
-    ("measured", "limit", "holds"),
-    [(0, 2, False), (1, 2, False), (2, 2, True), (5, 2, True), (5, 0, False)],
+    ("period_ms", "measured", "max_age", "holds"),
+    [
+        (1, 0, 0.0025, False),  # lockstep timing: the command is one step (1 ms) old
+        (1, 1, 0.0025, False),  # 2 ms
+        (1, 2, 0.0025, True),  # 3 ms
+        (1, 5, 0.0025, True),
+        (2, 0, 0.0025, False),  # a controller at half rate, in time: 2 ms
+        (2, 1, 0.0025, True),  # one of its cycles late: 4 ms
+        (1, 5, 0.0, False),  # 0 never holds
+    ],
 )
-def test_hold_decision(measured, limit, holds):
+def test_hold_decision_is_by_the_age_of_the_applied_command(period_ms, measured, max_age, holds):
     h = AdaptationHold(2)
-    cmds = [np.array([float(k), 1.0]) for k in range(1, 8)]
-    for c in cmds:
-        h.sent(c)
-    assert h.judge(cmds[-1 - measured], limit) is holds
+    for k in range(1, 8):
+        h.sent(np.array([float(k), 1.0]), k * period_ms * MS)
+    now = 8 * period_ms * MS
+    applied = np.array([float(7 - measured), 1.0])
+    assert h.judge(applied, now, max_age) is holds
     assert h.logged() == measured
+    assert h.age_s == pytest.approx((measured + 1) * period_ms * 1e-3)
 
 
 def test_hold_when_not_applied_and_not_before_anything_was_sent():
     h = AdaptationHold(2)
-    assert h.judge(np.zeros(2), 2) is False  # nothing sent: nothing to judge
-    h.sent(np.array([3.0, 4.0]))
-    assert h.judge(np.zeros(2), 2) is True
+    assert h.judge(np.zeros(2), 0, 0.0025) is False  # nothing sent: nothing to judge
+    h.sent(np.array([3.0, 4.0]), 0)
+    assert h.judge(np.zeros(2), MS, 0.0025) is True
     assert h.logged() == NOT_FOUND
-    assert h.judge(None, 2) is False
+    assert h.judge(None, 2 * MS, 0.0025) is False
 
 
 def test_recorded_applied_reproduces_each_logged_delay():
     h = AdaptationHold(2)
     for k in range(1, 8):
-        h.sent(np.array([float(k), -1.0]))
+        h.sent(np.array([float(k), -1.0]), k * MS)
     for logged in (0, 3, NOT_FOUND, NOTHING_TO_JUDGE):
-        h.judge(h.recorded_applied(logged), 2)
+        h.judge(h.recorded_applied(logged), 8 * MS, 0.0025)
         assert h.logged() == logged

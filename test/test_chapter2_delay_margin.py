@@ -1,6 +1,6 @@
 """The planar loop's delay margin at the default gains (headless): missed cycles are tolerated,
 sustained transport delay of 2 ms or more is not, unless the dynamic adaptation is held while
-the commands act late (adaptation_hold.delay, the default)."""
+the commands act late (adaptation_hold.max_age, the default)."""
 
 from wam_control.chapter2_delay_margin import run_with_delay
 
@@ -24,3 +24,13 @@ def test_the_hold_keeps_a_5_ms_delay_bounded_and_changes_nothing_without_delay()
     burst = run_with_delay(delay=lambda k: 5 if k < 500 else 0)
     assert 450 <= burst.held <= 520
     assert burst.late_error_mm < 1.5 * base.late_error_mm
+
+
+def test_the_hold_judges_in_time_a_controller_at_half_rate_one_cycle_late():
+    """Seen in a soak: the controller fell to every other sample and its commands acted one of
+    its cycles (4 ms) late; with the hold judged in cycles it diverged."""
+    odd = range(1, 3000, 2)
+    half_rate_late = run_with_delay(delay=lambda k: 2 + k % 2, missed=odd)
+    assert half_rate_late.held > 1400
+    assert half_rate_late.peak_tau < 150.0
+    assert run_with_delay(delay=lambda k: 2 + k % 2, missed=odd, hold=False).peak_tau > 1000.0

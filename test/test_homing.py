@@ -16,12 +16,12 @@ def test_at_the_start_and_at_rest_it_has_arrived_at_once():
 def test_away_from_the_start_or_moving_it_has_not_arrived():
     params = TASK_SPACE_PARAMS.snapshot()
     h = Homing(params)
-    away = np.array(START) + [0.0, 2.0 * params["start.tolerance"]]
+    away = np.array(START) + np.array([0.0, 2.0 * params["start.tolerance"]])
     assert not h.observe(0, away)
     assert h.command()[1] < 0.0  # pushes joint 2 back
     h2 = Homing(params)
     h2.observe(0, np.array(START))
-    moved = np.array(START) + [0.0, 0.9 * params["start.tolerance"]]
+    moved = np.array(START) + np.array([0.0, 0.9 * params["start.tolerance"]])
     assert not h2.observe(1_000_000, moved)  # inside the tolerance, but at ~1 rad/s
 
 

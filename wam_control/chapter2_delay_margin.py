@@ -1,5 +1,5 @@
 """How much loop delay the chapter 2 planar controller tolerates at its default gains (headless),
-with and without the adaptation hold (adaptation_hold.delay, rig_common/applied_delay.py).
+with and without the adaptation hold (adaptation_hold.max_age, rig_common/applied_delay.py).
 
 The torque computed from measurement k is applied `delay` steps later than in lockstep (where
 it acts over step k -> k + 1), as a real-time graph does when a round trip takes longer than a
@@ -41,9 +41,11 @@ def run_with_delay(
 ) -> Margin:
     """`delay` steps of transport delay (or a function of the step index), the cycles of the
     step indices in `missed` not computed (the last torque is held); hold=False turns the
-    adaptation hold off (adaptation_hold.delay = 0)."""
+    adaptation hold off (adaptation_hold.max_age = 0)."""
     bridge = WAM_BRIDGE_PARAMS.snapshot({"configuration": "wam_planar2"})
-    cycle = TaskSpaceCycle(TASK_SPACE_PARAMS.snapshot({} if hold else {"adaptation_hold.delay": 0}))
+    cycle = TaskSpaceCycle(
+        TASK_SPACE_PARAMS.snapshot({} if hold else {"adaptation_hold.max_age": 0.0})
+    )
     delay_at = delay if callable(delay) else (lambda _k, d=delay: d)
     dt_ns = int(round(1e9 / bridge["physics_rate"]))
     skip = set(missed)
@@ -71,11 +73,13 @@ def run_with_delay(
 
 def main() -> None:
     rng = np.random.default_rng(1)
+    odd = range(1, 3000, 2)  # a controller that computes every other sample
     cases: list[tuple[str, dict]] = [(f"delay {d} ms", {"delay": d}) for d in (0, 1, 2, 3, 5)]
     cases += [
         ("5 ms delay for the first 0.5 s", {"delay": lambda k: 5 if k < 500 else 0}),
         ("5 ms hold at start", {"missed": range(2, 7)}),
         ("30 % cycles missed", {"missed": np.nonzero(rng.random(3000) < 0.3)[0].tolist()}),
+        ("half rate, one of its cycles late", {"delay": lambda k: 2 + k % 2, "missed": odd}),
     ]
     print(f"{'case':32s} {'without the hold':>32s}   {'with it (default)':>40s}")
     for name, kw in cases:

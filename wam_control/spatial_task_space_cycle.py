@@ -171,7 +171,9 @@ class SpatialTaskSpaceCycle:
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
         theta_dot = self.velocity.update(theta, dt)
-        hold = self.hold.judge(applied, self.params["adaptation_hold.delay"])  # as planar
+        hold = self.hold.judge(
+            applied, stamp_ns, self.params["adaptation_hold.max_age"]
+        )  # as planar
         if self._rates is not None and 0.0 < dt <= self.max_dt:
             phi_j_dot, phi_y_dot = self._rates
             self.core.integrate(phi_j_dot, phi_y_dot * 0.0 if hold else phi_y_dot, dt, self.gains)
@@ -199,7 +201,7 @@ class SpatialTaskSpaceCycle:
         # (a start from a large error, e.g. an arm that fell before the first command in real
         # time, would otherwise be refused whole); np.clip's values.
         out.tau = np.minimum(np.maximum(np.array(tau), _NEG_TORQUE_LIMITS), TORQUE_LIMITS)
-        self.hold.sent(out.tau)
+        self.hold.sent(out.tau, stamp_ns)
         return out
 
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -109,17 +109,17 @@ class TaskSpaceCycle:
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
         theta_dot = self.velocity.update(theta, dt)
-        # (2.40) pauses while commands act adaptation_hold.delay cycles late or more (real time
-        # only: in lockstep and headless the delay is 0). At the experiment's gains, 2-5 ms of
-        # delay for a few hundred ms makes phi_y_hat diverge; the kinematic law (2.32) copes.
-        hold = self.hold.judge(applied, self.params["adaptation_hold.delay"])
+        # (2.40) pauses while the applied command is older than adaptation_hold.max_age (real
+        # time only: in lockstep and headless it is one step old). At the experiment's gains,
+        # 2-5 ms of delay for a few hundred ms makes phi_y_hat diverge; (2.32) copes.
+        hold = self.hold.judge(applied, stamp_ns, self.params["adaptation_hold.max_age"])
         if self._rates is not None and 0.0 < dt <= self.max_dt:
             phi_j_dot, phi_y_dot = self._rates
             self.core.integrate(phi_j_dot, phi_y_dot * 0.0 if hold else phi_y_dot, dt, self.gains)
         pd = self.trajectory.derivatives(self.time(stamp_ns), order=2)
         out, phi_j_dot, phi_y_dot = self.core.compute(theta, theta_dot, p, pd, self.gains)
         self._rates = (phi_j_dot, phi_y_dot)
-        self.hold.sent(out.tau)
+        self.hold.sent(out.tau, stamp_ns)
         return out
 
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:

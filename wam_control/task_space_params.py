@@ -12,17 +12,20 @@ from wam_control.planar2_structure import phi_y_names
 # theta(0) of the experiment, rad (the bridge's wam_planar2 initial_positions)
 START = (math.radians(3.3), math.radians(45.1))
 
+
 # Gamma_2 of the experiment, in the order of phi_y (wam_control/task_space_adaptive.py).
 def adaptation_hold_param() -> Param:
     """Both chapter 2 controllers (rig_common/applied_delay.py)."""
     return Param(
-        "adaptation_hold.delay",
-        int,
-        2,
-        "hold phi_y_hat (2.40) on a cycle whose previous command the bridge applied this "
-        "many control cycles late or later, or not at all (read from the applied efforts in "
-        "joint_states); 0 = never hold",
-        (0, 32),
+        "adaptation_hold.max_age",
+        float,
+        0.0025,
+        "hold phi_y_hat (2.40) on a cycle when the command the bridge applied over the last "
+        "step (read from the efforts in joint_states) was computed from a measurement more "
+        "than this much older than the newest (ideally one physics step), or was not ours; "
+        "0 = never hold",
+        (0.0, 1.0),
+        unit="s",
     )
 
 
