@@ -25,6 +25,7 @@ from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.loop_timing import LoopTiming
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
+STALE_CHECK_RATE = 100.0  # Hz: the staleness timer of a node whose cycles run on arrival
 T = TypeVar("T")
 
 
