@@ -149,10 +149,24 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
     finally:
         graph.stop(5.0)
     assert all(p.returncode == 0 for p in graph.procs.values()), _logs(out)
-    _check_k1_change_visible(out / "task_space_controller")
+    switch_ns = _check_k1_change_visible(out / "task_space_controller")
+    _check_rerun_reproduces_until_the_change(out, switch_ns)
 
 
-def _check_k1_change_visible(bag: Path) -> None:
+def _check_rerun_reproduces_until_the_change(run: Path, switch_ns: int) -> None:
+    """A re-run of the real-time run with k1 kept at its old value gives the recorded torques
+    bit for bit (the adaptation holds included) up to the cycle of the change, then others."""
+    from rig_common.analysis.rerun import rerun
+
+    result = rerun(run, {"k1": [2.5, 2.0]})
+    rec, again = result.recorded, result.signals
+    np.testing.assert_array_equal(rec.stamps_ns, again.stamps_ns)
+    before = rec.stamps_ns < switch_ns
+    np.testing.assert_array_equal(rec.group("tau")[before], again.group("tau")[before])
+    assert np.abs(rec.group("tau")[~before] - again.group("tau")[~before]).max() > 0.1
+
+
+def _check_k1_change_visible(bag: Path) -> int:
     """Recompute eta from the logged signals with the old and the new k1: the cycles after the
     change's time use the new gain, the ones before the old one (2.29)."""
     from rig_common.bag.msgdefs import deserialize
@@ -188,6 +202,7 @@ def _check_k1_change_visible(bag: Path) -> None:
     # The switch is the first cycle computed after the change; cycles are stamped with their
     # measurement time, which is at most one stale_timeout older than the computation.
     assert change_ns - 50_000_000 < log.stamps_ns[switch] <= change_ns + 50_000_000
+    return int(log.stamps_ns[switch])
 
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
