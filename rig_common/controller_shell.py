@@ -58,9 +58,10 @@ class ControllerShell:
             self._armed = True
             self.get_logger().info("the bridge applies the commands: experiment time starts")
 
-    def pre_start_command(self, law: Any, homing: Any) -> Any:
-        """What to send: the law's command, or the homing's while the experiment has not
-        started and the arm is not at the start (saying so once a second)."""
+    def pre_start_command(self, law: Any) -> Any:
+        """What to send: the law's command, or the homing's (`self.homing`) while the
+        experiment has not started and the arm is not at the start (saying so once a second)."""
+        homing = self.homing
         if self.started or homing.arrived:
             return law
         self.get_logger().info(

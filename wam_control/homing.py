@@ -5,7 +5,7 @@ p(0) = p_d(0)); a controller started, or restarted after a kill, with the arm el
 planar arm coasts while the bridge applies zero torque) would start its trajectory and its
 adaptation from an error of tens of centimetres: seen, phi_y_hat wound up in a few cycles and
 the commands passed 10^4 N m. So, as on the rig, the arm is first brought to the start in
-joint space: tau = kp (theta_0 - theta) + ki int(theta_0 - theta) - kd theta_dot, with the
+joint space: tau = kp (theta_0 - theta) - kd theta_dot, with the
 filtered backward difference for theta_dot; the experiment starts once the arm is within
 `tolerance` of theta_0 and slower than `max_speed`. Joint angles only: no kinematics used.
 """
@@ -19,19 +19,18 @@ import numpy as np
 
 from wam_control.filters import FilteredBackwardDifference
 
-MAX_DT_S = 0.01  # a longer gap between samples is not differenced or integrated over
+MAX_DT_S = 0.01  # a longer gap between samples is not differenced
 
 
 class Homing:
     """`observe()` each measurement, then `command()` while not `arrived`. Parameters from a
-    snapshot with start.positions, start.tolerance, start.max_speed, homing.kp, homing.kd,
-    homing.ki (optional) and velocity_filter.cutoff_hz; read at every sample (live)."""
+    snapshot with start.positions, start.tolerance, start.max_speed, homing.kp, homing.kd and
+    velocity_filter.cutoff_hz; read at every sample (live)."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.params = params
         n = len(params["start.positions"])
         self.velocity = FilteredBackwardDifference(n, params["velocity_filter.cutoff_hz"])
-        self.integral = np.zeros(n)
         self.error = np.zeros(n)
         self.last_ns: int | None = None
         self.arrived = False
@@ -49,7 +48,6 @@ class Homing:
         self.last_ns = stamp_ns
         qd = self.velocity.update(theta, dt)
         self.error = np.asarray(p["start.positions"]) - theta
-        self.integral += dt * self.error
         self.arrived = bool(
             np.all(np.abs(self.error) <= p["start.tolerance"])
             and np.all(np.abs(qd) <= p["start.max_speed"])
@@ -57,11 +55,8 @@ class Homing:
         return self.arrived
 
     def command(self) -> np.ndarray:
-        """The joint-space PID torque (N m) for the newest measurement."""
+        """The joint-space PD torque (N m) for the newest measurement."""
         p = self.params
-        tau = np.asarray(p["homing.kp"]) * self.error - np.asarray(p["homing.kd"]) * (
+        return np.asarray(p["homing.kp"]) * self.error - np.asarray(p["homing.kd"]) * (
             self.velocity.velocity
         )
-        if "homing.ki" in p:
-            tau = tau + np.asarray(p["homing.ki"]) * self.integral
-        return tau

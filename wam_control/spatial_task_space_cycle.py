@@ -171,12 +171,9 @@ class SpatialTaskSpaceCycle:
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
         theta_dot = self.velocity.update(theta, dt)
-        hold = self.hold.judge(
-            applied, stamp_ns, self.params["adaptation_hold.max_age"]
-        )  # as planar
+        hold = self.hold.judge(applied, stamp_ns, self.params["adaptation_hold.max_age"])
         if self._rates is not None and 0.0 < dt <= self.max_dt:
-            phi_j_dot, phi_y_dot = self._rates
-            self.core.integrate(phi_j_dot, phi_y_dot * 0.0 if hold else phi_y_dot, dt, self.gains)
+            self.core.integrate(*self._rates, dt, self.gains, hold_dynamic=hold)  # as planar
         t = self.time(stamp_ns)
         pd = self.trajectory.position(t)
         qd = self.trajectory.orientation(t)

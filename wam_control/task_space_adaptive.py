@@ -380,14 +380,21 @@ class TaskSpaceAdaptiveController:
         return -np.hstack(cols)
 
     def integrate(
-        self, phi_j_dot: np.ndarray, phi_y_dot: np.ndarray, dt: float, gains: TaskSpaceGains
+        self,
+        phi_j_dot: np.ndarray,
+        phi_y_dot: np.ndarray,
+        dt: float,
+        gains: TaskSpaceGains,
+        hold_dynamic: bool = False,
     ) -> None:
-        """Advance the estimates by dt (explicit Euler); the projection keeps phi_j in bounds."""
+        """Advance the estimates by dt (explicit Euler); the projection keeps phi_j in bounds.
+        hold_dynamic: leave phi_y_hat as it is (the real-time adaptation hold)."""
         st = self.state
         st.phi_j_hat += dt * phi_j_dot
         # np.clip's values, without its wrapper
         np.minimum(np.maximum(st.phi_j_hat, gains.phi_j_lower), gains.phi_j_upper, out=st.phi_j_hat)
-        st.phi_y_hat += dt * phi_y_dot
+        if not hold_dynamic:
+            st.phi_y_hat += dt * phi_y_dot
 
     def step(
         self,

@@ -114,8 +114,7 @@ class TaskSpaceCycle:
         # 2-5 ms of delay for a few hundred ms makes phi_y_hat diverge; (2.32) copes.
         hold = self.hold.judge(applied, stamp_ns, self.params["adaptation_hold.max_age"])
         if self._rates is not None and 0.0 < dt <= self.max_dt:
-            phi_j_dot, phi_y_dot = self._rates
-            self.core.integrate(phi_j_dot, phi_y_dot * 0.0 if hold else phi_y_dot, dt, self.gains)
+            self.core.integrate(*self._rates, dt, self.gains, hold_dynamic=hold)
         pd = self.trajectory.derivatives(self.time(stamp_ns), order=2)
         out, phi_j_dot, phi_y_dot = self.core.compute(theta, theta_dot, p, pd, self.gains)
         self._rates = (phi_j_dot, phi_y_dot)

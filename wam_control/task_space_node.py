@@ -165,7 +165,7 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         if out is None:
             return
         self.report_hold(self.cycle.hold)
-        self._cmd.data = self.pre_start_command(out.tau, self.homing).tolist()
+        self._cmd.data = self.pre_start_command(out.tau).tolist()
         self.pub_cmd.publish(self._cmd)
         self._last_computed_ns = stamp_ns
         self._pose_fresh = False

@@ -33,12 +33,11 @@ def homing_params(
     start: tuple[float, ...],
     kp: tuple[float, ...],
     kd: tuple[float, ...],
-    ki: tuple[float, ...] | None = None,
 ) -> list[Param]:
     """The start pose and the joint-space homing gains of a chapter 2 controller
     (wam_control/homing.py): before the experiment, in real time, the arm is brought there."""
     n = len(start)
-    out = [
+    return [
         Param(
             "start.positions",
             (float,),
@@ -84,19 +83,6 @@ def homing_params(
             unit="N m s/rad",
         ),
     ]
-    if ki is not None:
-        out.append(
-            Param(
-                "homing.ki",
-                (float,),
-                ki,
-                "integral gain of the homing (against gravity)",
-                (0.0, 1e4),
-                length=n,
-                unit="N m/(rad s)",
-            )
-        )
-    return out
 
 
 GAMMA2_EXPERIMENT = (
