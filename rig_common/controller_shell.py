@@ -22,6 +22,7 @@ import numpy as np
 
 from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
+from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import LoopTiming
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
@@ -34,6 +35,15 @@ class ControllerShell:
     homing: Any = None  # wam_control.homing.Homing, for the nodes that bring the arm to a start
     _rate_checks: dict[str, RateCheck] | None = None
     _armed: bool | None = None
+    _say: LogLimit | None = None
+
+    @property
+    def say(self) -> LogLimit:
+        """Rate-limited log lines (at most one a second per kind; rig_common/log_limit.py: rclpy's
+        throttle_duration_sec costs ~0.4 ms per call even when it prints nothing)."""
+        if self._say is None:
+            self._say = LogLimit(self.get_logger())
+        return self._say
 
     # --- start-up in real time -------------------------------------------------------------
     def start_when_applied(
@@ -64,9 +74,12 @@ class ControllerShell:
         homing = self.homing
         if self.started or homing.arrived:
             return law
-        self.get_logger().info(
-            f"bringing the arm to the start: {np.degrees(np.abs(homing.error)).max():.2f} deg away",
-            throttle_duration_sec=1.0,
+        self.say.info(
+            "homing",
+            lambda: (
+                "bringing the arm to the start: "
+                f"{np.degrees(np.abs(homing.error)).max():.2f} deg away"
+            ),
         )
         return homing.command()
 
@@ -81,11 +94,13 @@ class ControllerShell:
         if not hold.holding:
             return
         self.stats["adaptation_held"] += 1
-        d = hold.measured
-        late = "not applied" if d is None else f"{hold.age_s * 1e3:.0f} ms old when applied"
-        self.get_logger().warn(
-            f"the previous command was {late}: holding the dynamic estimates this cycle",
-            throttle_duration_sec=1.0,
+        if not self.say.due("hold"):
+            return
+        late = "not applied"
+        if hold.measured is not None:
+            late = f"{hold.age_s * 1e3:.0f} ms old when applied"
+        self.get_logger().warning(
+            f"the previous command was {late}: holding the dynamic estimates this cycle"
         )
 
     # --- inputs ----------------------------------------------------------------------------
@@ -104,9 +119,7 @@ class ControllerShell:
             check_stamp(stamp_ns, last_ns, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
             self.stats["invalid"] += 1
-            self.get_logger().warn(
-                f"ignored invalid input: {topic}: {exc}", throttle_duration_sec=1.0
-            )
+            self.say.warn(f"invalid {topic}", f"ignored invalid input: {topic}: {exc}")
             return None
         if check_rate:
             self._check_rate(topic, stamp_ns)
@@ -121,9 +134,9 @@ class ControllerShell:
         dt = rate.gap_s(stamp_ns, self.params.snapshot["stale_timeout"])
         if dt is not None:
             self.stats["off_rate"] += 1
-            self.get_logger().warn(
-                f"{topic} {dt * 1e3:.2f} ms apart, expected {rate.period_s * 1e3:.2f} ms",
-                throttle_duration_sec=1.0,
+            self.say.warn(
+                f"rate {topic}",
+                lambda: f"{topic} {dt * 1e3:.2f} ms apart, expected {rate.period_s * 1e3:.2f} ms",
             )
 
     def stale(self, stamp_ns: int, action: str = "not computing") -> bool:
@@ -132,9 +145,7 @@ class ControllerShell:
         if age <= self.params.snapshot["stale_timeout"]:
             return False
         self.stats["stale"] += 1
-        self.get_logger().warn(
-            f"measurements are {age:.3f} s old: {action}", throttle_duration_sec=1.0
-        )
+        self.say.warn("stale", lambda: f"measurements are {age:.3f} s old: {action}")
         return True
 
     def open_log(self, snap: Mapping[str, Any], experiment: str) -> None:

@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rig_common.bag.writer import BackgroundBagWriter
+from rig_common.log_limit import LogLimit
 from rig_common.parameters import Param, ParamTable
 from rig_common.ros_node import default_executor_delivers_message_info, run_node
 from rig_common.ros_parameters import NodeParameters
@@ -116,6 +117,7 @@ class RecorderNode(Node):
         machine, against thousands for the events executor; None: as the executor run_node
         builds allows (ros_node.delivers_message_info)."""
         super().__init__(NODE_NAME, **kwargs)
+        self.say = LogLimit(self.get_logger())  # not rclpy's throttle: ~0.4 ms per call
         if message_info is None:
             message_info = default_executor_delivers_message_info()
         self._message_info = message_info
@@ -216,9 +218,9 @@ class RecorderNode(Node):
         last, self._last_seq[topic] = self._last_seq[topic], seq
         if last is not None and seq > last + 1:
             self.lost[topic] += seq - last - 1
-            self.get_logger().warn(
+            self.say.warn(
+                f"lost {topic}",
                 f"lost messages on {topic}: {self.lost[topic]} so far (publisher sequence gaps)",
-                throttle_duration_sec=1.0,
             )
 
     def _check_single_publishers(self) -> None:

@@ -28,6 +28,7 @@ from rosgraph_msgs.msg import Clock
 
 from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage
+from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import StepTiming
 from rig_common.parameters import ParamTable
 from rig_common.qos import stream_qos, with_history
@@ -52,6 +53,7 @@ class SimBridgeNode(Node):
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.max_steps = int(round(snap["duration"] / self.dt)) if snap["duration"] > 0 else None
         self.done = Future()
+        self.say = LogLimit(self.get_logger())  # not rclpy's throttle: ~0.4 ms per call
         self.stats = dict(steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, overruns=0)
         self.timing = StepTiming(self.dt, periodic=not self.lockstep)
         self.qos = stream_qos(self.lockstep)  # subscriptions (commands)
@@ -125,9 +127,7 @@ class SimBridgeNode(Node):
             self.stats["commands"] += 1
         except InvalidMessage as exc:
             self.stats["refused"] += 1
-            self.get_logger().warn(
-                f"refused command ({exc}); keeping the last good one", throttle_duration_sec=1.0
-            )
+            self.say.warn("refused", f"refused command ({exc}); keeping the last good one")
             if not self.lockstep:
                 return
         if self.lockstep and self._awaiting_since is not None:
@@ -202,10 +202,10 @@ class SimBridgeNode(Node):
         waited = None if self._awaiting_since is None else now - self._awaiting_since
         if waited is not None and waited > snap["lockstep.step_timeout"]:
             self.stats["step_timeouts"] += 1
-            self.get_logger().warn(
+            self.say.warn(
+                "step timeout",
                 f"no command {waited:.2f} s after step {self.sim.step_count}: stepping with "
                 f"the held command (or {self.SAFE_COMMAND} once stale)",
-                throttle_duration_sec=1.0,
             )
             self._awaiting_since = None
             self._advance(self._applied_command())
