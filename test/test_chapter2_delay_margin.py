@@ -34,3 +34,22 @@ def test_the_hold_judges_in_time_a_controller_at_half_rate_one_cycle_late():
     assert half_rate_late.held > 1400
     assert half_rate_late.peak_tau < 150.0
     assert run_with_delay(delay=lambda k: 2 + k % 2, missed=odd, hold=False).peak_tau > 1000.0
+
+
+def test_the_6dof_default_gains_take_a_real_time_graphs_delay():
+    """The spatial defaults take 2 ms of delay without the hold and 5 ms with it; the gains
+    first tuned in lockstep (wrist k_r 3, 3, 0.5, Gamma_2 = 5) diverge with 1 ms."""
+    base = run_with_delay(spatial=True)
+    assert base.held == 0 and base.late_error_mm < 2.5
+    two = run_with_delay(delay=2, hold=False, spatial=True)
+    assert two.late_error_mm < 1.2 * base.late_error_mm
+    five = run_with_delay(delay=5, spatial=True)
+    assert five.held > 2900 and five.late_error_mm < 20.0
+    lockstep_tuned = {
+        "kr": (80.0, 80.0, 30.0, 3.0, 3.0, 0.5),
+        "gamma2.inertial": 5.0,
+        "gamma2.products": 5.0,
+        "gamma2.friction": 5.0,
+    }
+    one = run_with_delay(delay=1, hold=False, spatial=True, controller=lockstep_tuned)
+    assert one.late_error_mm > 100.0

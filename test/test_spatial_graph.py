@@ -16,14 +16,6 @@ from wam_control.chapter2_spatial_report import NODE_NAME, STATE_TOPIC, summariz
 from wam_control.spatial_task_space_cycle import SIGNALS
 
 pytestmark = pytest.mark.timeout(240)
-# Gains that tolerate the 1-2 cycles of delay of a real-time graph (wam_control/
-# chapter2_spatial_experiment.py): lower wrist k_r and product adaptation.
-REALTIME_GAINS = {
-    "kr": [80.0, 80.0, 30.0, 0.4, 0.4, 0.05],
-    "gamma2.inertial": 0.5,
-    "gamma2.products": 0.05,
-    "gamma2.friction": 0.5,
-}
 
 
 def _logs(out: Path) -> str:
@@ -52,12 +44,15 @@ def test_lockstep_graph_equals_headless_bit_for_bit(tmp_path):
 
 
 def test_realtime_graph_runs_and_records_the_pose(tmp_path):
+    """At the default gains, which tolerate the delay of a real-time graph (2 ms of it without
+    the adaptation hold, 5 ms with it: wam_control/chapter2_spatial_experiment.py)."""
     from rosbags.highlevel import AnyReader
 
     out = tmp_path / "rt"
-    log = run(out, "realtime", 2.0, {NODE_NAME: REALTIME_GAINS})
+    log = run(out, "realtime", 2.0)
     assert len(log.stamps_ns) > 100  # cycles happened (their count depends on the machine)
-    assert np.isfinite(summarize(log).max_position_error_first_10s_mm)
+    # The start transient is ~2.5 mm in lockstep; a loop that diverges passes 100 mm in 1 s.
+    assert summarize(log).max_position_error_first_10s_mm < 30.0
     with AnyReader([out / "recording"]) as reader:
         conns = {c.topic: c for c in reader.connections}  # the bridge's topics, from its start
         for connection, _, raw in reader.messages(connections=[conns["/joint_states"]]):

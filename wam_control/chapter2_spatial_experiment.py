@@ -2,17 +2,12 @@
 
     rig experiment chapter2_spatial --mode lockstep          # the experiment (40 s)
 
-The default gains are tuned in lockstep (one physics step from measurement to torque). A
-real-time graph adds one to a few cycles of delay (transport, zero-order hold) and, on a loaded
-machine, stalls; the wrist loops (reflected inertias of 3e-4 to 4e-3 kg m^2) and the adaptation
-of the 380 product parameters are then too fast. These overrides tolerate two cycles of delay
-(checked headless with a delayed command):
-
-    rig experiment chapter2_spatial --mode realtime --duration 10 \
-        -p "spatial_task_space_controller:kr:=[80.0, 80.0, 30.0, 0.4, 0.4, 0.05]" \
-        -p spatial_task_space_controller:gamma2.inertial:=0.5 \
-        -p spatial_task_space_controller:gamma2.products:=0.05 \
-        -p spatial_task_space_controller:gamma2.friction:=0.5
+The default gains work in both timing modes. A real-time graph adds one to a few cycles of
+delay (transport, zero-order hold) and, on a loaded machine, stalls; the gains first tuned in
+lockstep (wrist k_r 3, 3, 0.5; Gamma_2 = 5 on everything) diverge with 1 ms of it. The defaults
+(wrist k_r 1, 1, 0.15; Gamma_2 0.5 inertial and friction, 0.05 products) take 2 ms without the
+adaptation hold and 5 ms with it (`python -m wam_control.chapter2_delay_margin --spatial`), at
+the price of a less tight orientation in lockstep (after 10 s 0.15 deg instead of 0.06).
 
 The bridge holds the arm at its start pose until the first command (realtime.hold_until_command):
 under gravity it would otherwise fall while the controller starts.

@@ -81,7 +81,7 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
         ),
         _vec(
             "kr",
-            (80.0, 80.0, 30.0, 3.0, 3.0, 0.5),
+            (80.0, 80.0, 30.0, 1.0, 1.0, 0.15),
             "eta gain k_r (2.39), diagonal, joints J1 J2 J4 J5 J6 J7",
             (1e-4, 1e4),
             6,
@@ -98,15 +98,15 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
         Param(
             "gamma2.inertial",
             float,
-            5.0,
+            0.5,
             "dynamic adaptation gain Gamma_2 (2.40) on the 76 inertial parameters phi_d",
             (0.0, 1e5),
         ),
         Param(
-            "gamma2.products", float, 5.0, "Gamma_2 on the 380 products phi_j[k] phi_d", (0.0, 1e5)
+            "gamma2.products", float, 0.05, "Gamma_2 on the 380 products phi_j[k] phi_d", (0.0, 1e5)
         ),
         Param(
-            "gamma2.friction", float, 5.0, "Gamma_2 on the six friction coefficients", (0.0, 1e5)
+            "gamma2.friction", float, 0.5, "Gamma_2 on the six friction coefficients", (0.0, 1e5)
         ),
         _vec(
             "phi_j_initial",
