@@ -30,6 +30,8 @@ grasp_planner:
     stop: {eta0: 0.0, mode: freeze}
     contact: {stop: true, squeeze: 0.001}
     stale_timeout: 0.05
+    realtime: {trigger: measurement}
+    state_rate: 100.0
     log: {directory: '', flush_period: 0.5, split_period: 600.0}
 rise_joint_controller:
   ros__parameters:
@@ -43,6 +45,8 @@ rise_joint_controller:
       sat: 1.0, dirty_epsilon: 0.01}
     velocity_filter: {cutoff_hz: 200.0}
     stale_timeout: 0.05
+    realtime: {trigger: measurement}
+    state_rate: 100.0
     log: {directory: '', flush_period: 0.5, split_period: 600.0}
 wam_bridge:
   ros__parameters:

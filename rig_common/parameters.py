@@ -198,6 +198,33 @@ class ParamTable:
         return "\n".join(rows)
 
 
+def realtime_trigger_param() -> Param:
+    """How a real-time controller of the WAM paces its cycles (the same for every such node)."""
+    return Param(
+        "realtime.trigger",
+        str,
+        "measurement",
+        "realtime: start a cycle when a new joint state arrives ('measurement': the "
+        "bridge's tick is the rig's clock, lowest latency) or on this node's own timer at "
+        "control_rate ('timer')",
+        choices=("measurement", "timer"),
+        read_only=True,
+    )
+
+
+def state_rate_param() -> Param:
+    """The rate of a controller's live ~/state topic (its in-process log has every cycle)."""
+    return Param(
+        "state_rate",
+        float,
+        100.0,
+        "rate of the ~/state topic (live view); 0 = every cycle. The in-process log "
+        "always has every cycle",
+        (0.0, 10000.0),
+        unit="Hz",
+    )
+
+
 def log_params() -> list[Param]:
     """The in-process log's parameters, the same for every controller (rig_common.cycle_log)."""
     return [

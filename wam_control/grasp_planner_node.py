@@ -6,8 +6,10 @@ Publishes   desired_joint_trajectory (trajectory_msgs/JointTrajectory: joint_nam
             (rad/s^2), time_from_start 0; header.stamp = the stamp of the joint state it was
             computed from), ~/state (sensor_msgs/JointState as named signals, see
             rig_common/signals.py).
-Timing      realtime: a timer at control_rate computes from the newest joint state (one planner
-            step per new state); lockstep: each new joint state is computed at once, in sim time.
+Timing      realtime: each new joint state is computed as it arrives (realtime.trigger
+            'measurement', the default), or a timer at control_rate computes from the newest one
+            ('timer'); lockstep: each new joint state is computed at once, in sim time. ~/state
+            comes at state_rate, the in-process log has every cycle.
 Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf or huge
             values, a stamp older than the last one or more than FUTURE_TOLERANCE_S ahead is
             refused (rate-limited log line, count `invalid`); stamps not one control period
@@ -26,7 +28,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from rig_common.controller_shell import ControllerShell
+from rig_common.controller_shell import STALE_CHECK_RATE, ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
@@ -53,7 +55,9 @@ class GraspPlannerNode(ControllerShell, Node):
         self.cycle = PlannerCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
+        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
+        self._last_state_ns = -(2**62)
         self._joint: tuple[int, np.ndarray] | None = None
         self._last_computed_ns: int | None = None
         self._msg = desired_message(JOINTS)
@@ -66,8 +70,9 @@ class GraspPlannerNode(ControllerShell, Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.open_log(snap, "chapter4_grasp")
         self.start_diagnostics(snap)
-        if not self.lockstep:
-            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        if not self.lockstep:  # on measurement, the timer only watches for staleness
+            rate = min(snap["control_rate"], STALE_CHECK_RATE) if self.on_measurement else None
+            self.create_timer(1.0 / (rate or snap["control_rate"]), self._on_timer)
         self.get_logger().info(
             f"grasp planner ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz, "
             f"feedback {snap['feedback']})"
@@ -86,7 +91,7 @@ class GraspPlannerNode(ControllerShell, Node):
         if q is None:
             return
         self._joint = (stamp, q)
-        if self.lockstep:
+        if self.lockstep or self.on_measurement:
             self._compute()
 
     def _on_timer(self) -> None:
@@ -94,7 +99,8 @@ class GraspPlannerNode(ControllerShell, Node):
             return
         if self.stale(self._joint[0], "not planning"):
             return
-        self._compute()
+        if not self.on_measurement:
+            self._compute()
 
     def _compute(self) -> None:
         self.timing.start(time.monotonic_ns())
@@ -119,9 +125,12 @@ class GraspPlannerNode(ControllerShell, Node):
         point.accelerations = desired[2].tolist()
         self.pub_desired.publish(self._msg)
         values = self.cycle.signals(q, desired, out)
-        self._state.header.stamp = self._msg.header.stamp
-        self._state.position = values.tolist()
-        self.pub_state.publish(self._state)
+        rate = self.params.snapshot["state_rate"]
+        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
+            self._last_state_ns = stamp_ns
+            self._state.header.stamp = self._msg.header.stamp
+            self._state.position = values.tolist()
+            self.pub_state.publish(self._state)
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, PLANNER_SIGNALS.names, values)
         self.stats["cycles"] += 1

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import (
+    Param,
+    ParamTable,
+    log_params,
+    realtime_trigger_param,
+    state_rate_param,
+)
 
 TIMING_MODES = ("realtime", "lockstep")
 CENTER_D = (0.307, -0.117)  # m, object centre in the dissertation's plane D
@@ -167,6 +173,8 @@ GRASP_PLANNER_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
+        realtime_trigger_param(),
+        state_rate_param(),
         *log_params(),
     ]
 )

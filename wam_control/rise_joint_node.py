@@ -5,8 +5,10 @@ Subscribes  joint_states (sensor_msgs/JointState), desired_joint_trajectory
             velocities, accelerations are q_d, q_d_dot, q_d_ddot).
 Publishes   effort_commands (std_msgs/Float64MultiArray, N m, joint order wam_joint_2, _4, _6),
             ~/state (sensor_msgs/JointState as named signals, see rig_common/signals.py).
-Timing      realtime: a timer at control_rate computes from the newest joint state and the
-            newest desired trajectory; lockstep: step k is computed once both the joint state
+Timing      realtime: each new joint state is computed as it arrives, with the newest desired
+            trajectory (realtime.trigger 'measurement', the default), or a timer at control_rate
+            computes from the newest of both ('timer'); ~/state comes at state_rate, the
+            in-process log has every cycle; lockstep: step k is computed once both the joint state
             and the desired trajectory stamped k are in (whatever their arrival order), in sim
             time, so the chain bridge -> planner -> controller -> bridge stays deterministic.
 Inputs      a joint state or desired trajectory with missing, repeated or unknown names, wrong
@@ -28,7 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from rig_common.controller_shell import ControllerShell
+from rig_common.controller_shell import STALE_CHECK_RATE, ControllerShell
 from rig_common.inputs import (
     InvalidMessage,
     JointStateReader,
@@ -73,7 +75,9 @@ class RiseJointNode(ControllerShell, Node):
         self.cycle = RiseCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
+        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        self._last_state_ns = -(2**62)
         self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
         self._desired: dict[int, np.ndarray] = {}
         self._joint: tuple[int, np.ndarray] | None = None
@@ -94,8 +98,9 @@ class RiseJointNode(ControllerShell, Node):
         )
         self.open_log(snap, "chapter4_grasp")
         self.start_diagnostics(snap)
-        if not self.lockstep:
-            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        if not self.lockstep:  # on measurement, the timer only watches for staleness
+            rate = min(snap["control_rate"], STALE_CHECK_RATE) if self.on_measurement else None
+            self.create_timer(1.0 / (rate or snap["control_rate"]), self._on_timer)
         self.get_logger().info(
             f"RISE joint controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz,"
             f" network {'on' if snap['network.enabled'] else 'off'})"
@@ -118,6 +123,13 @@ class RiseJointNode(ControllerShell, Node):
         if self.lockstep:
             self._joints[stamp] = q
             self._try_lockstep(stamp)
+        elif self.on_measurement and self._last_desired is not None:
+            self._on_measurement(stamp, q, self._last_desired)
+
+    def _on_measurement(self, stamp: int, q: np.ndarray, desired: tuple[int, np.ndarray]) -> None:
+        """Real time: compute on the joint state as it arrives, with the newest desired."""
+        if not self.stale(min(stamp, desired[0])):
+            self._compute(stamp, q, desired[1])
 
     def _on_desired(self, msg: JointTrajectory) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -143,7 +155,7 @@ class RiseJointNode(ControllerShell, Node):
     def _on_timer(self) -> None:
         if self._joint is None or self._last_desired is None:
             return
-        if self.stale(min(self._joint[0], self._last_desired[0])):
+        if self.stale(min(self._joint[0], self._last_desired[0])) or self.on_measurement:
             return
         if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
             self.stats["repeated"] += 1  # no new sample this period: hold the last command
@@ -166,9 +178,12 @@ class RiseJointNode(ControllerShell, Node):
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
         values = self.cycle.signals(q, desired, out)
-        self._state.header.stamp = ns_to_stamp(stamp_ns)
-        self._state.position = values.tolist()
-        self.pub_state.publish(self._state)
+        rate = self.params.snapshot["state_rate"]
+        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
+            self._last_state_ns = stamp_ns
+            self._state.header.stamp = ns_to_stamp(stamp_ns)
+            self._state.position = values.tolist()
+            self.pub_state.publish(self._state)
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, RISE_SIGNALS.names, values)
         self.stats["cycles"] += 1

@@ -3,7 +3,13 @@ dissertation's gains)."""
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import (
+    Param,
+    ParamTable,
+    log_params,
+    realtime_trigger_param,
+    state_rate_param,
+)
 
 TIMING_MODES = ("realtime", "lockstep")
 
@@ -110,6 +116,8 @@ RISE_JOINT_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
+        realtime_trigger_param(),
+        state_rate_param(),
         *log_params(),
     ]
 )

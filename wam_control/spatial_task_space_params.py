@@ -10,7 +10,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import (
+    Param,
+    ParamTable,
+    log_params,
+    realtime_trigger_param,
+    state_rate_param,
+)
 from wam_control.spatial_structure import KINEMATIC_NAMES, WAM6
 from wam_control.task_space_params import adaptation_hold_param
 
@@ -58,16 +64,7 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
             choices=TIMING_MODES,
             read_only=True,
         ),
-        Param(
-            "realtime.trigger",
-            str,
-            "measurement",
-            "realtime: start a cycle when a new joint state arrives ('measurement': the "
-            "bridge's tick is the rig's clock, lowest latency) or on this node's own timer at "
-            "control_rate ('timer')",
-            choices=("measurement", "timer"),
-            read_only=True,
-        ),
+        realtime_trigger_param(),
         _vec(
             "k1", (8.0, 8.0, 8.0), "position error gain k1 (2.29), diagonal", (1e-3, 1e3), 3, "1/s"
         ),
@@ -275,15 +272,7 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
-        Param(
-            "state_rate",
-            float,
-            100.0,
-            "rate of the ~/state topic (live view); 0 = every cycle. The in-process log "
-            "always has every cycle",
-            (0.0, 10000.0),
-            unit="Hz",
-        ),
+        state_rate_param(),
         *log_params(),
     ],
     rules=[_bounds_rule],

@@ -6,7 +6,13 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import (
+    Param,
+    ParamTable,
+    log_params,
+    realtime_trigger_param,
+    state_rate_param,
+)
 from wam_control.planar2_structure import phi_y_names
 
 # theta(0) of the experiment, rad (the bridge's wam_planar2 initial_positions)
@@ -137,16 +143,7 @@ TASK_SPACE_PARAMS = ParamTable(
             choices=TIMING_MODES,
             read_only=True,
         ),
-        Param(
-            "realtime.trigger",
-            str,
-            "measurement",
-            "realtime: start a cycle when a new joint state arrives ('measurement': the "
-            "bridge's tick is the rig's clock, lowest latency) or on this node's own timer at "
-            "control_rate ('timer')",
-            choices=("measurement", "timer"),
-            read_only=True,
-        ),
+        realtime_trigger_param(),
         Param(
             "k1",
             (float,),
@@ -265,15 +262,7 @@ TASK_SPACE_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
-        Param(
-            "state_rate",
-            float,
-            100.0,
-            "rate of the ~/state topic (live view); 0 = every cycle. The in-process log "
-            "always has every cycle",
-            (0.0, 10000.0),
-            unit="Hz",
-        ),
+        state_rate_param(),
         *log_params(),
     ],
     rules=[_bounds_rule],
