@@ -103,6 +103,22 @@ class ControllerShell:
             f"the previous command was {late}: holding the dynamic estimates this cycle"
         )
 
+    # --- outputs ---------------------------------------------------------------------------
+    _last_state_ns: int = -(2**62)
+
+    def publish_state(self, stamp_ns: int, values: np.ndarray) -> None:
+        """The live ~/state (`self._state`, `self.pub_state`) at state_rate (0 = every cycle);
+        the in-process log keeps every cycle."""
+        rate = self.params.snapshot["state_rate"]
+        if rate > 0.0 and stamp_ns - self._last_state_ns < 1e9 / rate:
+            return
+        from rig_common.ros_node import ns_to_stamp
+
+        self._last_state_ns = stamp_ns
+        self._state.header.stamp = ns_to_stamp(stamp_ns)
+        self._state.position = values.tolist()
+        self.pub_state.publish(self._state)
+
     # --- inputs ----------------------------------------------------------------------------
     def read_input(
         self,

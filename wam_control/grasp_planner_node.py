@@ -57,7 +57,6 @@ class GraspPlannerNode(ControllerShell, Node):
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
-        self._last_state_ns = -(2**62)
         self._joint: tuple[int, np.ndarray] | None = None
         self._last_computed_ns: int | None = None
         self._msg = desired_message(JOINTS)
@@ -125,12 +124,7 @@ class GraspPlannerNode(ControllerShell, Node):
         point.accelerations = desired[2].tolist()
         self.pub_desired.publish(self._msg)
         values = self.cycle.signals(q, desired, out)
-        rate = self.params.snapshot["state_rate"]
-        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
-            self._last_state_ns = stamp_ns
-            self._state.header.stamp = self._msg.header.stamp
-            self._state.position = values.tolist()
-            self.pub_state.publish(self._state)
+        self.publish_state(stamp_ns, values)
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, PLANNER_SIGNALS.names, values)
         self.stats["cycles"] += 1

@@ -37,7 +37,7 @@ from rig_common.inputs import (
     finite_array,
 )
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_node import run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
 from wam_control.grasp_planner_node import DESIRED_TOPIC
@@ -77,7 +77,6 @@ class RiseJointNode(ControllerShell, Node):
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
-        self._last_state_ns = -(2**62)
         self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
         self._desired: dict[int, np.ndarray] = {}
         self._joint: tuple[int, np.ndarray] | None = None
@@ -178,12 +177,7 @@ class RiseJointNode(ControllerShell, Node):
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
         values = self.cycle.signals(q, desired, out)
-        rate = self.params.snapshot["state_rate"]
-        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
-            self._last_state_ns = stamp_ns
-            self._state.header.stamp = ns_to_stamp(stamp_ns)
-            self._state.position = values.tolist()
-            self.pub_state.publish(self._state)
+        self.publish_state(stamp_ns, values)
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, RISE_SIGNALS.names, values)
         self.stats["cycles"] += 1

@@ -26,7 +26,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from rig_common.controller_shell import STALE_CHECK_RATE, ControllerShell
 from rig_common.inputs import InvalidMessage, JointStateReader, finite_array
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_node import run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.spatial_structure import JOINT_NAMES
 from wam_control.spatial_task_space_cycle import SIGNALS, SpatialTaskSpaceCycle
@@ -72,7 +72,6 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         self._cmd = command_message(len(JOINTS))
         self._state = JointState()
         self._state.name = list(SIGNALS.names)
-        self._last_state_ns = -(2**62)
 
         qos = stream_qos(self.lockstep)
         self.pub_cmd = self.create_publisher(
@@ -181,12 +180,7 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         if not self.started:
             return  # the bridge has not applied a command yet: not part of the experiment
         values = self.cycle.signals(out, self._joint[1], self._pose[1])
-        rate = self.params.snapshot["state_rate"]
-        if rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate:
-            self._last_state_ns = stamp_ns
-            self._state.header.stamp = ns_to_stamp(stamp_ns)
-            self._state.position = values.tolist()
-            self.pub_state.publish(self._state)
+        self.publish_state(stamp_ns, values)
         if self.log_ is not None:
             self.log_.signals(self.state_topic, stamp_ns, SIGNALS.names, values)
         self.stats["cycles"] += 1
