@@ -126,6 +126,8 @@ def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
 
 
 def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
+    """k1 raised live to [4, 3] (from [2.5, 2]); [6, 5] was seen to leave too little delay
+    margin for a slow spell of the machine in real time (the loop diverged)."""
     out = tmp_path / "rt"
     # Runs until stopped: on a loaded machine the CLI's first answer can take seconds.
     graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
@@ -136,7 +138,7 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         ok = None
         time.sleep(3.0)
         while time.monotonic() < deadline:
-            ok = cli("param", "set", node, "k1", "[6.0, 5.0]")
+            ok = cli("param", "set", node, "k1", "[4.0, 3.0]")
             if "Set parameter successful" in ok.stdout:
                 break
         assert "Set parameter successful" in ok.stdout, (ok.stdout, ok.stderr)
@@ -144,7 +146,7 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         assert "Setting parameter failed" in bad.stdout + bad.stderr
         assert "k1[0]" in bad.stdout + bad.stderr and "outside" in bad.stdout + bad.stderr
         got = cli("param", "get", node, "k1")
-        assert "6.0" in got.stdout and "5.0" in got.stdout, got.stdout
+        assert "4.0" in got.stdout and "3.0" in got.stdout, got.stdout
         time.sleep(2.0)  # cycles with the new gain
     finally:
         graph.stop(5.0)
@@ -194,7 +196,7 @@ def _check_k1_change_visible(bag: Path) -> int:
 
     eta = log.group("eta")
     old_ok = np.all(np.isclose(eta_with([2.5, 2.0]), eta, rtol=0, atol=1e-9), axis=1)
-    new_ok = np.all(np.isclose(eta_with([6.0, 5.0]), eta, rtol=0, atol=1e-9), axis=1)
+    new_ok = np.all(np.isclose(eta_with([4.0, 3.0]), eta, rtol=0, atol=1e-9), axis=1)
     # One switch: every cycle before it used the old gain, every cycle from it the new one.
     switch = int(np.argmax(new_ok & ~old_ok))
     assert switch > 100 and len(eta) - switch > 100
