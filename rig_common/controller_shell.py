@@ -24,6 +24,7 @@ from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import LoopTiming
+from rig_common.ros_node import ns_to_stamp
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
 STALE_CHECK_RATE = 100.0  # Hz: the staleness timer of a node whose cycles run on arrival
@@ -103,6 +104,17 @@ class ControllerShell:
             f"the previous command was {late}: holding the dynamic estimates this cycle"
         )
 
+    def start_cycle_timer(self, snap: Mapping[str, Any], callback: Callable[[], None]) -> None:
+        """Real time: `callback` on a timer at control_rate, or, for a node whose cycles run on
+        arrival (`self.on_measurement`), at STALE_CHECK_RATE to watch for staleness only.
+        Lockstep: no timer."""
+        if self.lockstep:
+            return
+        rate = snap["control_rate"]
+        if self.on_measurement:
+            rate = min(rate, STALE_CHECK_RATE)
+        self.create_timer(1.0 / rate, callback)
+
     # --- outputs ---------------------------------------------------------------------------
     _last_state_ns: int = -(2**62)
 
@@ -112,8 +124,6 @@ class ControllerShell:
         rate = self.params.snapshot["state_rate"]
         if rate > 0.0 and stamp_ns - self._last_state_ns < 1e9 / rate:
             return
-        from rig_common.ros_node import ns_to_stamp
-
         self._last_state_ns = stamp_ns
         self._state.header.stamp = ns_to_stamp(stamp_ns)
         self._state.position = values.tolist()

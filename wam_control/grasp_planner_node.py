@@ -28,7 +28,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from rig_common.controller_shell import STALE_CHECK_RATE, ControllerShell
+from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
@@ -69,9 +69,7 @@ class GraspPlannerNode(ControllerShell, Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_state, qos)
         self.open_log(snap, "chapter4_grasp")
         self.start_diagnostics(snap)
-        if not self.lockstep:  # on measurement, the timer only watches for staleness
-            rate = min(snap["control_rate"], STALE_CHECK_RATE) if self.on_measurement else None
-            self.create_timer(1.0 / (rate or snap["control_rate"]), self._on_timer)
+        self.start_cycle_timer(snap, self._on_timer)
         self.get_logger().info(
             f"grasp planner ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz, "
             f"feedback {snap['feedback']})"

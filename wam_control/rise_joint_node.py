@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from rig_common.controller_shell import STALE_CHECK_RATE, ControllerShell
+from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import (
     InvalidMessage,
     JointStateReader,
@@ -97,9 +97,7 @@ class RiseJointNode(ControllerShell, Node):
         )
         self.open_log(snap, "chapter4_grasp")
         self.start_diagnostics(snap)
-        if not self.lockstep:  # on measurement, the timer only watches for staleness
-            rate = min(snap["control_rate"], STALE_CHECK_RATE) if self.on_measurement else None
-            self.create_timer(1.0 / (rate or snap["control_rate"]), self._on_timer)
+        self.start_cycle_timer(snap, self._on_timer)
         self.get_logger().info(
             f"RISE joint controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz,"
             f" network {'on' if snap['network.enabled'] else 'off'})"

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from rig_common.controller_shell import STALE_CHECK_RATE, ControllerShell
+from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader, finite_array
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import run_node, stamp_to_ns
@@ -72,9 +72,7 @@ class TaskSpaceControllerNode(ControllerShell, Node):
 
         self.open_log(snap, "chapter2_planar")
         self.start_diagnostics(snap)
-        if not self.lockstep:  # on measurement, the timer only watches for staleness
-            rate = min(snap["control_rate"], STALE_CHECK_RATE) if self.on_measurement else None
-            self.create_timer(1.0 / (rate or snap["control_rate"]), self._on_timer)
+        self.start_cycle_timer(snap, self._on_timer)
         self.get_logger().info(
             f"chapter 2 controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz)"
         )
