@@ -51,7 +51,8 @@ wam_bridge:
     duration: 40.0
     command_timeout: 0.1
     realtime: {hold_until_command: true}
-    lockstep: {step_timeout: 1.0, wait_for_subscribers: 1, start_timeout: 60.0}
+    lockstep: {step_timeout: 1.0}
+    start: {wait_for_subscribers: 1, timeout: 60.0}
     camera: {rate: 0.0, noise_std: 0.0, delay: 0.0, seed: 0}
     object:
       enabled: false

@@ -41,4 +41,5 @@ octarm_bridge:
     duration: 60.0
     command_timeout: 0.1
     safe_pressure: 0.0
-    lockstep: {step_timeout: 1.0, wait_for_subscribers: 1, start_timeout: 60.0}
+    lockstep: {step_timeout: 1.0}
+    start: {wait_for_subscribers: 1, timeout: 60.0}

@@ -27,7 +27,7 @@ def generate_launch_description() -> LaunchDescription:
         package="manipulator_rig",
         executable="wam_bridge",
         name="wam_bridge",
-        parameters=[config, {"timing_mode": mode, "lockstep.wait_for_subscribers": 2}],
+        parameters=[config, {"timing_mode": mode, "start.wait_for_subscribers": 2}],
         output="screen",
     )
     return LaunchDescription(

@@ -48,6 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
 
     from rig_common.experiments import RECORDER, get_experiment
@@ -67,11 +68,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = yaml.safe_load(spec_path.read_text())
     experiment = get_experiment(spec["experiment"])
     from rig_common.launcher import RT_PRIORITY_ENV
-    from rig_common.ros_node import apply_realtime_priority, quiet_garbage_collector
+    from rig_common.ros_node import StopRequest, apply_realtime_priority, quiet_garbage_collector
 
     print(f"[composed] {apply_realtime_priority()}", file=sys.stderr)
+    stop = StopRequest()
+    stop.install()
     # The parameters file applies to every node by name, as with one process per node.
-    rclpy.init(args=["composed", *ros_args, "--params-file", spec["params_file"]])
+    rclpy.init(
+        args=["composed", *ros_args, "--params-file", spec["params_file"]],
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     nodes: dict[str, object] = {}
     code = 0
     try:
@@ -87,13 +93,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         for node in nodes.values():
             executor.add_node(node)
         done = getattr(nodes[experiment.main_node], "done", None) or Future()
-        while rclpy.ok() and not done.done():
+        while stop.requested is None and rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=0.1)
         code = int(done.result() or 0) if done.done() else 0
         # Let the recorders take what is still in flight (bounded), as the separate processes
         # do between the main node's exit and their SIGINT.
         deadline = time.monotonic() + DRAIN_S
-        while rclpy.ok() and time.monotonic() < deadline:
+        while stop.requested is None and rclpy.ok() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -114,6 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 close()
             nodes[name].destroy_node()
         rclpy.try_shutdown()
+        stop.restore()
     return code
 
 

@@ -187,8 +187,8 @@ def node_overrides(
             o["output"] = str(output / "recording")
         if node.name == experiment.main_node and duration is not None:
             o["duration"] = float(duration)
-        if node.name == experiment.main_node and "lockstep.wait_for_subscribers" in table:
-            o["lockstep.wait_for_subscribers"] = sum(
+        if node.name == experiment.main_node and "start.wait_for_subscribers" in table:
+            o["start.wait_for_subscribers"] = sum(
                 1 for n in experiment.nodes if n.name != experiment.main_node
             )
         o.update(overrides.get(node.name, {}))

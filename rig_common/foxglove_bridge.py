@@ -381,17 +381,24 @@ def main(args: list[str] | None = None) -> int:
     """Run the bridge; spins in bounded slices and answers parameter requests in between."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from rig_common.parameters import ParameterError
+    from rig_common.ros_node import StopRequest
 
-    rclpy.init(args=list(sys.argv if args is None else ["foxglove_bridge", *args]))
+    stop = StopRequest()
+    stop.install()
+    rclpy.init(
+        args=list(sys.argv if args is None else ["foxglove_bridge", *args]),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     node = None
     code = 0
     try:
         node = _make_node_class()()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok():
+        while stop.requested is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.02)
             node.process_requests(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -404,6 +411,7 @@ def main(args: list[str] | None = None) -> int:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+        stop.restore()
     return code
 
 

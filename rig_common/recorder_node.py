@@ -159,6 +159,10 @@ class RecorderNode(Node):
         if waiting and not all(t in types and self.count_publishers(t) for t in self.wanted):
             return
         self._all_seen = True
+        # joint_states last: a bridge starts its run once joint_states has all its subscribers
+        # (start.wait_for_subscribers), so by then every other topic is being recorded too
+        # (creating six subscriptions was seen to take 0.8 s on a loaded machine).
+        missing.sort(key=lambda t: t.rsplit("/", 1)[-1] == "joint_states")
         for topic in missing:
             if topic not in types:
                 continue

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gc
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 
@@ -11,6 +12,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from rig_common.launcher import RT_PRIORITY_ENV
@@ -76,17 +78,51 @@ def delivers_message_info(executor: object) -> bool:
     return type(executor).__name__ != "EventsExecutor"
 
 
+class StopRequest:
+    """SIGINT and SIGTERM as a flag the spin loop reads between bounded spins.
+
+    rclpy's own handlers shut the context down at once, inside whatever callback is running:
+    that callback's next publish or log then raises ("publisher's context is invalid"), and
+    rclpy 7.1's EventsExecutor can raise from the spin itself. With this handler the callback
+    finishes, the loop sees the flag within one spin (0.1 s), and the node closes and shuts the
+    context down in order. A second signal while stopping raises KeyboardInterrupt.
+    """
+
+    def __init__(self) -> None:
+        self.requested: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._on_signal)
+
+    def restore(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)  # type: ignore[arg-type]
+        self._previous.clear()
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        if self.requested is not None:
+            raise KeyboardInterrupt
+        self.requested = signum
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C, SIGTERM or the node finishes.
 
     A node that finishes by itself (an experiment's duration is over) sets `node.done`
     (an rclpy Future). The node's `close()` (if any) runs in every case, so recordings are
-    finished on SIGINT and SIGTERM (rclpy turns both into a context shutdown).
+    finished on SIGINT and SIGTERM; the context is shut down only after that (StopRequest).
     """
     scheduling = apply_realtime_priority()
     if scheduling != "normal scheduling":
         print(f"[{sys.argv[0]}] {scheduling}", file=sys.stderr)
-    rclpy.init(args=list(sys.argv if args is None else args))
+    stop = StopRequest()
+    stop.install()
+    rclpy.init(
+        args=list(sys.argv if args is None else args),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     node = None
     code = 0
     try:
@@ -98,28 +134,26 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         done = getattr(node, "done", None) or Future()
         # Bounded spins in a loop: rclpy 7.1's EventsExecutor never returns from an unbounded
         # spin_until_future_complete (and busy-loops), so never spin without a timeout.
-        while rclpy.ok() and not done.done():
+        while stop.requested is None and rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=0.1)
         code = int(done.result() or 0) if done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:
-        # rclpy 7.1's EventsExecutor can raise "Unable to convert call argument '0' to Python
-        # object" when SIGINT shuts the context down in the middle of a spin: that is a shutdown.
-        if rclpy.ok():
-            raise
     except ParameterError as exc:
         print(f"invalid parameters: {exc}", file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
-            close = getattr(node, "close", None)
-            if close is not None:
-                try:
-                    close()
-                except Exception as exc:  # e.g. a log that could not be finished (disk full)
-                    print(f"error while closing: {exc}", file=sys.stderr)
-                    code = 1
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                close = getattr(node, "close", None)
+                if close is not None:
+                    try:
+                        close()
+                    except Exception as exc:  # e.g. a log that could not be finished (disk full)
+                        print(f"error while closing: {exc}", file=sys.stderr)
+                        code = 1
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            stop.restore()
     return code

@@ -8,7 +8,11 @@ Timing      realtime: a loop thread at physics_rate against absolute deadlines (
             timer) applies the newest command (zero-order hold), steps, publishes; stamps are
             sim time anchored to the node's clock. lockstep: publish step k, wait (bounded by
             lockstep.step_timeout) for the command computed from it, apply, step; /clock
-            carries the sim time, and the run starts once the graph is connected.
+            carries the sim time.
+Start       the run starts once the graph is connected (start.wait_for_subscribers): lockstep
+            steps from then; realtime steps and publishes from the node's start, but applies
+            the safe command until then and counts the duration from then, so that a recorder
+            that comes up late (seen: 2 s on a loaded machine) misses nothing of the run.
 Watchdog    with no valid command for command_timeout, the safe command (and before the first).
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
@@ -66,13 +70,14 @@ class SimBridgeNode(Node):
 
     def start_timing(self) -> None:
         """Call at the end of the subclass's __init__ (simulator, hold and topics exist)."""
+        self._started = False
+        self._start_wall = time.monotonic()
+        self._start_step = 0
+        self._ready_since: float | None = None
         if self.lockstep:
             self.pub_clock = self.create_publisher(Clock, "/clock", 10)
             self._clock_msg = Clock()
             self._awaiting_since: float | None = None
-            self._started = False
-            self._start_wall = time.monotonic()
-            self._ready_since: float | None = None
             self.create_timer(0.01, self._lockstep_supervise)
         self.diagnostics = NodeDiagnostics(self, self.timing, self._fault_counts)
         if not self.lockstep:
@@ -161,7 +166,8 @@ class SimBridgeNode(Node):
         self.timing.step(time.monotonic_ns())
         self._step_sim(command)
         self.stats["steps"] += 1
-        if self.max_steps is not None and self.sim.step_count >= self.max_steps:
+        run_steps = self.sim.step_count - self._start_step
+        if self.max_steps is not None and self._started and run_steps >= self.max_steps:
             self._finish()
             return
         self._publish_state()
@@ -177,8 +183,10 @@ class SimBridgeNode(Node):
         try:
             if self.stats["steps"] == 0:
                 self._publish_state()
+            if not self._started:
+                self._realtime_wait_for_graph()
             self._before_realtime_step()
-            self._advance(self._applied_command())
+            self._advance(self._applied_command() if self._started else self.hold.safe)
         except Exception as exc:  # the loop thread must not die silently
             print(f"[{self.get_name()}] physics loop failed: {exc!r}", file=sys.stderr)
             self._finish(code=1)
@@ -190,12 +198,12 @@ class SimBridgeNode(Node):
         snap = self.params.snapshot
         now = time.monotonic()
         if not self._started:
-            if self._graph_ready(snap["lockstep.wait_for_subscribers"]):
+            if self._graph_ready(snap["start.wait_for_subscribers"]):
                 self._started = True
                 self.get_logger().info("subscribers present: lockstep starts")
                 self._publish_state()
                 self._awaiting_since = time.monotonic()
-            elif now - self._start_wall > snap["lockstep.start_timeout"]:
+            elif now - self._start_wall > snap["start.timeout"]:
                 self.get_logger().error("no subscribers on joint_states: giving up")
                 self._finish(code=1)
             return
@@ -210,11 +218,25 @@ class SimBridgeNode(Node):
             self._awaiting_since = None
             self._advance(self._applied_command())
 
-    def _graph_ready(self, subscribers: int) -> bool:
-        """Enough joint_states subscribers, and (if any) a controller fully connected, for
-        0.3 s: a message sent before discovery settles could be lost, and with it the step."""
+    def _realtime_wait_for_graph(self) -> None:
+        """Real time, before the start: every 10 ms, whether the graph is connected."""
+        if self.stats["steps"] % max(1, int(round(0.01 / self.dt))):
+            return
+        snap = self.params.snapshot
+        if self._graph_ready(snap["start.wait_for_subscribers"], controller=False):
+            self._started = True
+            self._start_step = self.sim.step_count
+            self.get_logger().info("subscribers present: applying commands, the run starts")
+        elif time.monotonic() - self._start_wall > snap["start.timeout"]:
+            self.get_logger().error("no subscribers on joint_states: giving up")
+            self._finish(code=1)
+
+    def _graph_ready(self, subscribers: int, controller: bool = True) -> bool:
+        """Enough joint_states subscribers, and (if any, and `controller`) a controller fully
+        connected, for 0.3 s: in lockstep a message sent before discovery settles could be
+        lost, and with it the step; in real time a controller connects in its own time."""
         ready = self.pub_joints.get_subscription_count() >= subscribers and (
-            subscribers == 0 or self._controller_connected()
+            subscribers == 0 or not controller or self._controller_connected()
         )
         now = time.monotonic()
         if not ready:

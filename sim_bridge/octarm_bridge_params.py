@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from rig_common.parameters import Param, ParamTable
+from sim_bridge.bridge_params import graph_start_params
 
 OCTARM_BRIDGE_PARAMS = ParamTable(
     [
@@ -84,30 +85,6 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
             (0.0, 896318.0),
             unit="Pa",
         ),
-        Param(
-            "lockstep.step_timeout",
-            float,
-            1.0,
-            "lockstep: longest wait for the command of one step before stepping without it",
-            (1e-3, 60.0),
-            unit="s",
-        ),
-        Param(
-            "lockstep.wait_for_subscribers",
-            int,
-            1,
-            "lockstep: start stepping once joint_states has this many subscribers",
-            (0, 100),
-            read_only=True,
-        ),
-        Param(
-            "lockstep.start_timeout",
-            float,
-            60.0,
-            "lockstep: give up if the subscribers have not appeared by then",
-            (0.1, 3600.0),
-            read_only=True,
-            unit="s",
-        ),
+        *graph_start_params(),
     ]
 )

@@ -89,7 +89,9 @@ class WamBridgeNode(SimBridgeNode):
 
     def _before_realtime_step(self) -> None:
         snap = self.params.snapshot
-        if snap["realtime.hold_until_command"] and self.hold.received_at is None:
+        if snap["realtime.hold_until_command"] and (
+            not self._started or self.hold.received_at is None
+        ):
             self.sim.reset(snap["initial_positions"])  # at rest until the controller is up
 
     def _controller_connected(self) -> bool:

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rig_common.parameters import Param, ParamTable
+from sim_bridge.bridge_params import graph_start_params
 
 CONFIGURATION_JOINTS = {"wam7": 7, "wam_planar2": 2, "wam_planar3": 3}
 # Chapter 2 experiment: theta(0) = (3.3, 45.1) deg.
@@ -85,35 +86,12 @@ WAM_BRIDGE_PARAMS = ParamTable(
             "realtime.hold_until_command",
             bool,
             False,
-            "realtime: hold the arm at initial_positions (at rest) until the first valid command, "
-            "so that an arm under gravity does not fall before its controller is up",
+            "realtime: hold the arm at initial_positions (at rest) until the run starts and its "
+            "first valid command arrives, so that an arm under gravity does not fall before its "
+            "controller is up",
             read_only=True,
         ),
-        Param(
-            "lockstep.step_timeout",
-            float,
-            1.0,
-            "lockstep: longest wait for the command of one step before stepping without it",
-            (1e-3, 60.0),
-            unit="s",
-        ),
-        Param(
-            "lockstep.wait_for_subscribers",
-            int,
-            1,
-            "lockstep: start stepping once joint_states has this many subscribers",
-            (0, 100),
-            read_only=True,
-        ),
-        Param(
-            "lockstep.start_timeout",
-            float,
-            60.0,
-            "lockstep: give up if the subscribers have not appeared by then",
-            (0.1, 3600.0),
-            read_only=True,
-            unit="s",
-        ),
+        *graph_start_params(),
         Param(
             "camera.rate",
             float,

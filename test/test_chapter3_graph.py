@@ -116,7 +116,9 @@ def test_realtime_network_switched_off_live_and_bad_gains_refused(tmp_path):
         )
 
     out = tmp_path / "rt"
-    graph = build_graph(CHAPTER3, out, timing_mode="realtime", duration=6.0)
+    # Runs until stopped: on a loaded machine the CLI's first answer can take seconds (a fixed
+    # 6 s run was seen to end before the switch).
+    graph = build_graph(CHAPTER3, out, timing_mode="realtime", duration=0.0)
     graph.start()
     try:
         node = "/nn_rise_controller"
@@ -130,10 +132,11 @@ def test_realtime_network_switched_off_live_and_bad_gains_refused(tmp_path):
         assert "Set parameter successful" in ok.stdout, (ok.stdout, ok.stderr)
         bad = cli("param", "set", node, "lambda_1", "-1.0")
         assert "Setting parameter failed" in bad.stdout + bad.stderr
-        result = graph.run(timeout_s=60)
+        time.sleep(2.0)  # cycles with the network off
+        assert all(p.poll() is None for p in graph.procs.values()), _logs(out)
     finally:
         graph.stop(5.0)
-    assert result.reason == "finished", (result, _logs(out))
+    assert all(p.returncode == 0 for p in graph.procs.values()), _logs(out)
     log = load_signals(out / "nn_rise_controller")
     f_hat = np.abs(log.group("f_hat")).max(axis=1)
     on = np.flatnonzero(f_hat > 0)

@@ -105,8 +105,10 @@ def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
     graph.start()
     ctrl_log = out / "logs" / "task_space_controller.log"
     try:
-        _wait_for(ctrl_log, "controller ready")
-        time.sleep(3.0)
+        # The run starts once the recorder listens too (start.wait_for_subscribers): seconds
+        # after the controller is ready on a loaded machine.
+        _wait_for(ctrl_log, "experiment time starts", timeout=60.0)
+        time.sleep(2.0)
         os.kill(graph.procs["wam_bridge"].pid, signal.SIGKILL)
         graph.procs["wam_bridge"].wait(10)
         _wait_for(ctrl_log, "old: not computing", timeout=10.0)

@@ -134,9 +134,15 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
     graph.start()
     try:
         node = "/task_space_controller"
+        # Cycles at the old gain first: the run starts once the recorder listens too
+        # (start.wait_for_subscribers), seconds after the launch on a loaded machine.
+        ctrl_log = out / "logs" / "task_space_controller.log"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and "experiment time starts" not in ctrl_log.read_text():
+            time.sleep(0.1)
+        time.sleep(1.0)
         deadline = time.monotonic() + 30
         ok = None
-        time.sleep(3.0)
         while time.monotonic() < deadline:
             ok = cli("param", "set", node, "k1", "[4.0, 3.0]")
             if "Set parameter successful" in ok.stdout:
