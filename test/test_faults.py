@@ -139,8 +139,9 @@ def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        _wait_for(out / "logs" / "wam_bridge.log", "ready")
-        time.sleep(3.0)
+        # The run starts once the recorder listens (start.wait_for_subscribers), then cycles.
+        _wait_for(out / "logs" / "task_space_controller.log", "experiment time starts", 60.0)
+        time.sleep(2.0)
         proc.send_signal(signal.SIGTERM)
         text, _ = proc.communicate(timeout=60)
     finally:
