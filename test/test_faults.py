@@ -77,7 +77,14 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
             graph.procs["task_space_controller"].wait(10)
             graph.restart("task_space_controller")
             _wait_for(bridge_log, "commands arriving", count=2)
-        time.sleep(1.5)
+        # Homing first (about 1 s, longer on a loaded machine), then the experiment (bounded).
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not any(
+            "experiment time starts" in p.read_text()
+            for p in (out / "logs").glob("task_space_controller.restarted*.log")
+        ):
+            time.sleep(0.1)
+        time.sleep(1.0)
     finally:
         graph.stop(5.0)
     t, eff = _joint_states(out / "recording")
