@@ -48,7 +48,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
 
     from rig_common.experiments import RECORDER, get_experiment
@@ -68,16 +67,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = yaml.safe_load(spec_path.read_text())
     experiment = get_experiment(spec["experiment"])
     from rig_common.launcher import RT_PRIORITY_ENV
-    from rig_common.ros_node import StopRequest, apply_realtime_priority, quiet_garbage_collector
+    from rig_common.ros_node import (
+        apply_realtime_priority,
+        init_with_stop_request,
+        quiet_garbage_collector,
+    )
 
     print(f"[composed] {apply_realtime_priority()}", file=sys.stderr)
-    stop = StopRequest()
-    stop.install()
     # The parameters file applies to every node by name, as with one process per node.
-    rclpy.init(
-        args=["composed", *ros_args, "--params-file", spec["params_file"]],
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    stop = init_with_stop_request(["composed", *ros_args, "--params-file", spec["params_file"]])
     nodes: dict[str, object] = {}
     code = 0
     try:

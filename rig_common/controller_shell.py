@@ -85,6 +85,12 @@ class ControllerShell:
         return homing.command()
 
     @property
+    def on_measurement(self) -> bool:
+        """Real time with realtime.trigger 'measurement' (read-only): a cycle per joint state as
+        it arrives, the timer only watches for staleness."""
+        return not self.lockstep and self.params.snapshot["realtime.trigger"] == "measurement"
+
+    @property
     def started(self) -> bool:
         """Whether the experiment runs (see start_when_applied); cycles before are not logged."""
         return bool(self._armed)

@@ -381,17 +381,11 @@ def main(args: list[str] | None = None) -> int:
     """Run the bridge; spins in bounded slices and answers parameter requests in between."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     from rig_common.parameters import ParameterError
-    from rig_common.ros_node import StopRequest
+    from rig_common.ros_node import init_with_stop_request
 
-    stop = StopRequest()
-    stop.install()
-    rclpy.init(
-        args=list(sys.argv if args is None else ["foxglove_bridge", *args]),
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    stop = init_with_stop_request(sys.argv if args is None else ["foxglove_bridge", *args])
     node = None
     code = 0
     try:

@@ -107,6 +107,15 @@ class StopRequest:
         self.requested = signum
 
 
+def init_with_stop_request(args: Sequence[str]) -> StopRequest:
+    """rclpy.init without rclpy's signal handlers, a StopRequest in their place (installed
+    first: no signal falls in between). Call its restore() after rclpy.try_shutdown()."""
+    stop = StopRequest()
+    stop.install()
+    rclpy.init(args=list(args), signal_handler_options=SignalHandlerOptions.NO)
+    return stop
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C, SIGTERM or the node finishes.
 
@@ -117,12 +126,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     scheduling = apply_realtime_priority()
     if scheduling != "normal scheduling":
         print(f"[{sys.argv[0]}] {scheduling}", file=sys.stderr)
-    stop = StopRequest()
-    stop.install()
-    rclpy.init(
-        args=list(sys.argv if args is None else args),
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    stop = init_with_stop_request(sys.argv if args is None else args)
     node = None
     code = 0
     try:

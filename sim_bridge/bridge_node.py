@@ -198,14 +198,10 @@ class SimBridgeNode(Node):
         snap = self.params.snapshot
         now = time.monotonic()
         if not self._started:
-            if self._graph_ready(snap["start.wait_for_subscribers"]):
-                self._started = True
+            if self._try_start(controller=True):
                 self.get_logger().info("subscribers present: lockstep starts")
                 self._publish_state()
                 self._awaiting_since = time.monotonic()
-            elif now - self._start_wall > snap["start.timeout"]:
-                self.get_logger().error("no subscribers on joint_states: giving up")
-                self._finish(code=1)
             return
         waited = None if self._awaiting_since is None else now - self._awaiting_since
         if waited is not None and waited > snap["lockstep.step_timeout"]:
@@ -222,14 +218,21 @@ class SimBridgeNode(Node):
         """Real time, before the start: every 10 ms, whether the graph is connected."""
         if self.stats["steps"] % max(1, int(round(0.01 / self.dt))):
             return
+        if self._try_start(controller=False):
+            self.get_logger().info("subscribers present: applying commands, the run starts")
+
+    def _try_start(self, controller: bool) -> bool:
+        """Start the run if the graph is ready (`_graph_ready`); give up (exit 1) after
+        start.timeout. Returns whether it started now."""
         snap = self.params.snapshot
-        if self._graph_ready(snap["start.wait_for_subscribers"], controller=False):
+        if self._graph_ready(snap["start.wait_for_subscribers"], controller):
             self._started = True
             self._start_step = self.sim.step_count
-            self.get_logger().info("subscribers present: applying commands, the run starts")
-        elif time.monotonic() - self._start_wall > snap["start.timeout"]:
+            return True
+        if time.monotonic() - self._start_wall > snap["start.timeout"]:
             self.get_logger().error("no subscribers on joint_states: giving up")
             self._finish(code=1)
+        return False
 
     def _graph_ready(self, subscribers: int, controller: bool = True) -> bool:
         """Enough joint_states subscribers, and (if any, and `controller`) a controller fully

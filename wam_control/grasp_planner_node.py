@@ -55,7 +55,6 @@ class GraspPlannerNode(ControllerShell, Node):
         self.cycle = PlannerCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
         self._joint: tuple[int, np.ndarray] | None = None
         self._last_computed_ns: int | None = None

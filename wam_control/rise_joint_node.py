@@ -75,7 +75,6 @@ class RiseJointNode(ControllerShell, Node):
         self.cycle = RiseCycle(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
         self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
         self._desired: dict[int, np.ndarray] = {}

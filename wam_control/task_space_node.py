@@ -51,7 +51,6 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         self.homing = Homing(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.on_measurement = not self.lockstep and snap["realtime.trigger"] == "measurement"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0, adaptation_held=0)
         self._joint: tuple[int, np.ndarray] | None = None
         self._applied: np.ndarray | None = None  # efforts of the newest joint state
