@@ -141,3 +141,32 @@ def test_from_zero_weights_the_output_rate_is_gamma_1_n_hidden_over_4_times_the_
     assert not net.V.any()
     rate = (net.output(x) - f0) / dt
     np.testing.assert_allclose(rate, 10.0 * 15 / 4.0 * s, rtol=1e-12, atol=1e-15)
+
+
+def test_from_zero_weights_the_hidden_neurons_stay_identical_one_neuron_network():
+    """(3.15)-(3.16) from W_hat = V_hat = 0 (the experiment's start) treat every hidden neuron
+    alike: each neuron's rates depend on its own weights only, which start equal, so the neurons
+    stay identical for ever. The n-neuron network then is one neuron with output weight n w,
+    i.e. a 1-neuron network with gamma_1 n and gamma_2 / n (f = n w sigma(v.x);
+    d(n w)/dt = n gamma_1 sigma s; dv/dt = gamma_2 x sigma (1 - sigma) ((n w) . s) / n).
+    So chapter 3's 5 -> 15 neurons tripled gamma_1 and divided gamma_2 by 3
+    (octarm_control/README)."""
+    rng = np.random.default_rng(4)
+    n = 15
+    gains = NetworkGains(gamma_1=10.0, gamma_2=500.0, alpha_w=0.001, alpha_v=0.001)
+    big = TwoLayerNetwork(37, n, 9, gains)
+    one = TwoLayerNetwork(
+        37, 1, 9, NetworkGains(gamma_1=10.0 * n, gamma_2=500.0 / n, alpha_w=0.001, alpha_v=0.001)
+    )
+    for k in range(3000):
+        x = np.r_[1.0, np.sin(1e-3 * k * np.arange(1, 37))]
+        s = np.clip(0.05 * np.cos(2e-3 * k + np.arange(9)) + 0.01 * rng.normal(size=9), -0.05, 0.05)
+        np.testing.assert_allclose(big.output(x), one.output(x), rtol=1e-9, atol=1e-12)
+        big.integrate(s, 1e-3)
+        one.integrate(s, 1e-3)
+    assert np.linalg.norm(big.V) > 0.1  # the inner layer did learn
+    # equal up to rounding (BLAS sums in blocks)
+    np.testing.assert_allclose(big.W, np.broadcast_to(big.W[0], big.W.shape), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        big.V, np.broadcast_to(big.V[:, :1], big.V.shape), rtol=0, atol=1e-12
+    )
