@@ -31,7 +31,7 @@ from octarm_control.nn_rise_params import NN_RISE_PARAMS
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
 NODE_NAME = "nn_rise_controller"
@@ -117,7 +117,7 @@ class NnRiseControllerNode(ControllerShell, Node):
         self._cmd.data = self.cycle.command_pa.tolist()
         self.pub_cmd.publish(self._cmd)
         values = self.cycle.signals()
-        self._state.header.stamp = ns_to_stamp(stamp_ns)
+        set_stamp(self._state.header.stamp, stamp_ns)
         self._state.position = values.tolist()
         self.pub_state.publish(self._state)
         if self.log_ is not None:

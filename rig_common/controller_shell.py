@@ -24,7 +24,7 @@ from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import LoopTiming
-from rig_common.ros_node import ns_to_stamp
+from rig_common.ros_node import set_stamp
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
 STALE_CHECK_RATE = 100.0  # Hz: the staleness timer of a node whose cycles run on arrival
@@ -131,7 +131,7 @@ class ControllerShell:
         if rate > 0.0 and stamp_ns - self._last_state_ns < 1e9 / rate:
             return
         self._last_state_ns = stamp_ns
-        self._state.header.stamp = ns_to_stamp(stamp_ns)
+        set_stamp(self._state.header.stamp, stamp_ns)
         self._state.position = values.tolist()
         self.pub_state.publish(self._state)
 

@@ -36,7 +36,7 @@ from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import StepTiming
 from rig_common.parameters import ParamTable
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import ns_to_stamp
+from rig_common.ros_node import set_stamp
 from rig_common.ros_parameters import NodeParameters
 from rig_common.rt_loop import PeriodicThread
 from sim_bridge.command_hold import CommandHold
@@ -156,7 +156,7 @@ class SimBridgeNode(Node):
     def _publish_state(self) -> None:
         stamp_ns = self._stamp_ns()
         if self.lockstep:
-            self._clock_msg.clock = ns_to_stamp(stamp_ns)
+            set_stamp(self._clock_msg.clock, stamp_ns)
             self.pub_clock.publish(self._clock_msg)
         self._publish_measurements(stamp_ns)
         self.timing.published(time.monotonic_ns())

@@ -24,7 +24,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rig_common.ros_node import ns_to_stamp, run_node
+from rig_common.ros_node import run_node, set_stamp
 from sim_bridge.bridge_node import SimBridgeNode
 from sim_bridge.command_hold import CommandHold
 from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
@@ -70,7 +70,7 @@ class OctarmBridgeNode(SimBridgeNode):
 
     def _publish_measurements(self, stamp_ns: int) -> None:
         _, rates = self.sim.true_lengths()
-        self._js.header.stamp = ns_to_stamp(stamp_ns)
+        set_stamp(self._js.header.stamp, stamp_ns)
         self._js.position = self.sim.measured_lengths().tolist()
         self._js.velocity = rates.tolist()
         self._js.effort = self.sim.force.tolist()

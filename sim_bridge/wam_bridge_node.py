@@ -23,7 +23,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rig_common.ros_node import ns_to_stamp, run_node
+from rig_common.ros_node import run_node, set_stamp
 from sim_bridge.bridge_node import SimBridgeNode
 from sim_bridge.camera import VirtualCamera
 from sim_bridge.command_hold import CommandHold
@@ -100,23 +100,22 @@ class WamBridgeNode(SimBridgeNode):
         )
 
     def _publish_measurements(self, stamp_ns: int) -> None:
-        stamp = ns_to_stamp(stamp_ns)
         p, quat = self.sim.end_effector_pose()
         sample = self.camera.sample(self.sim_ns(), p, quat)
         if sample is not None:
             t_ns, cam_p, cam_q = sample
             delay_ns = self.sim_ns() - t_ns
-            self._pose.header.stamp = ns_to_stamp(stamp_ns - delay_ns)
+            set_stamp(self._pose.header.stamp, stamp_ns - delay_ns)
             pos, ori = self._pose.pose.position, self._pose.pose.orientation
             pos.x, pos.y, pos.z = (float(v) for v in cam_p)
             ori.x, ori.y, ori.z, ori.w = (float(v) for v in cam_q)
             self.pub_pose.publish(self._pose)
         if self.pub_contacts is not None:
-            self._contacts.header.stamp = stamp
+            set_stamp(self._contacts.header.stamp, stamp_ns)
             self._contacts.position = contact_signals(self.sim.contacts()).tolist()
             self.pub_contacts.publish(self._contacts)
         q, qd, tau = self.sim.joint_state()
-        self._js.header.stamp = stamp
+        set_stamp(self._js.header.stamp, stamp_ns)
         self._js.position = q.tolist()
         self._js.velocity = qd.tolist()
         self._js.effort = tau.tolist()

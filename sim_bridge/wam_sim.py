@@ -47,23 +47,31 @@ def _nonnegative(name: str, value, n: int, unit: str) -> np.ndarray:
     return arr
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of 3-vectors: np.cross's arithmetic, bit for bit, without its ~20 us overhead."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+def _quat_mul(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product a b of quaternions (x, y, z, w), in floats:
+    (a_w b_v + b_w a_v + a_v x b_v, a_w b_w - a_v . b_v)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + bw * ax + (ay * bz - az * by),
+        aw * by + bw * ay + (az * bx - ax * bz),
+        aw * bz + bw * az + (ax * by - ay * bx),
+        aw * bw - (ax * bx + ay * by + az * bz),
+    )
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a b of quaternions (x, y, z, w)."""
-    av, aw, bv, bw = a[:3], a[3], b[:3], b[3]
-    return np.append(aw * bv + bw * av + _cross(av, bv), aw * bw - av @ bv)
-
-
-def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate the 3-vector v by the unit quaternion q (x, y, z, w)."""
-    u, w = q[:3], q[3]
-    return v + 2.0 * _cross(u, _cross(u, v) + w * v)
+def _quat_rotate(q, v) -> tuple[float, float, float]:
+    """Rotate the 3-vector v by the unit quaternion q (x, y, z, w): v + 2 u x (u x v + w v)."""
+    ux, uy, uz, w = q
+    vx, vy, vz = v
+    tx = uy * vz - uz * vy + w * vx
+    ty = uz * vx - ux * vz + w * vy
+    tz = ux * vy - uy * vx + w * vz
+    return (
+        vx + 2.0 * (uy * tz - uz * ty),
+        vy + 2.0 * (uz * tx - ux * tz),
+        vz + 2.0 * (ux * ty - uy * tx),
+    )
 
 
 class WamSim:
@@ -136,6 +144,9 @@ class WamSim:
             self._f_d = _nonnegative("friction", f, n, "N m s/rad")
             a = wam_model.DEFAULT_ARMATURE[configuration] if armature is None else armature
             self.armature = _nonnegative("armature", a, n, "kg m^2")
+            self._has_armature = bool(np.any(self.armature > 0.0))
+            self._J_a = np.diag(self.armature)
+            self._zeros = [0.0] * n
             self._tau = np.zeros(n)
             self.reset(wam_model.DEFAULT_Q0[configuration] if q0 is None else q0)
         except Exception:
@@ -205,6 +216,7 @@ class WamSim:
         qd = np.zeros(n) if qd is None else _vector("qd", qd, n)
         for j, qj, qdj in zip(self._joints, q, qd, strict=True):
             self._client.resetJointState(self._body, j, float(qj), float(qdj))
+        self._state = None
         self._tau = np.zeros(n)
 
     def step(self, tau) -> np.ndarray:
@@ -219,14 +231,17 @@ class WamSim:
         tau = np.clip(tau, -self.torque_limits, self.torque_limits)
         q, qd = self._q_qd()
         tau_joint = tau - self._f_d * qd
-        if np.any(self.armature > 0.0):
-            zero = np.zeros(self.n_joints)
-            qdd = np.linalg.solve(self.mass_matrix(q), tau_joint - self._rnea(q, qd, zero))
+        if self._has_armature:  # mass_matrix(q) and _rnea(q, qd, 0), without re-validating q
+            c, ql = self._client, q.tolist()
+            M = np.array(c.calculateMassMatrix(self._body, ql)) + self._J_a
+            h = np.array(c.calculateInverseDynamics(self._body, ql, qd.tolist(), self._zeros))
+            qdd = np.linalg.solve(M, tau_joint - h)
             tau_joint = tau_joint - self.armature * qdd
         self._client.setJointMotorControlArray(
             self._body, self._joints, p.TORQUE_CONTROL, forces=tau_joint.tolist()
         )
         self._client.stepSimulation()
+        self._state = None
         self.step_count += 1
         self._tau = tau
         return tau.copy()
@@ -234,7 +249,7 @@ class WamSim:
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q rad, qd rad/s, tau_applied N m), each (n,); tau_applied excludes friction."""
         q, qd = self._q_qd()
-        return q, qd, self._tau.copy()
+        return q.copy(), qd.copy(), self._tau.copy()
 
     def limit_violation(self) -> np.ndarray:
         """(n,) rad by which each joint is beyond its URDF limit (0 inside, signed outside)."""
@@ -323,8 +338,12 @@ class WamSim:
     # ------------------------------------------------------------------ internals
 
     def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
-        states = self._client.getJointStates(self._body, self._joints)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        """(q, qd) of the current step, read from PyBullet once per step (reset() and step()
+        drop it). Internal arrays: callers outside this class get copies."""
+        if self._state is None:
+            states = self._client.getJointStates(self._body, self._joints)
+            self._state = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
+        return self._state
 
     def _link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
         """URDF frame of ``link`` in W from PyBullet's forward kinematics, composed in float64.
@@ -333,11 +352,14 @@ class WamSim:
         its COM frame X_WC (0, 1) and local inertial frame X_LC (2, 3) are double, so
         X_WL = X_WC X_LC^-1 is formed here.
         """
-        state = self._client.getLinkState(self._body, link, computeForwardKinematics=True)
-        p_WC, q_WC, p_LC, q_LC = (np.array(v) for v in state[:4])
-        q_WL = _quat_mul(q_WC, q_LC * [-1.0, -1.0, -1.0, 1.0])
-        q_WL /= np.linalg.norm(q_WL)
-        return p_WC - _quat_rotate(q_WL, p_LC), q_WL
+        p_WC, q_WC, p_LC, q_LC = self._client.getLinkState(
+            self._body, link, computeForwardKinematics=True
+        )[:4]
+        x, y, z, w = _quat_mul(q_WC, (-q_LC[0], -q_LC[1], -q_LC[2], q_LC[3]))
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        q_WL = (x / norm, y / norm, z / norm, w / norm)
+        r = _quat_rotate(q_WL, p_LC)
+        return np.array((p_WC[0] - r[0], p_WC[1] - r[1], p_WC[2] - r[2])), np.array(q_WL)
 
     def _rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """PyBullet's rigid-body inverse dynamics M_rb qdd + V_m qd + G, (n,) N m."""

@@ -31,7 +31,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import ns_to_stamp, run_node, stamp_to_ns
+from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
@@ -114,7 +114,7 @@ class GraspPlannerNode(ControllerShell, Node):
             return
         self._last_computed_ns = stamp_ns
         desired, out = result
-        self._msg.header.stamp = ns_to_stamp(stamp_ns)
+        set_stamp(self._msg.header.stamp, stamp_ns)
         point = self._msg.points[0]
         point.positions = desired[0].tolist()
         point.velocities = desired[1].tolist()
