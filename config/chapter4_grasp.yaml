@@ -41,6 +41,8 @@ rise_joint_controller:
     Gamma: [5.0, 5.0, 2.0]
     gamma_1: [1.0, 1.0, 1.0]
     gamma_2: [2.0, 2.0, 2.0]
+    torque_limit: [84.2, 26.8, 6.9]
+    anti_windup: true
     network: {enabled: false, hidden: 10, gamma_w: 1.0, gamma_v: 1.0, alpha_w: 0.001, alpha_v: 0.001,
       sat: 1.0, dirty_epsilon: 0.01}
     velocity_filter: {cutoff_hz: 200.0}

@@ -324,3 +324,51 @@ def test_rise_tracks_a_unit_mass_plant_with_a_constant_disturbance(network) -> N
     assert np.all(np.abs(out.e1) < 2e-3)
     if network is None:
         np.testing.assert_array_equal(out.f_hat, 0.0)
+
+
+def _blocked_run(limit: np.ndarray | None, steps: int = 20000):
+    """Unit masses driven to q_d = 0.5 rad, blocked at q = 0.3 rad (a wall, as the grasped
+    object holds the arm) for the first `steps`, then released for 5 s. Returns the peak
+    command while blocked, the integral of e_2 at release, and the peak overshoot past q_d."""
+    c = RiseJointController(3)
+    g = RiseGains(
+        K_s=np.array([16.0, 9.0, 6.0]),
+        Gamma=np.array([5.0, 5.0, 2.0]),
+        gamma_1=np.ones(3),
+        gamma_2=np.full(3, 2.0),
+        torque_limit=limit,
+    )
+    q, qd, dt = np.zeros(3), np.zeros(3), 1e-3
+    desired = np.array([np.full(3, 0.5), np.zeros(3), np.zeros(3)])
+    peak_cmd, overshoot, int_at_release = 0.0, 0.0, None
+    for k in range(steps + 5000):
+        if k:
+            c.integrate(dt, g)
+        out = c.compute(q, qd, desired, g)
+        applied = out.tau if limit is None else np.clip(out.tau, -limit, limit)
+        if limit is not None:
+            assert np.all(np.abs(out.tau) <= limit)  # the command is what the arm can apply
+        qd = qd + dt * applied
+        q = q + dt * qd
+        if k < steps:
+            peak_cmd = max(peak_cmd, float(np.abs(out.tau).max()))
+            blocked = q > 0.3
+            q[blocked], qd[blocked] = 0.3, 0.0
+        else:
+            int_at_release = c.int_e2.copy() if int_at_release is None else int_at_release
+            overshoot = max(overshoot, float((q - 0.5).max()))
+    return peak_cmd, int_at_release, overshoot
+
+
+def test_rise_at_the_torque_limit_holds_its_integrals_instead_of_winding_up() -> None:
+    """A joint held off q_d (the grasp) integrates e_2 for ever under (4.33) as printed: its
+    command grows without bound. With torque_limit the command is clipped and the integrals
+    hold while clipped, so the command stays at the limit and releasing the joint does not
+    shoot it far past q_d."""
+    limit = np.array([5.0, 5.0, 5.0])
+    free_cmd, free_int, free_over = _blocked_run(None)
+    held_cmd, held_int, held_over = _blocked_run(limit)
+    assert free_cmd > 10 * limit.max()  # wound up: 20 s of a 0.2 rad error
+    assert held_cmd == pytest.approx(limit.max())
+    assert np.all(held_int < 0.2 * free_int)
+    assert held_over < 0.5 * free_over

@@ -160,6 +160,7 @@ def rise_gains(params: Mapping[str, Any]) -> RiseGains:
         Gamma=np.array(params["Gamma"]),
         gamma_1=np.array(params["gamma_1"]),
         gamma_2=np.array(params["gamma_2"]),
+        torque_limit=np.array(params["torque_limit"]) if params["anti_windup"] else None,
     )
 
 

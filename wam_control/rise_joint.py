@@ -14,6 +14,13 @@ network is octarm_control.neural_network (the chapter 3 core, imported, not copi
 
 Units: rad, rad/s, N m, s. Shapes (n,), n = 3. Discretisation: explicit Euler with the elapsed
 time between cycles (the integrals are advanced after the torque of this cycle is formed).
+
+Torque limit (not in (4.33)): with RiseGains.torque_limit the command is clipped to it, and a
+joint's two integrals stop while its command is clipped and e_2 would drive them further into
+the limit (conditional integration; both integrands have the sign of e_2). Without it, a joint
+held off q_d, e.g. by the grasped object, integrates its error for ever: headless, the
+chapter 4 grasp's command grew by about 5 N m/s, to 3952 N m on J2 (limit 84.2 N m) after
+800 s.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ class RiseGains:
     Gamma: np.ndarray
     gamma_1: np.ndarray
     gamma_2: np.ndarray
+    torque_limit: np.ndarray | None = None  # (n,) N m: clip and conditional integration
 
 
 @dataclass(frozen=True)
@@ -76,6 +84,7 @@ class RiseJointController:
             self.network = TwoLayerNetwork(1 + 3 * n, network.n_hidden, n, network.gains)
             self.dirty = DirtyDerivative(n, network.dirty_epsilon)
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # e2, sat(e) of last compute
+        self._hold = np.zeros(n, dtype=bool)  # joints whose integrals the limit holds
 
     def compute(
         self, q: np.ndarray, qdot: np.ndarray, desired: np.ndarray, gains: RiseGains
@@ -97,13 +106,22 @@ class RiseJointController:
             lim = self.options.sat_limit
             s = saturate(e2 + zeta, lim, lim)
         self._last = (e2, s)
-        return RiseOutput(tau_rise + f_hat, tau_rise, f_hat, e1, e2)
+        tau = tau_rise + f_hat
+        if gains.torque_limit is not None:
+            lim = gains.torque_limit
+            np.logical_and(np.abs(tau) > lim, tau * e2 > 0.0, out=self._hold)
+            tau = np.clip(tau, -lim, lim)
+        else:
+            self._hold[:] = False
+        return RiseOutput(tau, tau_rise, f_hat, e1, e2)
 
     def integrate(self, dt: float, gains: RiseGains) -> None:
         """Advance the integrals of (4.33) (and the network weights) by dt with this cycle's e_2."""
         if self._last is None or dt <= 0.0:
             return
         e2, s = self._last
+        if self._hold.any():  # at the torque limit, pushing further: hold those integrals
+            e2 = np.where(self._hold, 0.0, e2)
         self.int_e2 += dt * e2
         self.int_sgn += dt * gains.Gamma * np.sign(e2)
         if self.network is not None:

@@ -70,6 +70,24 @@ RISE_JOINT_PARAMS = ParamTable(
             unit="1/s",
         ),
         Param(
+            "torque_limit",
+            (float,),
+            (84.2, 26.8, 6.9),
+            "the command is clipped to +-torque_limit (default: the WAM's continuous limits of "
+            "J2, J4, J6, which the bridge applies anyway)",
+            (1e-3, 1e3),
+            length=3,
+            unit="N m",
+        ),
+        Param(
+            "anti_windup",
+            bool,
+            True,
+            "clip the command to torque_limit and hold a joint's integrals of (4.33) while its "
+            "command is at the limit and e_2 pushes further (conditional integration); false: "
+            "(4.33) as printed, unclipped",
+        ),
+        Param(
             "network.enabled",
             bool,
             False,
