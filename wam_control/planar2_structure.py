@@ -14,7 +14,13 @@ Linear in phi_d = (P1, P2, P3, P4, f_d1, f_d2):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+# The functions below compute on plain floats (math.sin equals np.sin here, and the arithmetic
+# is the same, in the same order): numpy's per-element overhead on 2-vectors was most of the
+# planar controller's cycle.
 
 N_JOINTS = 2
 TASK_DIM = 2
@@ -28,16 +34,19 @@ FRICTION_NAMES = ("f_d1", "f_d2")
 
 def jacobian_basis(theta: np.ndarray) -> np.ndarray:
     """J_i(theta), shape (N_KINEMATIC, TASK_DIM, N_JOINTS): J = sum_i phi_j[i] J_i."""
-    s1, c1 = np.sin(theta[0]), np.cos(theta[0])
-    s12, c12 = np.sin(theta[0] + theta[1]), np.cos(theta[0] + theta[1])
+    t0, t1 = theta.tolist()
+    s1, c1 = math.sin(t0), math.cos(t0)
+    s12, c12 = math.sin(t0 + t1), math.cos(t0 + t1)
     return np.array([[[-s1, 0.0], [c1, 0.0]], [[-s12, -s12], [c12, c12]]])
 
 
 def jacobian_basis_dot(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
     """d/dt J_i(theta(t)), same shape as jacobian_basis."""
-    s1, c1 = np.sin(theta[0]), np.cos(theta[0])
-    s12, c12 = np.sin(theta[0] + theta[1]), np.cos(theta[0] + theta[1])
-    w1, w12 = theta_dot[0], theta_dot[0] + theta_dot[1]
+    t0, t1 = theta.tolist()
+    d0, d1 = theta_dot.tolist()
+    s1, c1 = math.sin(t0), math.cos(t0)
+    s12, c12 = math.sin(t0 + t1), math.cos(t0 + t1)
+    w1, w12 = d0, d0 + d1
     return np.array(
         [
             [[-c1 * w1, 0.0], [-s1 * w1, 0.0]],
@@ -48,28 +57,26 @@ def jacobian_basis_dot(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
 
 def inertia_regressor(theta: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Y_M with M(theta) w = Y_M phi_d[:4]; shape (2, N_INERTIAL)."""
-    c2 = np.cos(theta[1])
-    return np.array(
-        [
-            [w[0], w[0] + w[1], w[0], c2 * (2.0 * w[0] + w[1])],
-            [0.0, w[0] + w[1], 0.0, c2 * w[0]],
-        ]
-    )
+    return np.array(_inertia_rows(math.cos(float(theta[1])), *w.tolist()))
+
+
+def _inertia_rows(c2: float, w0: float, w1: float) -> list[list[float]]:
+    return [[w0, w0 + w1, w0, c2 * (2.0 * w0 + w1)], [0.0, w0 + w1, 0.0, c2 * w0]]
 
 
 def dynamic_regressor(
     theta: np.ndarray, theta_dot: np.ndarray, v: np.ndarray, w: np.ndarray
 ) -> np.ndarray:
     """Y with M w + V_m(theta, theta_dot) v + F_d theta_dot = Y phi_d; shape (2, 6)."""
-    s2 = np.sin(theta[1])
-    y = np.zeros((2, N_INERTIAL + N_FRICTION))
-    y[:, :N_INERTIAL] = inertia_regressor(theta, w)
+    t1 = float(theta[1])
+    s2 = math.sin(t1)
+    d0, d1 = theta_dot.tolist()
+    v0, v1 = v.tolist()
+    r0, r1 = _inertia_rows(math.cos(t1), *w.tolist())
     # V_m v, only through P4 (2.48)
-    y[0, 3] += -s2 * theta_dot[1] * v[0] - s2 * (theta_dot[0] + theta_dot[1]) * v[1]
-    y[1, 3] += s2 * theta_dot[0] * v[0]
-    y[0, 4] = theta_dot[0]
-    y[1, 5] = theta_dot[1]
-    return y
+    r0[3] += -s2 * d1 * v0 - s2 * (d0 + d1) * v1
+    r1[3] += s2 * d0 * v0
+    return np.array([[*r0, d0, 0.0], [*r1, 0.0, d1]])
 
 
 def phi_y_names() -> tuple[str, ...]:

@@ -377,7 +377,7 @@ class TaskSpaceAdaptiveController:
             b_i = -j_inv @ (k1 * w_j[:, i])
             cols.append(s.inertia_regressor(theta, b_i))
         cols.append(y[:, s.n_inertial :])
-        return -np.hstack(cols)
+        return -np.concatenate(cols, axis=1)  # np.hstack, without its per-call overhead
 
     def integrate(
         self,

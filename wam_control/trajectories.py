@@ -6,6 +6,7 @@ differentiates numerically what it can compute exactly.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,12 +27,12 @@ class CircleTrajectory:
         """Rows p_d, p_d', ..., p_d^(order) at time t (s); shape (order + 1, 2), units m/s^k."""
         out = np.empty((order + 1, 2))
         r, w = self.radius, self.omega
-        c, s = np.cos(w * t), np.sin(w * t)
+        c, s = math.cos(w * t), math.sin(w * t)  # floats: equal to np.cos, np.sin here
         # d^k/dt^k (cos, sin)(w t) = w^k (cos, sin)(w t + k pi / 2)
         for k in range(order + 1):
-            phase = k * np.pi / 2.0
-            ck = c * np.cos(phase) - s * np.sin(phase)
-            sk = s * np.cos(phase) + c * np.sin(phase)
+            phase = k * math.pi / 2.0
+            ck = c * math.cos(phase) - s * math.sin(phase)
+            sk = s * math.cos(phase) + c * math.sin(phase)
             out[k] = (r * w**k * ck, r * w**k * sk)
         out[0] += self.center
         return out
