@@ -73,6 +73,25 @@ def link_angles(q: np.ndarray, chain: PlanarChain = CHAIN) -> np.ndarray:
     return np.cumsum(q) - math.pi / 2 + np.asarray(chain.offsets)
 
 
+def _point_coefficients() -> tuple[np.ndarray, np.ndarray]:
+    """c[i, k]: the fraction of link k in point i; and c masked, per joint j, to the links that
+    turn with joint j (k >= j), (N_JOINTS, N_POINTS, N_JOINTS). Constants of the chain's shape."""
+    c = np.zeros((N_POINTS, N_JOINTS))
+    for k in range(N_JOINTS):
+        c[2 * k, :k] = 1.0
+        c[2 * k, k] = 0.5
+        c[2 * k + 1, : k + 1] = 1.0
+    masked = np.zeros((N_JOINTS, N_POINTS, N_JOINTS))
+    for j in range(N_JOINTS):
+        mask = np.zeros(N_JOINTS)
+        mask[j:] = 1.0
+        masked[j] = c * mask
+    return c, masked
+
+
+_C, _C_MASKED = _point_coefficients()
+
+
 def points_and_jacobians(
     q: np.ndarray, chain: PlanarChain = CHAIN
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -82,21 +101,17 @@ def points_and_jacobians(
     its own mid-point; d u(theta_k)/d q_j = u_perp(theta_k) for j <= k.
     """
     th = link_angles(q, chain)
-    L = np.asarray(chain.lengths)
-    u = np.column_stack((np.cos(th), np.sin(th)))  # (3, 2)
-    up = np.column_stack((-np.sin(th), np.cos(th)))
-    # coefficient c[i, k]: fraction of link k in point i
-    c = np.zeros((N_POINTS, N_JOINTS))
-    for k in range(N_JOINTS):
-        c[2 * k, :k] = 1.0
-        c[2 * k, k] = 0.5
-        c[2 * k + 1, : k + 1] = 1.0
-    X = c @ (L[:, None] * u)
-    J = np.zeros((N_POINTS, 2, N_JOINTS))
+    L = np.asarray(chain.lengths)[:, None]
+    cos, sin = np.cos(th), np.sin(th)
+    u = np.empty((N_JOINTS, 2))  # (cos, sin) per link
+    u[:, 0], u[:, 1] = cos, sin
+    up = np.empty((N_JOINTS, 2))  # (-sin, cos)
+    up[:, 0], up[:, 1] = -sin, cos
+    X = _C @ (L * u)
+    J = np.empty((N_POINTS, 2, N_JOINTS))
+    Lup = L * up
     for j in range(N_JOINTS):
-        mask = np.zeros(N_JOINTS)
-        mask[j:] = 1.0  # links k >= j turn with joint j
-        J[:, :, j] = (c * mask) @ (L[:, None] * up)
+        J[:, :, j] = _C_MASKED[j] @ Lup  # links k >= j turn with joint j
     return X, J
 
 
@@ -255,6 +270,9 @@ class PlannerOutput:
     held: np.ndarray = dc_field(default_factory=lambda: np.zeros(N_JOINTS, dtype=bool))
 
 
+_ZERO2, _ZERO2x3 = np.zeros(2), np.zeros((2, N_JOINTS))
+
+
 def link_gaps(
     X: np.ndarray, J: np.ndarray, center: np.ndarray, radius: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -264,10 +282,10 @@ def link_gaps(
     ends = [(None, 1), (1, 3), (3, 5)]  # segment k: X_a -> X_b (a = None: the shoulder)
     gaps, grads = np.zeros(N_JOINTS), np.zeros((N_JOINTS, N_JOINTS))
     for k, (a, b) in enumerate(ends):
-        pa = np.zeros(2) if a is None else X[a]
-        Ja = np.zeros((2, N_JOINTS)) if a is None else J[a]
+        pa = _ZERO2 if a is None else X[a]
+        Ja = _ZERO2x3 if a is None else J[a]
         d = X[b] - pa
-        t = float(np.clip((center - pa) @ d / (d @ d), 0.0, 1.0))
+        t = min(max(float((center - pa) @ d / (d @ d)), 0.0), 1.0)  # np.clip's value
         p = pa + t * d
         r = p - center
         dist = float(np.linalg.norm(r))
@@ -303,7 +321,7 @@ def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains
         # projected onto {d gap_k / dt >= 0} for each such link (cyclic projections; link 1's
         # constraint involves J2 alone, so it holds J2), then saturated again (4.27).
         held = gaps <= -g.squeeze
-        for _ in range(20):
+        for _ in range(20 if held.any() else 0):  # (qdot_sat is within the limits already)
             for k in np.flatnonzero(held):
                 v = grads[k] @ qdot_sat
                 if v < 0.0:
