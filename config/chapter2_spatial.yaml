@@ -9,6 +9,7 @@ bag_recorder:
     depth: 1000
     flush_period: 0.5
     max_bag_duration: 600.0
+    stall_timeout: 3.0
     max_bag_size: 0
     experiment: chapter2_spatial
 spatial_task_space_controller:

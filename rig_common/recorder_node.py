@@ -12,12 +12,19 @@ subscriptions), publish time is the sender's source timestamp, and messages that
 topic's single publisher skipped sequence numbers: a KEEP_LAST writer overwrote them while this
 node was starved of CPU) are logged, counted in the close line and in metadata.yaml's custom_data
 `messages_lost`. Without it (the default, for speed), publish time is the reception time.
+A watchdog thread, independent of the executor, reports a topic that has been arriving at
+STALL_MIN_RATE_HZ or more and goes silent for `stall_timeout` while it still has publishers
+(logged, in the close line and in metadata.yaml's custom_data `stalls`: topic -> number of
+silences and their total length). Seen in a starved 30-minute real-time soak (2026-12-17): the
+recorder stopped receiving anything, topics and services alike, 48 s in, while its executor kept
+running, and the bag held 3 % of the run with no word said.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+import threading
 import time
 from typing import Any
 
@@ -35,6 +42,8 @@ from rig_common.version import software
 NODE_NAME = "bag_recorder"
 # Longest wait, from start, for every topic to have a publisher before recording begins.
 START_WAIT_S = 3.0
+# Topics slower than this (diagnostics, parameter events) are not watched for silences.
+STALL_MIN_RATE_HZ = 5.0
 
 RECORDER_PARAMS = ParamTable(
     [
@@ -70,6 +79,16 @@ RECORDER_PARAMS = ParamTable(
             "start a new file of the bag this often, as rosbag2's --max-bag-duration (0 = no "
             "split); keeps a long recording's memory flat",
             (0.0, 86400.0),
+            read_only=True,
+            unit="s",
+        ),
+        Param(
+            "stall_timeout",
+            float,
+            3.0,
+            "report a topic that has been arriving at 5 Hz or more and is silent this long "
+            "while it still has publishers (log, close line, metadata.yaml `stalls`)",
+            (0.05, 3600.0),
             read_only=True,
             unit="s",
         ),
@@ -139,6 +158,14 @@ class RecorderNode(Node):
         self.lost: dict[str, int] = {}
         self._last_seq: dict[str, int | None] = {}
         self._t0 = time.monotonic()
+        # Silence watchdog: arrival times per topic (first, last), silences (count, seconds).
+        self._first: dict[str, float] = {}
+        self._last: dict[str, float] = {}
+        self._silent_since: dict[str, float] = {}
+        self.stalls: dict[str, list[float]] = {}
+        self._watch_stop = threading.Event()
+        self._watcher = threading.Thread(target=self._watch, name="recorder-watchdog", daemon=True)
+        self._watcher.start()
         self._all_seen = False
         self._discover()
         # Wall clock: under use_sim_time a sim-time timer would wait for /clock, which in
@@ -203,6 +230,7 @@ class RecorderNode(Node):
             now = self.get_clock().now().nanoseconds
             self.writer.write(topic, data, now, int(info["source_timestamp"]))
             self.counts[topic] += 1
+            self._arrived(topic)
             if topic in self._last_seq:
                 self._sequence(topic, info.get("publication_sequence_number"))
 
@@ -210,8 +238,54 @@ class RecorderNode(Node):
             now = self.get_clock().now().nanoseconds
             self.writer.write(topic, data, now, now)
             self.counts[topic] += 1
+            self._arrived(topic)
 
         return on_message if self._message_info else on_message_only
+
+    def _arrived(self, topic: str) -> None:
+        now = time.monotonic()
+        self._last[topic] = now
+        if topic not in self._first:
+            self._first[topic] = now
+
+    def _watch(self) -> None:
+        """The silence watchdog's thread: checks every tenth of stall_timeout (<= 0.5 s)."""
+        timeout = self.params.snapshot["stall_timeout"]
+        while not self._watch_stop.wait(min(0.5, timeout / 10.0)):
+            try:
+                self._check_silences(time.monotonic(), timeout)
+            except Exception as exc:  # never let the watchdog take the recorder down
+                print(f"[{NODE_NAME}] silence watchdog: {exc!r}", file=sys.stderr)
+
+    def _check_silences(self, now: float, timeout: float) -> None:
+        for topic, last in list(self._last.items()):
+            since = self._silent_since.get(topic)
+            if since is not None:
+                if last > since:  # arriving again
+                    del self._silent_since[topic]
+                    gap = last - since
+                    self.stalls[topic][1] += gap
+                    self.get_logger().warn(f"{topic}: messages again after {gap:.1f} s of silence")
+                continue
+            span = last - self._first[topic]
+            if span <= 0.0 or self.counts[topic] / span < STALL_MIN_RATE_HZ:
+                continue
+            if now - last > timeout and self.count_publishers(topic) > 0:
+                self._silent_since[topic] = last
+                self.stalls.setdefault(topic, [0, 0.0])[0] += 1
+                self.get_logger().error(
+                    f"{topic}: no message for {now - last:.1f} s while it has publishers: the "
+                    "recording is missing what they send (a starved or wedged receiver)"
+                )
+
+    def _stall_summary(self) -> dict[str, str]:
+        now = time.monotonic()
+        out = {}
+        for topic, (n, seconds) in self.stalls.items():
+            since = self._silent_since.get(topic)
+            total = seconds + (now - since if since is not None else 0.0)
+            out[topic] = f"{n} silence(s), {total:.1f} s" + (" (still silent)" if since else "")
+        return out
 
     def _sequence(self, topic: str, seq: int | None) -> None:
         """Count the messages a single publisher sent that never arrived (a KEEP_LAST writer
@@ -234,10 +308,17 @@ class RecorderNode(Node):
                 self.get_logger().info(f"{topic}: several publishers, loss no longer counted")
 
     def close(self) -> None:
+        self._watch_stop.set()
+        self._watcher.join(timeout=2.0)
         lost = {t: n for t, n in self.lost.items() if n}
+        stalls = self._stall_summary()
         self.writer.custom_metadata["messages_lost"] = str(lost)
+        self.writer.custom_metadata["stalls"] = str(stalls)
         self.writer.close()
-        print(f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}", file=sys.stderr)
+        print(
+            f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}; silences: {stalls}",
+            file=sys.stderr,
+        )
 
 
 def _msg_class(msgtype: str):

@@ -89,3 +89,54 @@ def test_messages_a_starved_recorder_misses_are_counted(ros, tmp_path):
     assert all(pub <= log for log, pub in times) and any(pub < log for log, pub in times)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["custom_data"]["messages_lost"] == str({"/loss_topic": lost})
+
+
+def test_a_topic_that_falls_silent_while_published_is_reported(ros, tmp_path):
+    """The recorder's watchdog (a thread of its own, not the executor) reports a flowing topic
+    that goes silent while its publisher is still there, and when it comes back; the close
+    line's silences go into metadata.yaml. A recording with a hole says so."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from rig_common.recorder_node import RecorderNode
+
+    source = Node("silence_source")
+    pub = source.create_publisher(JointState, "/silence_topic", 10)
+    bag = tmp_path / "bag"
+    recorder = RecorderNode(
+        parameter_overrides=[
+            Parameter("topics", value=["/silence_topic"]),
+            Parameter("output", value=str(bag)),
+            Parameter("stall_timeout", value=0.4),
+        ]
+    )
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+
+    def publish_for(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pub.publish(JointState())
+            executor.spin_once(timeout_sec=0.01)
+
+    try:
+        deadline = time.monotonic() + 30
+        while recorder.counts.get("/silence_topic", 0) < 20 and time.monotonic() < deadline:
+            publish_for(0.1)
+        assert recorder.counts.get("/silence_topic", 0) >= 20, "recorder never subscribed"
+        publish_for(0.5)
+        assert not recorder.stalls
+        _spin_until(executor, lambda: False, 1.5)  # the publisher stays, sends nothing
+        assert recorder.stalls["/silence_topic"][0] == 1
+        publish_for(0.5)
+        n, seconds = recorder.stalls["/silence_topic"]
+        assert n == 1 and 1.2 < seconds < 2.5
+    finally:
+        recorder.close()
+        recorder.destroy_node()
+        source.destroy_node()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert "/silence_topic" in meta["custom_data"]["stalls"]
+    assert "1 silence(s)" in meta["custom_data"]["stalls"]
