@@ -22,6 +22,22 @@ def ros():
     rclpy.try_shutdown()
 
 
+def _recorder_on(topic: str, bag, message_info: bool = False, **params):
+    """A RecorderNode recording `topic` into `bag` (params: more overrides), on its own
+    single-threaded executor."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from rig_common.recorder_node import RecorderNode
+
+    overrides = [Parameter("topics", value=[topic]), Parameter("output", value=str(bag))]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    recorder = RecorderNode(message_info=message_info, parameter_overrides=overrides)
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+    return recorder, executor
+
+
 def _spin_until(executor, condition, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition() and time.monotonic() < deadline:
@@ -29,15 +45,12 @@ def _spin_until(executor, condition, timeout_s: float) -> None:
 
 
 def test_messages_a_starved_recorder_misses_are_counted(ros, tmp_path):
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
     from sensor_msgs.msg import JointState
 
     from rig_common.bag.reader import read_messages
-    from rig_common.recorder_node import RecorderNode
 
     source = Node("loss_source")
     qos = QoSProfile(
@@ -45,16 +58,7 @@ def test_messages_a_starved_recorder_misses_are_counted(ros, tmp_path):
     )
     pub = source.create_publisher(JointState, "/loss_topic", qos)
     bag = tmp_path / "bag"
-    recorder = RecorderNode(
-        message_info=True,
-        parameter_overrides=[
-            Parameter("topics", value=["/loss_topic"]),
-            Parameter("output", value=str(bag)),
-            Parameter("depth", value=200),
-        ],
-    )
-    executor = SingleThreadedExecutor()
-    executor.add_node(recorder)
+    recorder, executor = _recorder_on("/loss_topic", bag, message_info=True, depth=200)
     msg = JointState()
     sent = 0
     try:
@@ -95,25 +99,13 @@ def test_a_topic_that_falls_silent_while_published_is_reported(ros, tmp_path):
     """The recorder's watchdog (a thread of its own, not the executor) reports a flowing topic
     that goes silent while its publisher is still there, and when it comes back; the close
     line's silences go into metadata.yaml. A recording with a hole says so."""
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
-
-    from rig_common.recorder_node import RecorderNode
 
     source = Node("silence_source")
     pub = source.create_publisher(JointState, "/silence_topic", 10)
     bag = tmp_path / "bag"
-    recorder = RecorderNode(
-        parameter_overrides=[
-            Parameter("topics", value=["/silence_topic"]),
-            Parameter("output", value=str(bag)),
-            Parameter("stall_timeout", value=0.4),
-        ]
-    )
-    executor = SingleThreadedExecutor()
-    executor.add_node(recorder)
+    recorder, executor = _recorder_on("/silence_topic", bag, stall_timeout=0.4)
 
     def publish_for(seconds: float) -> None:
         end = time.monotonic() + seconds
