@@ -60,6 +60,8 @@ def test_a_signal_during_a_busy_callback_closes_the_node_and_exits_zero(sig):
 def test_a_second_signal_while_stopping_interrupts():
     from rig_common.ros_node import StopRequest
 
+    # what the process had before (SIG_IGN when pytest runs as a background job)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     stop = StopRequest()
     stop.install()
     try:
@@ -71,4 +73,4 @@ def test_a_second_signal_while_stopping_interrupts():
             time.sleep(0.01)
     finally:
         stop.restore()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
