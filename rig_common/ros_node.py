@@ -63,10 +63,6 @@ def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def ns_to_stamp(ns: int) -> Time:
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
 def set_stamp(stamp: Time, ns: int) -> None:
     """Write ns into an existing stamp (a quarter of the cost of a new Time, for hot paths)."""
     stamp.sec = ns // 1_000_000_000

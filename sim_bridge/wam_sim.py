@@ -146,7 +146,7 @@ class WamSim:
             self.armature = _nonnegative("armature", a, n, "kg m^2")
             self._has_armature = bool(np.any(self.armature > 0.0))
             self._J_a = np.diag(self.armature)
-            self._zeros = [0.0] * n
+            self._zero = np.zeros(n)
             self._tau = np.zeros(n)
             self.reset(wam_model.DEFAULT_Q0[configuration] if q0 is None else q0)
         except Exception:
@@ -231,11 +231,8 @@ class WamSim:
         tau = np.clip(tau, -self.torque_limits, self.torque_limits)
         q, qd = self._q_qd()
         tau_joint = tau - self._f_d * qd
-        if self._has_armature:  # mass_matrix(q) and _rnea(q, qd, 0), without re-validating q
-            c, ql = self._client, q.tolist()
-            M = np.array(c.calculateMassMatrix(self._body, ql)) + self._J_a
-            h = np.array(c.calculateInverseDynamics(self._body, ql, qd.tolist(), self._zeros))
-            qdd = np.linalg.solve(M, tau_joint - h)
+        if self._has_armature:  # q, qd are PyBullet's own: no re-validation
+            qdd = np.linalg.solve(self._mass_matrix(q), tau_joint - self._rnea(q, qd, self._zero))
             tau_joint = tau_joint - self.armature * qdd
         self._client.setJointMotorControlArray(
             self._body, self._joints, p.TORQUE_CONTROL, forces=tau_joint.tolist()
@@ -298,9 +295,7 @@ class WamSim:
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q) = M_rb(q) + J_a, (n, n) kg m^2 (PyBullet's calculateMassMatrix plus armature)."""
-        q = _vector("q", q, self.n_joints)
-        M = np.array(self._client.calculateMassMatrix(self._body, q.tolist()))
-        return M + np.diag(self.armature)
+        return self._mass_matrix(_vector("q", q, self.n_joints))
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """tau (n,) N m = M qdd + V_m qd + G + F_d qd (PyBullet's, plus armature and friction)."""
@@ -360,6 +355,10 @@ class WamSim:
         q_WL = (x / norm, y / norm, z / norm, w / norm)
         r = _quat_rotate(q_WL, p_LC)
         return np.array((p_WC[0] - r[0], p_WC[1] - r[1], p_WC[2] - r[2])), np.array(q_WL)
+
+    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M_rb(q) + J_a for a valid q."""
+        return np.array(self._client.calculateMassMatrix(self._body, q.tolist())) + self._J_a
 
     def _rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """PyBullet's rigid-body inverse dynamics M_rb qdd + V_m qd + G, (n,) N m."""

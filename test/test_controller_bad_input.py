@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from rig_common.ros_node import ns_to_stamp, stamp_to_ns
+from rig_common.ros_node import set_stamp, stamp_to_ns
 
 NAN, INF = float("nan"), float("inf")
 STALE_TIMEOUT_S = 0.2
@@ -53,7 +53,7 @@ Mutation = Callable[[Message], Message | None]  # None: nothing is sent on that 
 
 # --- good messages ---------------------------------------------------------------------------
 def _stamped(msg: Message, stamp_ns: int) -> Message:
-    msg.header.stamp = ns_to_stamp(stamp_ns)
+    set_stamp(msg.header.stamp, stamp_ns)
     return msg
 
 
