@@ -25,6 +25,7 @@ EXECUTABLES = {
     "spatial_task_space_controller": "wam_control.spatial_task_space_node:main",
     "grasp_planner": "wam_control.grasp_planner_node:main",
     "rise_joint_controller": "wam_control.rise_joint_node:main",
+    "grasp_controller": "wam_control.grasp_controller_node:main",
     "octarm_bridge": "sim_bridge.octarm_bridge_node:main",
     "nn_rise_controller": "octarm_control.nn_rise_node:main",
     "bag_recorder": "rig_common.recorder_node:main",

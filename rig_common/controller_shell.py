@@ -127,13 +127,17 @@ class ControllerShell:
     def publish_state(self, stamp_ns: int, values: np.ndarray) -> None:
         """The live ~/state (`self._state`, `self.pub_state`) at state_rate (0 = every cycle);
         the in-process log keeps every cycle."""
-        rate = self.params.snapshot["state_rate"]
-        if rate > 0.0 and stamp_ns - self._last_state_ns < 1e9 / rate:
+        if not self._state_due(stamp_ns):
             return
         self._last_state_ns = stamp_ns
         set_stamp(self._state.header.stamp, stamp_ns)
         self._state.position = values.tolist()
         self.pub_state.publish(self._state)
+
+    def _state_due(self, stamp_ns: int) -> bool:
+        """Whether a ~/state stamped `stamp_ns` is due at state_rate (publish_state's test)."""
+        rate = self.params.snapshot["state_rate"]
+        return rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate
 
     # --- inputs ----------------------------------------------------------------------------
     def read_input(
@@ -180,8 +184,11 @@ class ControllerShell:
         self.say.warn("stale", lambda: f"measurements are {age:.3f} s old: {action}")
         return True
 
-    def open_log(self, snap: Mapping[str, Any], experiment: str) -> None:
-        """The in-process log (log.directory; '' = none), starting with the parameters in force."""
+    def open_log(
+        self, snap: Mapping[str, Any], experiment: str, topics: Sequence[str] | None = None
+    ) -> None:
+        """The in-process log (log.directory; '' = none) of `topics` (default: state_topic),
+        starting with the parameters in force."""
         self.log_ = None
         if not snap["log.directory"]:
             return
@@ -190,7 +197,7 @@ class ControllerShell:
         self.log_ = CycleLog(
             snap["log.directory"],
             self.get_fully_qualified_name(),
-            [self.state_topic],
+            list(topics or [self.state_topic]),
             metadata={"experiment": experiment, "node": self.get_name()},
             flush_period_s=snap["log.flush_period"],
             split_period_s=snap["log.split_period"],

@@ -110,6 +110,7 @@ REGISTRY = (
     "wam_control.chapter2_spatial_experiment:CHAPTER2_SPATIAL",
     "octarm_control.chapter3_experiment:CHAPTER3",
     "wam_control.chapter4_experiment:CHAPTER4",
+    "wam_control.chapter4_experiment:CHAPTER4_ONE_NODE",
 )
 
 

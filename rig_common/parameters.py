@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Any
 
@@ -196,6 +196,22 @@ class ParamTable:
             unit = f" ({p.unit})" if p.unit else ""
             rows.append(f"| `{p.name}` | {t} | `{default}` | {rng} | {p.description}{unit} |")
         return "\n".join(rows)
+
+
+def merged_table(*tables: ParamTable, descriptions: Mapping[str, str] | None = None) -> ParamTable:
+    """One node's table from several (a node that hosts several cores): the union of their
+    parameters and rules. A name in more than one table must be declared alike in each (type,
+    default, range, length, read-only, choices, unit); it keeps the first table's description
+    unless `descriptions` gives one."""
+    params: dict[str, Param] = {}
+    for table in tables:
+        for p in table:
+            first = params.setdefault(p.name, p)
+            if first is not p and replace(first, description=p.description) != p:
+                raise ValueError(f"parameter {p.name!r} is declared differently in the tables")
+    for name, text in (descriptions or {}).items():
+        params[name] = replace(params[name], description=text)
+    return ParamTable(params.values(), [rule for t in tables for rule in t.rules])
 
 
 def realtime_trigger_param() -> Param:

@@ -182,3 +182,25 @@ def test_a_batch_with_one_bad_change_applies_nothing(node, data):
     with pytest.raises(ParameterError):
         table.apply(current, {good_p.name: good, bad_p.name: bad})
     assert dict(current) == before
+
+
+def test_merged_table_keeps_one_declaration_of_shared_names_and_refuses_a_conflict():
+    from rig_common.parameters import merged_table
+
+    shared = Param("rate", float, 10.0, "loop rate", (1.0, 100.0), unit="Hz")
+    a = ParamTable([shared, Param("k_a", float, 1.0, "gain a", (0.0, 5.0))])
+    b = ParamTable(
+        [
+            Param("rate", float, 10.0, "the other text", (1.0, 100.0), unit="Hz"),
+            Param("k_b", int, 2, "gain b", (0, 9)),
+        ],
+        rules=[lambda v: "k_b above rate" if v["k_b"] > v["rate"] else None],
+    )
+    merged = merged_table(a, b, descriptions={"rate": "one rate for both"})
+    assert [p.name for p in merged] == ["rate", "k_a", "k_b"]
+    assert merged.params["rate"].description == "one rate for both"
+    with pytest.raises(ParameterError, match="k_b above rate"):  # b's rule holds in the merge
+        merged.apply(merged.defaults(), {"rate": 1.0})
+    other_range = ParamTable([Param("rate", float, 10.0, "loop rate", (1.0, 50.0), unit="Hz")])
+    with pytest.raises(ValueError, match="'rate' is declared differently"):
+        merged_table(a, other_range)

@@ -8,6 +8,7 @@ computes the torque of step k from joint state k and that desired trajectory.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -101,9 +102,10 @@ class PlannerCycle:
     """The grasp planner driven by stamped joint states: one planner step (1/control_rate) per
     new stamp; q(0) is the first joint state."""
 
-    def __init__(self, params: Mapping[str, Any]) -> None:
+    def __init__(self, params: Mapping[str, Any], every: int = 1) -> None:
         self.params = params
         self.gains = planner_gains(params)
+        self.every = every  # control cycles per planner step (GraspCycle's plan decimation)
         self.planner: GraspPlanner | None = None
         self.last_ns: int | None = None
         self.t0_ns: int | None = None
@@ -127,7 +129,7 @@ class PlannerCycle:
                 gains=self.gains,
                 eps=p["filter.epsilon"],
                 kappa=p["filter.kappa"],
-                dt=1.0 / p["control_rate"],
+                dt=self.every / p["control_rate"],
                 feedback=p["feedback"],
             )
         self.last_ns = stamp_ns
@@ -232,3 +234,53 @@ class RiseCycle:
             f_hat=out.f_hat,
             tau=out.tau,
         )
+
+
+class GraspCycle:
+    """Planner then joint controller on one joint state, as one program (the rig's; the
+    one-node graph, wam_control/grasp_controller_node.py, and the headless run).
+
+    every = 1: a planner step per cycle, as on the rig. every = m > 1 (a machine too slow for
+    the plan at the control rate): a planner step of m/control_rate once m periods have passed
+    since the last one (by the stamps, so a gap in the joint states costs no burst of steps);
+    the cycles in between give the joint controller the last plan carried forward by its own
+    derivatives (carried_forward). The planner signals of a cycle in between are the last
+    plan's with that desired trajectory.
+    """
+
+    def __init__(self, planner: Mapping[str, Any], joint: Mapping[str, Any], every: int = 1):
+        self.planner = PlannerCycle(planner, every)
+        self.joint = RiseCycle(joint)
+        self.every = every
+        period_ns = 1e9 / planner["control_rate"]
+        self._plan_after_ns = (every - 0.5) * period_ns  # a step once m periods have passed
+        self._plan: tuple[int, np.ndarray, PlannerOutput] | None = None
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        self.planner.set_params(params)
+        self.joint.set_params(params)
+
+    def update(
+        self, stamp_ns: int, q: np.ndarray
+    ) -> tuple[np.ndarray, PlannerOutput, RiseOutput] | None:
+        """(desired (5, 3), the plan's output, the torque's) for the joint state at stamp_ns,
+        or None if it is not newer than the last one."""
+        if self.joint.last_ns is not None and stamp_ns <= self.joint.last_ns:
+            return None
+        plan = self._plan
+        if self.every == 1 or plan is None or stamp_ns - plan[0] >= self._plan_after_ns:
+            desired, out = self.planner.update(stamp_ns, q)
+            self._plan = (stamp_ns, desired, out)
+        else:
+            desired, out = carried_forward(plan[1], (stamp_ns - plan[0]) * 1e-9), plan[2]
+        return desired, out, self.joint.update(stamp_ns, q, desired[:3])
+
+
+def carried_forward(desired: np.ndarray, tau: float, order: int = 2) -> np.ndarray:
+    """desired (5, 3) (q_d and four derivatives) tau s later: each row by its Taylor
+    polynomial of `order` in the rows below it (row r + tau row r+1 + tau^2/2 row r+2)."""
+    out = desired.copy()
+    rows = desired.shape[0]
+    for k in range(1, order + 1):
+        out[: rows - k] += tau**k / math.factorial(k) * desired[k:]
+    return out

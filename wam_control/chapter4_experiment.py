@@ -64,34 +64,49 @@ parameter tables; the dissertation's gains everywhere it gives them):
 - Network (Remark 5): rise_joint_controller network.enabled; input [1, q_d, q_d_dot, q_d_ddot].
 """
 
+from dataclasses import replace
+
 from rig_common.experiments import RECORDER, Experiment, NodeEntry
 from wam_control.chapter4_headless import CHAPTER4_BRIDGE
 
 DURATION_S = 36.0  # s of sim time: the grasp (stop rule ~30.7 s), the settling of the arm
 
+
+def _recorder(experiment: str) -> NodeEntry:
+    return NodeEntry(
+        "bag_recorder",
+        RECORDER,
+        "rig_common.recorder_node:RECORDER_PARAMS",
+        {
+            "topics": (
+                "/joint_states",
+                "/end_effector_pose",
+                "/effort_commands",
+                "/desired_joint_trajectory",
+                "/contact_truth",
+                "/grasp_planner/state",
+                "/rise_joint_controller/state",
+                "/parameter_events",
+                "/diagnostics",
+            ),
+            "experiment": experiment,
+        },
+    )
+
+
+BRIDGE = NodeEntry(
+    "wam_bridge",
+    "sim_bridge.wam_bridge_node",
+    "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
+    {**CHAPTER4_BRIDGE, "duration": DURATION_S},
+    sim_time_in_lockstep=False,
+)
+
 CHAPTER4 = Experiment(
     name="chapter4_grasp",
     description="chapter 4 whole-arm grasp of a cylinder with the 3-link WAM (Figs. 4.3-4.6)",
     nodes=(
-        NodeEntry(
-            "bag_recorder",
-            RECORDER,
-            "rig_common.recorder_node:RECORDER_PARAMS",
-            {
-                "topics": (
-                    "/joint_states",
-                    "/end_effector_pose",
-                    "/effort_commands",
-                    "/desired_joint_trajectory",
-                    "/contact_truth",
-                    "/grasp_planner/state",
-                    "/rise_joint_controller/state",
-                    "/parameter_events",
-                    "/diagnostics",
-                ),
-                "experiment": "chapter4_grasp",
-            },
-        ),
+        _recorder("chapter4_grasp"),
         NodeEntry(
             "grasp_planner",
             "wam_control.grasp_planner_node",
@@ -104,13 +119,7 @@ CHAPTER4 = Experiment(
             "wam_control.rise_joint_params:RISE_JOINT_PARAMS",
             log_in_process=True,
         ),
-        NodeEntry(
-            "wam_bridge",
-            "sim_bridge.wam_bridge_node",
-            "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
-            {**CHAPTER4_BRIDGE, "duration": DURATION_S},
-            sim_time_in_lockstep=False,
-        ),
+        BRIDGE,
     ),
     main_node="wam_bridge",
     duration=DURATION_S,
@@ -121,4 +130,29 @@ CHAPTER4 = Experiment(
     sweep_point="rig_common.headless_hooks:chapter4_sweep_point",
     sweep_node="rise_joint_controller",
     sweep_metric="max_joint_error_deg",
+)
+
+# The same experiment with planner and joint controller in one node, as on the rig (one
+# program; wam_control/grasp_controller_node.py), and the plan at a quarter of the control rate
+# (planner.every = 4; the joint controller at 1 kHz): with both, its real-time graph fits this
+# 2-core machine (docs/performance.md). In lockstep it equals the headless run with the same
+# plan rate to the last bit, and with planner.every = 1 the two-node graph.
+PLAN_EVERY = 4
+CHAPTER4_ONE_NODE = replace(
+    CHAPTER4,
+    name="chapter4_grasp_one_node",
+    description=CHAPTER4.description + ", planner and joint controller in one node",
+    nodes=(
+        _recorder("chapter4_grasp"),
+        NodeEntry(
+            "grasp_controller",
+            "wam_control.grasp_controller_node",
+            "wam_control.grasp_controller_params:GRASP_CONTROLLER_PARAMS",
+            {"planner.every": PLAN_EVERY},
+            log_in_process=True,
+        ),
+        BRIDGE,
+    ),
+    aliases=("chapter4_one_node",),
+    sweep_node="grasp_controller",
 )

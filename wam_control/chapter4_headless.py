@@ -20,7 +20,7 @@ from sim_bridge.grasp_object import CONTACT_SIGNALS, Cylinder, contact_signals
 from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 from sim_bridge.wam_sim import WamSim
 from wam_control.chapter2_report import SignalLog
-from wam_control.chapter4_cycle import PLANNER_SIGNALS, RISE_SIGNALS, PlannerCycle, RiseCycle
+from wam_control.chapter4_cycle import PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 from wam_control.rise_joint_params import RISE_JOINT_PARAMS
 
@@ -28,6 +28,8 @@ CHAPTER4_BRIDGE = {
     "configuration": "wam_planar3",
     "object.enabled": True,
     "initial_positions": wam_model.DEFAULT_Q0["wam_planar3"],  # q(0) = (98, 45.8, 31) deg
+    # Real time: the arm is in a vertical plane; it must not fall while the graph comes up.
+    "realtime.hold_until_command": True,
 }
 
 
@@ -53,15 +55,17 @@ def run_chapter4(
     planner: Mapping[str, Any] | None = None,
     controller: Mapping[str, Any] | None = None,
     bridge: Mapping[str, Any] | None = None,
+    plan_every: int = 1,
 ) -> Chapter4Logs:
-    """Run `duration` s of sim time; parameters as overrides of the three nodes' tables."""
+    """Run `duration` s of sim time; parameters as overrides of the three nodes' tables;
+    plan_every: control cycles per planner step (GraspCycle)."""
     pparams = GRASP_PLANNER_PARAMS.snapshot(planner)
     cparams = RISE_JOINT_PARAMS.snapshot(controller)
     bparams = WAM_BRIDGE_PARAMS.snapshot({**CHAPTER4_BRIDGE, **(bridge or {})})
     dt = 1.0 / bparams["physics_rate"]
     dt_ns = int(round(1e9 * dt))
     steps = int(round(duration / dt))
-    pcycle, ccycle = PlannerCycle(pparams), RiseCycle(cparams)
+    cycle = GraspCycle(pparams, cparams, plan_every)
     stamps = np.arange(steps, dtype=np.int64) * dt_ns
     prow = np.empty((steps, len(PLANNER_SIGNALS.names)))
     crow = np.empty((steps, len(RISE_SIGNALS.names)))
@@ -75,10 +79,9 @@ def run_chapter4(
         for k in range(steps):
             q, _, _ = sim.joint_state()
             krow[k] = contact_signals(sim.contacts())
-            desired, pout = pcycle.update(int(stamps[k]), q)
-            prow[k] = pcycle.signals(q, desired, pout)
-            out = ccycle.update(int(stamps[k]), q, desired[:3])
-            crow[k] = ccycle.signals(q, desired, out)
+            desired, pout, out = cycle.update(int(stamps[k]), q)
+            prow[k] = cycle.planner.signals(q, desired, pout)
+            crow[k] = cycle.joint.signals(q, desired, out)
             sim.step(out.tau)
     return Chapter4Logs(
         SignalLog(stamps, tuple(PLANNER_SIGNALS.names), prow),

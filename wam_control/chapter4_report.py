@@ -18,6 +18,8 @@ from wam_control.chapter2_report import SignalLog, count_gaps, load_signals
 PLANNER_TOPIC = "/grasp_planner/state"
 CONTROLLER_TOPIC = "/rise_joint_controller/state"
 CONTACT_TOPIC = "/contact_truth"
+TWO_NODES = ("grasp_planner", "rise_joint_controller")  # the nodes that log those topics
+ONE_NODE = "grasp_controller"  # or this one, both (wam_control/grasp_controller_node.py)
 SETTLE_S = 2.0  # the "arm settles" window after the stop rule, for the final contact state
 CONTACT_FORCE_N = 0.5  # a link counts as touching at the end above this mean normal force
 
@@ -199,11 +201,14 @@ def report(run_dir: Path, wall_time: float | None = None):
     from rig_common.experiments import Report
 
     run_dir = Path(run_dir)
-    planner = load_signals(run_dir / "grasp_planner", PLANNER_TOPIC)
-    controller = load_signals(run_dir / "rise_joint_controller", CONTROLLER_TOPIC)
+    # Two-node layout: each node's log in its own directory; one node: both in grasp_controller's.
+    one_node = (run_dir / ONE_NODE).is_dir()
+    planner_node, controller_node = (ONE_NODE, ONE_NODE) if one_node else TWO_NODES
+    planner = load_signals(run_dir / planner_node, PLANNER_TOPIC)
+    controller = load_signals(run_dir / controller_node, CONTROLLER_TOPIC)
     contacts = load_signals(run_dir / "recording", CONTACT_TOPIC)
     info = yaml.safe_load((run_dir / "run.yaml").read_text())
-    overrides = info.get("overrides", {}).get("rise_joint_controller", {})
+    overrides = info.get("overrides", {}).get(controller_node, {})
     network = bool(overrides.get("network.enabled", False))
     summary = summarize(planner, controller, contacts, network)
     figs = figures(planner, controller, contacts, run_dir / "figures")
