@@ -16,6 +16,7 @@ import argparse
 import csv
 import re
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -42,6 +43,14 @@ def growth_mib_per_hour(t_s: np.ndarray, kib: np.ndarray) -> float:
     return float(slope * 3600.0)
 
 
+def log_records(log_dir: Path) -> Counter:
+    """Records per topic of an in-process log (parameter events aside): a node that logs
+    several signal topics (grasp_controller) writes one record of each per cycle."""
+    from rig_common.bag.reader import read_messages
+
+    return Counter(t for t, *_ in read_messages(log_dir) if t != "/parameter_events")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from rig_common.benchmark import final_diagnostics
     from rig_common.experiments import build_graph, get_experiment
@@ -61,16 +70,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.monotonic()
     rows: list[tuple[float, str, int]] = []
     names = list(graph.procs)
+    next_sample = 0.0
     try:
         while all(graph.procs[n].poll() is None for n in names):
             t = time.monotonic() - t0
-            for n in names:
-                kib = rss_kib(graph.procs[n].pid)
-                if kib is not None:
-                    rows.append((t, n, kib))
+            if t >= next_sample:
+                next_sample += args.sample_s
+                for n in names:
+                    kib = rss_kib(graph.procs[n].pid)
+                    if kib is not None:
+                        rows.append((t, n, kib))
             if t > duration * (1.5 if args.mode == "realtime" else 30.0) + 120:
                 break
-            time.sleep(args.sample_s)
+            time.sleep(0.2)  # the graph ends soon after its main node (no idle run-out)
     finally:
         result = graph.run(timeout_s=duration * 2 + 120)
     with open(out / "rss.csv", "w", newline="") as f:
@@ -98,12 +110,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             continue
         text = (out / "logs" / f"{node.name}.log").read_text(errors="replace")
         m = re.search(r"stopped: \{'cycles': (\d+)", text)
-        logged = sum(1 for t, *_ in read_messages(out / node.name) if t != "/parameter_events")
         computed = int(m.group(1)) if m else None
-        print(
-            f"  {node.name:<24} cycles computed {computed}, records in its log {logged}"
-            f"{'' if computed in (None, logged) else '  MISSING'}"
-        )
+        for topic, logged in sorted(log_records(out / node.name).items()):  # one per cycle each
+            print(
+                f"  {node.name:<24} cycles computed {computed}, records of {topic} in its log "
+                f"{logged}{'' if computed in (None, logged) else '  MISSING'}"
+            )
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
     bridge_log = (out / "logs" / f"{bridge}.log").read_text(errors="replace")
     steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)

@@ -320,6 +320,12 @@ def _rise_joint_node() -> type:
     return RiseJointNode
 
 
+def _grasp_controller_node() -> type:
+    from wam_control.grasp_controller_node import GraspControllerNode
+
+    return GraspControllerNode
+
+
 WAM2 = ("wam_joint_1", "wam_joint_2")
 WAM7 = tuple(f"wam_joint_{i + 1}" for i in range(7))
 OCTARM = tuple(f"octarm_s{k + 1}_a{i + 1}" for k in range(3) for i in range(3))
@@ -357,6 +363,12 @@ CONTROLLERS = (
         "grasp_planner",
         _planner_node,
         ("desired_joint_trajectory", JointTrajectory),
+        (joint_input(WAM3, Q_WAM3, "_joint"),),
+    ),
+    Controller(
+        "grasp_controller",
+        _grasp_controller_node,
+        ("effort_commands", Float64MultiArray),
         (joint_input(WAM3, Q_WAM3, "_joint"),),
     ),
     Controller(
