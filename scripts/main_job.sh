@@ -31,5 +31,8 @@ echo "main job -> ${out} (ROS_DOMAIN_ID=${ROS_DOMAIN_ID})"
 "${rig[@]}" experiment chapter4 --output "${out}/chapter4_rise"
 "${rig[@]}" experiment chapter4 -p rise_joint_controller:network.enabled:=true \
   --output "${out}/chapter4_rise_network"
+# The same grasp with planner and joint controller in one node and the plan every 4th cycle:
+# the layout that runs in real time on a 2-core machine (docs/performance.md).
+"${rig[@]}" experiment chapter4_one_node --output "${out}/chapter4_one_node"
 
 echo "main job done: ${out}"
