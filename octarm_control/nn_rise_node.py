@@ -18,7 +18,6 @@ Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -101,13 +100,6 @@ class NnRiseControllerNode(ControllerShell, Node):
             self.pub_cmd.publish(self._cmd)
             return
         self._compute()
-
-    def _compute(self) -> None:
-        self.timing.start(time.monotonic_ns())
-        try:
-            self._compute_cycle()
-        finally:
-            self.timing.end(time.monotonic_ns())
 
     def _compute_cycle(self) -> None:
         stamp_ns, q = self._meas

@@ -15,6 +15,7 @@ older than stale_timeout (the node then stops commanding, and the bridge's watch
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
@@ -24,7 +25,7 @@ from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import LoopTiming
-from rig_common.ros_node import set_stamp
+from rig_common.ros_node import set_stamp, stamp_to_ns
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
 STALE_CHECK_RATE = 100.0  # Hz: the staleness timer of a node whose cycles run on arrival
@@ -121,6 +122,14 @@ class ControllerShell:
             rate = min(rate, STALE_CHECK_RATE)
         self.create_timer(1.0 / rate, callback)
 
+    def _compute(self, *args: Any) -> None:
+        """One cycle, `self._compute_cycle(*args)`, timed for the loop's diagnostics."""
+        self.timing.start(time.monotonic_ns())
+        try:
+            self._compute_cycle(*args)
+        finally:
+            self.timing.end(time.monotonic_ns())
+
     # --- outputs ---------------------------------------------------------------------------
     _last_state_ns: int = -(2**62)
 
@@ -160,6 +169,21 @@ class ControllerShell:
         if check_rate:
             self._check_rate(topic, stamp_ns)
         return value
+
+    _joint: tuple[int, np.ndarray] | None = None
+
+    def accept_joint_positions(self, msg: Any) -> tuple[int, np.ndarray] | None:
+        """A joint state's (stamp, positions) by `self.reader` (a JointStateReader), checked
+        by read_input; kept as `self._joint`. None when refused."""
+        stamp = stamp_to_ns(msg.header.stamp)
+        last = None if self._joint is None else self._joint[0]
+        q = self.read_input(
+            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
+        )
+        if q is None:
+            return None
+        self._joint = (stamp, q)
+        return self._joint
 
     def _check_rate(self, topic: str, stamp_ns: int) -> None:
         if self._rate_checks is None:

@@ -25,7 +25,6 @@ Inputs      as grasp_planner's: a joint state with missing or repeated names, wr
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -37,7 +36,7 @@ from trajectory_msgs.msg import JointTrajectory
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
+from rig_common.ros_node import run_node, set_stamp
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
 from wam_control.chapter4_report import CONTROLLER_TOPIC, ONE_NODE, PLANNER_TOPIC
@@ -87,28 +86,16 @@ class GraspControllerNode(ControllerShell, Node):
         return CONTROLLER_TOPIC
 
     def _on_joint_state(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
-        last = None if self._joint is None else self._joint[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
+        joint = self.accept_joint_positions(msg)
+        if joint is None:
             return
-        self._joint = (stamp, q)
-        if self.lockstep or (self.on_measurement and not self.stale(stamp)):
+        if self.lockstep or (self.on_measurement and not self.stale(joint[0])):
             self._compute()
 
     def _on_timer(self) -> None:
         if self._joint is None or self.stale(self._joint[0]) or self.on_measurement:
             return
         self._compute()
-
-    def _compute(self) -> None:
-        self.timing.start(time.monotonic_ns())
-        try:
-            self._compute_cycle()
-        finally:
-            self.timing.end(time.monotonic_ns())
 
     def _compute_cycle(self) -> None:
         stamp_ns, q = self._joint

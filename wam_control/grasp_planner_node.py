@@ -20,7 +20,6 @@ Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -31,7 +30,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
+from rig_common.ros_node import run_node, set_stamp
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
@@ -79,15 +78,7 @@ class GraspPlannerNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     def _on_joint_state(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
-        last = None if self._joint is None else self._joint[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
-            return
-        self._joint = (stamp, q)
-        if self.lockstep or self.on_measurement:
+        if self.accept_joint_positions(msg) is not None and (self.lockstep or self.on_measurement):
             self._compute()
 
     def _on_timer(self) -> None:
@@ -97,13 +88,6 @@ class GraspPlannerNode(ControllerShell, Node):
             return
         if not self.on_measurement:
             self._compute()
-
-    def _compute(self) -> None:
-        self.timing.start(time.monotonic_ns())
-        try:
-            self._compute_cycle()
-        finally:
-            self.timing.end(time.monotonic_ns())
 
     def _compute_cycle(self) -> None:
         stamp_ns, q = self._joint

@@ -21,7 +21,6 @@ Inputs      a joint state or desired trajectory with missing, repeated or unknow
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -108,14 +107,10 @@ class RiseJointNode(ControllerShell, Node):
 
     # --- inputs ------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
-        last = None if self._joint is None else self._joint[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
+        joint = self.accept_joint_positions(msg)
+        if joint is None:
             return
-        self._joint = (stamp, q)
+        stamp, q = joint
         if self.lockstep:
             self._joints[stamp] = q
             self._try_lockstep(stamp)
@@ -158,13 +153,6 @@ class RiseJointNode(ControllerShell, Node):
             self.pub_cmd.publish(self._cmd)
             return
         self._compute(self._joint[0], self._joint[1], self._last_desired[1])
-
-    def _compute(self, stamp_ns: int, q: np.ndarray, desired: np.ndarray) -> None:
-        self.timing.start(time.monotonic_ns())
-        try:
-            self._compute_cycle(stamp_ns, q, desired)
-        finally:
-            self.timing.end(time.monotonic_ns())
 
     def _compute_cycle(self, stamp_ns: int, q: np.ndarray, desired: np.ndarray) -> None:
         out = self.cycle.update(stamp_ns, q, desired)
