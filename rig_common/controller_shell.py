@@ -133,20 +133,20 @@ class ControllerShell:
     # --- outputs ---------------------------------------------------------------------------
     _last_state_ns: int = -(2**62)
 
-    def publish_state(self, stamp_ns: int, values: np.ndarray) -> None:
-        """The live ~/state (`self._state`, `self.pub_state`) at state_rate (0 = every cycle);
-        the in-process log keeps every cycle."""
-        if not self._state_due(stamp_ns):
+    def publish_state(
+        self, stamp_ns: int, values: np.ndarray, *more: tuple[Any, Any, np.ndarray]
+    ) -> None:
+        """The live ~/state (`self._state`, `self.pub_state`) at state_rate (0 = every cycle),
+        and with it each (message, publisher, values) of `more` (a node with several signal
+        topics); the in-process log keeps every cycle."""
+        rate = self.params.snapshot["state_rate"]
+        if rate > 0.0 and stamp_ns - self._last_state_ns < 1e9 / rate:
             return
         self._last_state_ns = stamp_ns
-        set_stamp(self._state.header.stamp, stamp_ns)
-        self._state.position = values.tolist()
-        self.pub_state.publish(self._state)
-
-    def _state_due(self, stamp_ns: int) -> bool:
-        """Whether a ~/state stamped `stamp_ns` is due at state_rate (publish_state's test)."""
-        rate = self.params.snapshot["state_rate"]
-        return rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate
+        for msg, pub, vals in ((self._state, self.pub_state, values), *more):
+            set_stamp(msg.header.stamp, stamp_ns)
+            msg.position = vals.tolist()
+            pub.publish(msg)
 
     # --- inputs ----------------------------------------------------------------------------
     def read_input(

@@ -11,11 +11,12 @@ import pytest
 from wam_control.chapter4_cycle import GraspCycle, carried_forward
 from wam_control.chapter4_experiment import DURATION_S, PLAN_EVERY
 from wam_control.chapter4_headless import run_chapter4
-from wam_control.chapter4_report import SETTLE_S, summarize
+from wam_control.chapter4_report import summarize
 from wam_control.grasp_controller_params import GRASP_CONTROLLER_PARAMS
 
 pytestmark = pytest.mark.timeout(240)
 DURATION = DURATION_S  # the experiment's 36 s: the stop rule fires at ~31 s, then the arm settles
+STOP_BY_S = 31.0  # the stop rule must have fired by then (it fires at 30.6-30.7 s)
 
 
 @pytest.fixture(scope="module", params=[1, PLAN_EVERY], ids=lambda m: f"plan_every_{m}")
@@ -26,7 +27,7 @@ def grasp(request):
 
 def test_the_grasp_completes_with_links_2_and_3_on_the_object(grasp) -> None:
     _, s, _ = grasp
-    assert s.stop_time_s is not None and s.stop_time_s <= DURATION - SETTLE_S
+    assert s.stop_time_s is not None and s.stop_time_s <= STOP_BY_S
     # at the end (the last SETTLE_S): links 2 and 3 press on the cylinder (link 1 as well)
     assert {"link 2", "link 3"} <= set(s.links_in_contact_at_end)
     assert min(s.final_normal_force_n[1:]) > 1.0

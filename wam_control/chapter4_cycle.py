@@ -251,7 +251,6 @@ class GraspCycle:
     def __init__(self, planner: Mapping[str, Any], joint: Mapping[str, Any], every: int = 1):
         self.planner = PlannerCycle(planner, every)
         self.joint = RiseCycle(joint)
-        self.every = every
         period_ns = 1e9 / planner["control_rate"]
         self._plan_after_ns = (every - 0.5) * period_ns  # a step once m periods have passed
         self._plan: tuple[int, np.ndarray, PlannerOutput] | None = None
@@ -268,7 +267,7 @@ class GraspCycle:
         if self.joint.last_ns is not None and stamp_ns <= self.joint.last_ns:
             return None
         plan = self._plan
-        if self.every == 1 or plan is None or stamp_ns - plan[0] >= self._plan_after_ns:
+        if self.planner.every == 1 or plan is None or stamp_ns - plan[0] >= self._plan_after_ns:
             desired, out = self.planner.update(stamp_ns, q)
             self._plan = (stamp_ns, desired, out)
         else:

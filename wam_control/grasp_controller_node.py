@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -36,12 +35,12 @@ from trajectory_msgs.msg import JointTrajectory
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import run_node, set_stamp
+from rig_common.ros_node import run_node
 from rig_common.ros_parameters import NodeParameters
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
 from wam_control.chapter4_report import CONTROLLER_TOPIC, ONE_NODE, PLANNER_TOPIC
 from wam_control.grasp_controller_params import GRASP_CONTROLLER_PARAMS
-from wam_control.grasp_planner_node import DESIRED_TOPIC, desired_message
+from wam_control.grasp_planner_node import DESIRED_TOPIC, desired_message, fill_desired
 from wam_control.task_space_node import command_message
 
 NODE_NAME = ONE_NODE
@@ -56,7 +55,6 @@ class GraspControllerNode(ControllerShell, Node):
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
-        self._joint: tuple[int, np.ndarray] | None = None
         self._desired_msg = desired_message(JOINTS)
         self._cmd = command_message(len(JOINTS))
         self._planner_state = JointState()
@@ -106,20 +104,14 @@ class GraspControllerNode(ControllerShell, Node):
         self._cmd.data = out.tau.tolist()
         self.pub_cmd.publish(self._cmd)
 
-        set_stamp(self._desired_msg.header.stamp, stamp_ns)
-        point = self._desired_msg.points[0]
-        point.positions = desired[0].tolist()
-        point.velocities = desired[1].tolist()
-        point.accelerations = desired[2].tolist()
+        fill_desired(self._desired_msg, stamp_ns, desired)
         self.pub_desired.publish(self._desired_msg)
 
         planner_values = self.cycle.planner.signals(q, desired, plan)
         values = self.cycle.joint.signals(q, desired, out)
-        if self._state_due(stamp_ns):
-            set_stamp(self._planner_state.header.stamp, stamp_ns)
-            self._planner_state.position = planner_values.tolist()
-            self.pub_planner_state.publish(self._planner_state)
-        self.publish_state(stamp_ns, values)
+        self.publish_state(
+            stamp_ns, values, (self._planner_state, self.pub_planner_state, planner_values)
+        )
         if self.log_ is not None:
             self.log_.signals(PLANNER_TOPIC, stamp_ns, PLANNER_SIGNALS.names, planner_values)
             self.log_.signals(CONTROLLER_TOPIC, stamp_ns, RISE_SIGNALS.names, values)

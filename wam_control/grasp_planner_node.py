@@ -46,6 +46,15 @@ def desired_message(joints: tuple[str, ...]) -> JointTrajectory:
     return msg
 
 
+def fill_desired(msg: JointTrajectory, stamp_ns: int, desired: np.ndarray) -> None:
+    """Write q_d, q_d_dot, q_d_ddot (desired's first three rows) into desired_message's msg."""
+    set_stamp(msg.header.stamp, stamp_ns)
+    point = msg.points[0]
+    point.positions = desired[0].tolist()
+    point.velocities = desired[1].tolist()
+    point.accelerations = desired[2].tolist()
+
+
 class GraspPlannerNode(ControllerShell, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
@@ -55,7 +64,6 @@ class GraspPlannerNode(ControllerShell, Node):
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.stats = dict(cycles=0, invalid=0, stale=0, off_rate=0)
-        self._joint: tuple[int, np.ndarray] | None = None
         self._last_computed_ns: int | None = None
         self._msg = desired_message(JOINTS)
         self._state = JointState()
@@ -98,11 +106,7 @@ class GraspPlannerNode(ControllerShell, Node):
             return
         self._last_computed_ns = stamp_ns
         desired, out = result
-        set_stamp(self._msg.header.stamp, stamp_ns)
-        point = self._msg.points[0]
-        point.positions = desired[0].tolist()
-        point.velocities = desired[1].tolist()
-        point.accelerations = desired[2].tolist()
+        fill_desired(self._msg, stamp_ns, desired)
         self.pub_desired.publish(self._msg)
         values = self.cycle.signals(q, desired, out)
         self.publish_state(stamp_ns, values)

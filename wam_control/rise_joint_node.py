@@ -77,7 +77,6 @@ class RiseJointNode(ControllerShell, Node):
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
         self._joints: dict[int, np.ndarray] = {}  # stamp -> q (lockstep: pending pairs)
         self._desired: dict[int, np.ndarray] = {}
-        self._joint: tuple[int, np.ndarray] | None = None
         self._last_desired: tuple[int, np.ndarray] | None = None
         self._last_computed_ns: int | None = None
         self._cmd = command_message(len(JOINTS))
