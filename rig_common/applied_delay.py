@@ -35,6 +35,7 @@ class AppliedDelay:
         self._stamps = np.zeros(depth, dtype=np.int64)  # of the measurements they answered
         self._count = 0  # commands sent so far
         self._last: int | None = NOTHING_TO_JUDGE  # the newest informative measurement
+        self._recent: list[list[float]] = []  # the last FAST_PATH commands as floats, newest first
 
     def sent(self, command: np.ndarray, stamp_ns: int = 0) -> None:
         """The command computed this cycle from the measurement stamped `stamp_ns`, in the
@@ -44,6 +45,8 @@ class AppliedDelay:
         self._ring[self._count % self.depth] = command
         self._stamps[self._count % self.depth] = stamp_ns
         self._count += 1
+        self._recent.insert(0, command.tolist())
+        del self._recent[FAST_PATH:]
 
     def stamp(self, delay: int) -> int:
         """The measurement stamp of the command `delay` cycles before the newest."""
@@ -69,15 +72,16 @@ class AppliedDelay:
         information), the previous measurement stands."""
         if applied is None or len(applied) == 0 or self._ring is None:
             return NOTHING_TO_JUDGE
+        values = applied.tolist() if isinstance(applied, np.ndarray) else list(applied)
+        for d, command in enumerate(self._recent):  # the usual case, on floats
+            if values == command:
+                self._last = d
+                return d
         a = np.asarray(applied, dtype=float)
         if a.shape != self._ring.shape[1:]:
             self._last = None
             return None
         m = min(self._count, self.depth)
-        for d in range(min(m, FAST_PATH)):  # the usual case, without the arrays below
-            if (self._ring[(self._count - 1 - d) % self.depth] == a).all():
-                self._last = d
-                return d
         ring = self._ring[(self._count - 1 - np.arange(m)) % self.depth]  # newest first
         exact = ring == a
         fits = exact | ((a != 0.0) & (np.sign(ring) == np.sign(a)) & (np.abs(ring) > np.abs(a)))

@@ -159,6 +159,40 @@ def test_torque_is_2_39():
     assert lhs == pytest.approx(rhs, rel=1e-9)
 
 
+def test_float_law_equals_the_numpy_reference():
+    """planar2_law.py (the cycle's path) and the numpy path compute the same (2.29)-(2.40),
+    to rounding: on random states, with estimates at their bounds, and after 3000 cycles of
+    closed loop on (2.48), where any difference would have grown."""
+    g = gains(gamma1=np.array([50.0, 50.0]))
+    for k in range(300):
+        theta, qd = random_state()
+        phi_j = RNG.uniform(0.1, 1.0, 2)
+        phi_j[k % 2] = (g.phi_j_lower if k % 3 else g.phi_j_upper)[k % 2]  # (2.34) active
+        phi_y = RNG.normal(size=14)
+        pd = CircleTrajectory().derivatives(RNG.uniform(0, 10))
+        p = RNG.uniform(-1, 1, 2)
+        fast = TaskSpaceAdaptiveController(planar2_structure(), phi_j, phi_y)
+        ref = TaskSpaceAdaptiveController(planar2_structure(float_law=False), phi_j, phi_y)
+        (a, ja, ya), (b, jb, yb) = (
+            fast.compute(theta, qd, p, pd, g),
+            ref.compute(theta, qd, p, pd, g),
+        )
+        for x, y in ((a.tau, b.tau), (a.eta, b.eta), (a.e_p, b.e_p), (ja, jb), (ya, yb)):
+            np.testing.assert_allclose(x, y, rtol=1e-10, atol=1e-12)
+        assert (ja == 0.0).tolist() == (jb == 0.0).tolist()  # the same elements projected
+    _, fast_cycle = simulate_2_48(3.0)
+    ref_structure = planar2_structure(float_law=False)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("wam_control.task_space_cycle.planar2_structure", lambda: ref_structure)
+        _, ref_cycle = simulate_2_48(3.0)
+    assert ref_cycle.core.s.float_law is None and fast_cycle.core.s.float_law is not None
+    for x, y in (
+        (fast_cycle.core.state.phi_y_hat, ref_cycle.core.state.phi_y_hat),
+        (fast_cycle.core.state.phi_j_hat, ref_cycle.core.state.phi_j_hat),
+    ):
+        np.testing.assert_allclose(x, y, rtol=1e-8, atol=1e-10)
+
+
 def test_projection_cases_of_2_34():
     lo, hi = np.array([0.1, 0.1]), np.array([1.0, 1.0])
     y = np.array([-1.0, 1.0])

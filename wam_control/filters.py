@@ -19,7 +19,7 @@ class FilteredBackwardDifference:
         if cutoff_hz <= 0.0:
             raise ValueError("cutoff_hz must be positive")
         self.cutoff_hz = cutoff_hz
-        self._q_prev: np.ndarray | None = None
+        self._q_prev: list[float] | None = None
         self.velocity = np.zeros(n)
 
     def reset(self) -> None:
@@ -28,11 +28,12 @@ class FilteredBackwardDifference:
 
     def update(self, q: np.ndarray, dt: float) -> np.ndarray:
         """Feed the position sampled dt seconds after the previous one; returns the velocity."""
+        values = np.asarray(q, dtype=float).tolist()  # floats: numpy's arithmetic, per element
         if self._q_prev is not None and dt > 0.0:
             a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
-            self.velocity += a * ((q - self._q_prev) / dt - self.velocity)
-        if self._q_prev is None:
-            self._q_prev = np.array(q, dtype=float)
-        else:
-            self._q_prev[:] = q
+            self.velocity[:] = [
+                v + a * ((x - x0) / dt - v)
+                for v, x, x0 in zip(self.velocity.tolist(), values, self._q_prev, strict=True)
+            ]
+        self._q_prev = values
         return self.velocity

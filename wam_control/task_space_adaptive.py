@@ -64,6 +64,9 @@ class ArmStructure:
     # SerialArmCycle, the kinematic chain evaluated once per cycle and shared by J_hat, W_j,
     # J_hat' and W_y; None for hand-written (position-only) arms.
     cycle: Callable[[np.ndarray], Any] | None = None
+    # The whole law on plain floats for this arm (wam_control/planar2_law.py), or None: the
+    # numpy reference path below. Both give the same numbers to rounding.
+    float_law: Callable[..., Any] | None = None
 
     @property
     def orientation(self) -> bool:
@@ -76,8 +79,10 @@ class ArmStructure:
         return self.n_inertial * (1 + self.n_kinematic) + self.n_friction
 
 
-def planar2_structure() -> ArmStructure:
+def planar2_structure(float_law: bool = True) -> ArmStructure:
+    """The planar two-link arm; float_law=False keeps the numpy reference path."""
     from wam_control import planar2_structure as s
+    from wam_control.planar2_law import planar2_terms
 
     return ArmStructure(
         s.N_JOINTS,
@@ -89,6 +94,7 @@ def planar2_structure() -> ArmStructure:
         s.jacobian_basis_dot,
         s.inertia_regressor,
         s.dynamic_regressor,
+        float_law=planar2_terms if float_law else None,
     )
 
 
@@ -194,6 +200,7 @@ class TaskSpaceAdaptiveController:
         if structure.orientation and structure.cycle is None:
             raise ValueError("a 6-DOF (orientation) structure needs the general-arm cycle hook")
         self._gain_cache: tuple[TaskSpaceGains, _GainFloats] | None = None
+        self._planar_cache: tuple[TaskSpaceGains, Any] | None = None
 
     def compute(
         self,
@@ -215,6 +222,8 @@ class TaskSpaceAdaptiveController:
         s, st = self.s, self.state
         if s.cycle is not None:
             return self._compute_serial(theta, theta_dot, p, pd_derivs, gains, q, qd_derivs)
+        if s.float_law is not None:
+            return self._compute_float(theta, theta_dot, p, pd_derivs, gains)
         p_d, pd_dot, pd_ddot = pd_derivs[0], pd_derivs[1], pd_derivs[2]
         e_p = p_d - p  # (2.16)
 
@@ -323,6 +332,47 @@ class TaskSpaceAdaptiveController:
 
         out = self._output(tau, p_d, e_p, eta, phi_j_dot, q_d, e_o=e_o, e_v=np.array(e_v))
         return out, phi_j_dot, phi_y_dot
+
+    def _compute_float(
+        self,
+        theta: np.ndarray,
+        theta_dot: np.ndarray,
+        p: np.ndarray,
+        pd_derivs: np.ndarray,
+        gains: TaskSpaceGains,
+    ) -> tuple[TaskSpaceOutput, np.ndarray, np.ndarray]:
+        """compute() through the structure's float law (same equations as the numpy path)."""
+        st = self.state
+        pd = pd_derivs.tolist()
+        terms = self.s.float_law(
+            theta.tolist(),
+            theta_dot.tolist(),
+            p.tolist(),
+            pd,
+            st.phi_j_hat.tolist(),
+            st.phi_y_hat.tolist(),
+            self._planar_gains(gains),
+        )
+        phi_j_dot, phi_y_dot = np.array(terms.phi_j_dot), np.array(terms.phi_y_dot)
+        out = TaskSpaceOutput(
+            tau=np.array(terms.tau),
+            p_d=np.array(pd[0]),
+            e_p=np.array(terms.e_p),
+            eta=np.array(terms.eta),
+            phi_j_hat=st.phi_j_hat.copy(),
+            phi_y_hat=st.phi_y_hat.copy(),
+            phi_j_hat_dot=phi_j_dot,
+        )
+        return out, phi_j_dot, phi_y_dot
+
+    def _planar_gains(self, gains: TaskSpaceGains) -> Any:
+        """The gains as the float law takes them, kept until the gains object changes."""
+        from wam_control.planar2_law import PlanarGains
+
+        cached = self._planar_cache
+        if cached is None or cached[0] is not gains:
+            cached = self._planar_cache = (gains, PlanarGains.of(gains))
+        return cached[1]
 
     def _output(
         self,

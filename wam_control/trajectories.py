@@ -6,10 +6,18 @@ differentiates numerically what it can compute exactly.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+
+@functools.cache
+def _phases(order: int) -> tuple[tuple[float, float], ...]:
+    """(cos, sin)(k pi / 2) for k = 0..order, as floats (cos(pi / 2) is 6e-17, not 0)."""
+    phases = [k * math.pi / 2.0 for k in range(order + 1)]
+    return tuple((math.cos(a), math.sin(a)) for a in phases)
 
 
 @dataclass(frozen=True)
@@ -25,14 +33,14 @@ class CircleTrajectory:
 
     def derivatives(self, t: float, order: int = 2) -> np.ndarray:
         """Rows p_d, p_d', ..., p_d^(order) at time t (s); shape (order + 1, 2), units m/s^k."""
-        out = np.empty((order + 1, 2))
         r, w = self.radius, self.omega
         c, s = math.cos(w * t), math.sin(w * t)  # floats: equal to np.cos, np.sin here
         # d^k/dt^k (cos, sin)(w t) = w^k (cos, sin)(w t + k pi / 2)
-        for k in range(order + 1):
-            phase = k * math.pi / 2.0
-            ck = c * math.cos(phase) - s * math.sin(phase)
-            sk = s * math.cos(phase) + c * math.sin(phase)
-            out[k] = (r * w**k * ck, r * w**k * sk)
-        out[0] += self.center
-        return out
+        rows = []
+        for k, (cos_k, sin_k) in enumerate(_phases(order)):
+            ck = c * cos_k - s * sin_k
+            sk = s * cos_k + c * sin_k
+            rows.append((r * w**k * ck, r * w**k * sk))
+        (x, y), cx, cy = rows[0], *self.center
+        rows[0] = (x + cx, y + cy)
+        return np.array(rows)
