@@ -25,7 +25,7 @@ from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import LoopTiming
-from rig_common.ros_node import set_stamp, stamp_to_ns
+from rig_common.ros_node import clock_ns, set_stamp, stamp_to_ns
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
 STALE_CHECK_RATE = 100.0  # Hz: the staleness timer of a node whose cycles run on arrival
@@ -124,11 +124,17 @@ class ControllerShell:
 
     def _compute(self, *args: Any) -> None:
         """One cycle, `self._compute_cycle(*args)`, timed for the loop's diagnostics."""
+        self._timed(self._compute_cycle, *args)
+
+    def _timed(self, cycle: Callable[..., None], *args: Any) -> None:
+        """`cycle(*args)` as one loop cycle: timed, then the diagnostics if they are due (in the
+        rest of the period, once the command is out: rig_common/diagnostics.py)."""
         self.timing.start(time.monotonic_ns())
         try:
-            self._compute_cycle(*args)
+            cycle(*args)
         finally:
             self.timing.end(time.monotonic_ns())
+        self.diagnostics.after_cycle()
 
     # --- outputs ---------------------------------------------------------------------------
     _last_state_ns: int = -(2**62)
@@ -161,7 +167,7 @@ class ControllerShell:
         check_rate=False for a topic that may come slower than control_rate (the camera)."""
         try:
             value = read()
-            check_stamp(stamp_ns, last_ns, self.get_clock().now().nanoseconds, FUTURE_TOLERANCE_S)
+            check_stamp(stamp_ns, last_ns, clock_ns(self), FUTURE_TOLERANCE_S)
         except InvalidMessage as exc:
             self.stats["invalid"] += 1
             self.say.warn(f"invalid {topic}", f"ignored invalid input: {topic}: {exc}")
@@ -201,7 +207,7 @@ class ControllerShell:
 
     def stale(self, stamp_ns: int, action: str = "not computing") -> bool:
         """Count and say so when a measurement stamped `stamp_ns` is older than stale_timeout."""
-        age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+        age = (clock_ns(self) - stamp_ns) * 1e-9
         if age <= self.params.snapshot["stale_timeout"]:
             return False
         self.stats["stale"] += 1
@@ -233,7 +239,10 @@ class ControllerShell:
         """Loop timing at control_rate (no deadline misses in lockstep) and /diagnostics."""
         self.timing = LoopTiming(1.0 / snap["control_rate"], periodic=not self.lockstep)
         self.diagnostics = NodeDiagnostics(
-            self, self.timing, lambda: {k: v for k, v in self.stats.items() if k != "cycles"}
+            self,
+            self.timing,
+            lambda: {k: v for k, v in self.stats.items() if k != "cycles"},
+            deferred=True,
         )
 
     def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:

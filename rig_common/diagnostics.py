@@ -5,10 +5,17 @@ control loop publishes one DiagnosticStatus named "<node>: control loop": the wi
 last message (period mean/p50/p99/max, execution time, deadline misses, latency) as `window.*`,
 the whole run as `total.*`, and the node's counters (invalid inputs, stale measurements, ...).
 Level WARN when the window had a deadline miss or a counter grew, else OK.
+
+Building and publishing the message takes 0.1-0.3 ms of the executor thread. A controller
+whose cycles run on that thread defers it (`after_cycle`): when it is due, it goes out right
+after the next cycle's command, in the idle rest of the period, not whenever the timer fires.
+Published on the timer, it delayed the next joint state's cycle once a second, by up to 1 ms
+at the old cost: a deadline miss a second, 0.1 % of the cycles.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -24,11 +31,19 @@ def _fmt(v: float | int) -> str:
     return str(v) if isinstance(v, int) else f"{v:.4f}"
 
 
-def status_values(window: TimingSummary, total: TimingSummary, counters: Mapping[str, int]):
-    values = [KeyValue(key=f"window.{k}", value=_fmt(v)) for k, v in window.as_dict().items()]
-    values += [KeyValue(key=f"total.{k}", value=_fmt(v)) for k, v in total.as_dict().items()]
-    values += [KeyValue(key=f"count.{k}", value=str(int(v))) for k, v in counters.items()]
+def status_strings(
+    window: TimingSummary, total: TimingSummary, counters: Mapping[str, int]
+) -> dict[str, str]:
+    """The status's key/value pairs, in order."""
+    values = {f"window.{k}": _fmt(v) for k, v in window.as_dict().items()}
+    values.update({f"total.{k}": _fmt(v) for k, v in total.as_dict().items()})
+    values.update({f"count.{k}": str(int(v)) for k, v in counters.items()})
     return values
+
+
+# A deferred message goes out on the timer after all when no cycle ran this long after it fell due.
+DEFER_LIMIT_S = 0.05
+TICK_S = 0.02  # the timer's period: due times are checked this often
 
 
 class NodeDiagnostics:
@@ -39,6 +54,7 @@ class NodeDiagnostics:
         counters: Callable[[], Mapping[str, int]],
         rate_hz: float = 1.0,
         hardware_id: str = "",
+        deferred: bool = False,
     ) -> None:
         self.node = node
         self.timing = timing
@@ -47,9 +63,29 @@ class NodeDiagnostics:
         self.hardware_id = hardware_id
         self.pub = node.create_publisher(DiagnosticArray, TOPIC, 10)
         self._last_counts: dict[str, int] = {}
+        self.deferred = deferred
+        self.period_s = 1.0 / rate_hz
+        self._next_due = time.monotonic() + self.period_s
+        self._pending_since: float | None = None
         self.timer = node.create_timer(
-            1.0 / rate_hz, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            min(TICK_S, self.period_s), self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if self._pending_since is not None:
+            if now - self._pending_since > DEFER_LIMIT_S:  # no cycle came: publish anyway
+                self.publish()
+        elif now >= self._next_due:
+            if self.deferred:
+                self._pending_since = now
+            else:
+                self.publish()
+
+    def after_cycle(self) -> None:
+        """A cycle's command is out: publish now if a message is due (deferred mode)."""
+        if self._pending_since is not None:
+            self.publish()
 
     def publish(self) -> DiagnosticArray:
         window, total = self.timing.window(), self.timing.totals()
@@ -66,9 +102,13 @@ class NodeDiagnostics:
             name=self.name,
             message=message,
             hardware_id=self.hardware_id,
-            values=status_values(window, total, counts),
+            values=[
+                KeyValue(key=k, value=v) for k, v in status_strings(window, total, counts).items()
+            ],
         )
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.node.get_clock().now().to_msg()
         self.pub.publish(msg)
+        self._pending_since = None
+        self._next_due = max(self._next_due + self.period_s, time.monotonic())
         return msg

@@ -13,6 +13,7 @@ class InvalidMessage(ValueError):
 
 # Beyond this magnitude a measured position (rad, m) or velocity is a broken message, not a state.
 MAX_ABS = 1e3
+SMALL = 16  # up to this many values are checked as plain floats
 
 
 def finite_array(
@@ -20,6 +21,13 @@ def finite_array(
 ) -> np.ndarray:
     """`values` as a float64 array of length n, all finite and within +-max_abs, or
     InvalidMessage."""
+    if len(values) == n and n <= SMALL:  # plain floats: a fifth of numpy's cost at this size
+        try:
+            floats = [float(v) for v in values]
+        except (TypeError, ValueError):
+            floats = None
+        if floats is not None and all(-max_abs <= v <= max_abs for v in floats):  # NaN fails
+            return np.array(floats)
     a = np.asarray(values, dtype=float)
     if a.shape != (n,):
         raise InvalidMessage(f"{what}: expected {n} values, got {a.size}")

@@ -12,7 +12,7 @@ previous cycle's start (period > 1.5 T), which includes every skipped tick.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -35,7 +35,8 @@ class TimingSummary:
     latency_max_ms: float
 
     def as_dict(self) -> dict[str, float]:
-        return asdict(self)
+        # dataclasses.asdict deep-copies every field: a third of a diagnostics message's cost
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 class _Ring:
@@ -55,11 +56,19 @@ class _Ring:
         return out
 
 
+def _percentile(s: np.ndarray, q: float) -> float:
+    """np.percentile's default (linear) of a sorted sample, without its per-call overhead."""
+    pos = q / 100.0 * (len(s) - 1)
+    lo = int(pos)
+    hi = min(lo + 1, len(s) - 1)
+    return float(s[lo] + (s[hi] - s[lo]) * (pos - lo))
+
+
 def _stats(x: np.ndarray) -> tuple[float, float, float, float]:
     if len(x) == 0:
         return (float("nan"),) * 4
-    p50, p99 = np.percentile(x, (50, 99))
-    return float(x.mean()), float(p50), float(p99), float(x.max())
+    x.sort()
+    return float(x.mean()), _percentile(x, 50.0), _percentile(x, 99.0), float(x[-1])
 
 
 class LoopTiming:
@@ -79,6 +88,8 @@ class LoopTiming:
         # Whole-run histograms (0.01 ms bins up to 50 ms) for run-level percentiles.
         self._edges_ms = np.arange(0.0, 50.01, 0.01)
         self._hist = {k: np.zeros(len(self._edges_ms) + 1, dtype=np.int64) for k in "pel"}
+        self._centres_ms = np.append(self._edges_ms, self._edges_ms[-1])  # of each bin, for means
+        self._edges = self._edges_ms.tolist()
         self._max = {k: 0.0 for k in "pel"}
 
     def set_period(self, period_s: float) -> None:
@@ -127,27 +138,23 @@ class LoopTiming:
         self._window_cycles = self._window_misses = 0
         return out
 
-    def _hist_percentile(self, key: str, q: float) -> float:
-        h = self._hist[key]
-        total = h.sum()
-        if total == 0:
-            return float("nan")
-        i = int(np.searchsorted(np.cumsum(h), q / 100.0 * total))
-        return float(self._edges_ms[min(i, len(self._edges_ms) - 1)])
-
     def totals(self) -> TimingSummary:
         """Whole-run statistics (percentiles to 0.01 ms from histograms; exact maxima)."""
-
-        def mean(key: str) -> float:
-            h = self._hist[key]
-            centres = np.append(self._edges_ms, self._edges_ms[-1])
-            return float((h * centres).sum() / h.sum()) if h.sum() else float("nan")
-
-        q = self._hist_percentile
+        stats = {}
+        for key, h in self._hist.items():
+            cum = np.cumsum(h)
+            total = int(cum[-1])
+            if total == 0:
+                stats[key] = (float("nan"),) * 3
+                continue
+            i50, i99 = np.searchsorted(cum, (0.5 * total, 0.99 * total)).tolist()
+            last = len(self._edges_ms) - 1
+            mean = float(h @ self._centres_ms / total)
+            stats[key] = (mean, self._edges[min(i50, last)], self._edges[min(i99, last)])
+        (pm, p50, p99), (em, _, e99), (_, l50, l99) = stats["p"], stats["e"], stats["l"]
         return TimingSummary(
-            self.cycles, mean("p"), q("p", 50), q("p", 99), self._max["p"],
-            mean("e"), q("e", 99), self._max["e"], self.misses,
-            q("l", 50), q("l", 99), self._max["l"],
+            self.cycles, pm, p50, p99, self._max["p"], em, e99, self._max["e"], self.misses,
+            l50, l99, self._max["l"],
         )  # fmt: skip
 
 

@@ -6,10 +6,12 @@ import gc
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
 from builtin_interfaces.msg import Time
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -57,6 +59,15 @@ def quiet_garbage_collector() -> None:
     gc.collect()
     gc.freeze()
     gc.set_threshold(100_000, 50, 1000)
+
+
+def clock_ns(node: Node) -> int:
+    """node.get_clock().now().nanoseconds without building a Time (5 us a call, several per
+    cycle): the system clock's time.time_ns() unless the node runs on sim time."""
+    clock = node.get_clock()
+    if clock.clock_type == ClockType.ROS_TIME and not clock.ros_time_is_active:
+        return time.time_ns()
+    return clock.now().nanoseconds
 
 
 def stamp_to_ns(stamp: Time) -> int:

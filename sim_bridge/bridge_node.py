@@ -36,7 +36,7 @@ from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import StepTiming
 from rig_common.parameters import ParamTable
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import set_stamp
+from rig_common.ros_node import clock_ns, set_stamp
 from rig_common.ros_parameters import NodeParameters
 from rig_common.rt_loop import PeriodicThread
 from sim_bridge.command_hold import CommandHold
@@ -111,7 +111,7 @@ class SimBridgeNode(Node):
         by more than REANCHOR_S (counted as an overrun)."""
         if self.lockstep:
             return self.sim_ns()
-        now = self.get_clock().now().nanoseconds
+        now = clock_ns(self)
         if self._anchor_ns is None or now - (self._anchor_ns + self.sim_ns()) > REANCHOR_S * 1e9:
             if self._anchor_ns is not None:
                 self.stats["overruns"] += 1

@@ -14,7 +14,6 @@ Timing      realtime: each new joint state starts a cycle with the newest pose
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -108,9 +107,7 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
         if self.lockstep:
             self._try_lockstep()
         elif self.on_measurement and self._pose is not None and not self._stale():
-            self.timing.start(time.monotonic_ns())
             self._compute(stamp)
-            self.timing.end(time.monotonic_ns())
 
     def _on_pose(self, msg: PoseStamped) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -134,21 +131,14 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
             return
         if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
             return
-        t = time.monotonic_ns()
-        self.timing.start(t)
         self._compute(self._joint[0])
-        self.timing.end(time.monotonic_ns())
 
     def _on_timer(self) -> None:
         if self.on_measurement:  # cycles run on arrival; the timer only watches for staleness
             if self._joint is not None and self._pose is not None:
                 self._stale()
             return
-        self.timing.start(time.monotonic_ns())
-        try:
-            self._timer_cycle()
-        finally:
-            self.timing.end(time.monotonic_ns())
+        self._timed(self._timer_cycle)
 
     def _stale(self) -> bool:
         return self.stale(min(self._joint[0], self._pose[0]))
@@ -162,9 +152,9 @@ class SpatialTaskSpaceControllerNode(ControllerShell, Node):
             self.stats["repeated"] += 1  # no new sample this period: hold the last command
             self.pub_cmd.publish(self._cmd)
             return
-        self._compute(self._joint[0])
+        self._compute_cycle(self._joint[0])
 
-    def _compute(self, stamp_ns: int) -> None:
+    def _compute_cycle(self, stamp_ns: int) -> None:
         joint, pose = self._joint, self._pose
         out = self.cycle.update(stamp_ns, joint[1], pose[1], pose[2], self._applied)
         if out is None:
