@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from wam_control import quaternion
+from wam_control.planar2_law import PlanarGains, planar2_terms
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,6 @@ class ArmStructure:
 def planar2_structure(float_law: bool = True) -> ArmStructure:
     """The planar two-link arm; float_law=False keeps the numpy reference path."""
     from wam_control import planar2_structure as s
-    from wam_control.planar2_law import planar2_terms
 
     return ArmStructure(
         s.N_JOINTS,
@@ -367,8 +367,6 @@ class TaskSpaceAdaptiveController:
 
     def _planar_gains(self, gains: TaskSpaceGains) -> Any:
         """The gains as the float law takes them, kept until the gains object changes."""
-        from wam_control.planar2_law import PlanarGains
-
         cached = self._planar_cache
         if cached is None or cached[0] is not gains:
             cached = self._planar_cache = (gains, PlanarGains.of(gains))
