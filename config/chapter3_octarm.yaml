@@ -15,6 +15,7 @@ nn_rise_controller:
   ros__parameters:
     control_rate: 500.0
     timing_mode: realtime
+    realtime: {trigger: measurement}
     ks: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     lambda_1: 8.0
     lambda_2: 3.0

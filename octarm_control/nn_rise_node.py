@@ -7,8 +7,9 @@ Publishes   pressure_commands (std_msgs/Float64MultiArray, nine pressures in Pa 
             `actuators`, clamped to [0, pressure_max]),
             ~/state (sensor_msgs/JointState used as named signals, rig units cm, psi: see
             octarm_control/nn_rise_cycle.py SIGNALS).
-Timing      realtime: a timer at control_rate computes from the newest measurement;
-            lockstep: each new measurement is computed at once, in sim time.
+Timing      realtime: each new measurement starts a cycle (realtime.trigger = measurement), or a
+            timer at control_rate computes from the newest one (timer); lockstep: each new
+            measurement is computed at once, in sim time.
 Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf or huge
             values, a stamp older than the last one or more than FUTURE_TOLERANCE_S ahead is
             refused (rate-limited log line, count `invalid`); stamps not one control period
@@ -67,8 +68,7 @@ class NnRiseControllerNode(ControllerShell, Node):
 
         self.open_log(snap, "chapter3_octarm")
         self.start_diagnostics(snap)
-        if not self.lockstep:
-            self.create_timer(1.0 / snap["control_rate"], self._on_timer)
+        self.start_cycle_timer(snap, self._on_timer)
         self.get_logger().info(
             f"chapter 3 controller ready ({snap['timing_mode']}, {snap['control_rate']:.0f} Hz,"
             f" network {'on' if snap['network.enabled'] else 'off'})"
@@ -87,13 +87,15 @@ class NnRiseControllerNode(ControllerShell, Node):
         if q is None:
             return
         self._meas = (stamp, q)
-        if self.lockstep:
+        if self.lockstep or (self.on_measurement and not self.stale(stamp)):
             self._compute()
 
     def _on_timer(self) -> None:
         if self._meas is None:
             return
         if self.stale(self._meas[0]):
+            return
+        if self.on_measurement:  # cycles run on arrival; the timer only watches for staleness
             return
         if self._last_computed_ns is not None and self._meas[0] <= self._last_computed_ns:
             self.stats["repeated"] += 1  # no new sample this period: hold the last command

@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import Param, ParamTable, log_params, realtime_trigger_param
 
 TIMING_MODES = ("realtime", "lockstep")
 
@@ -45,11 +45,12 @@ NN_RISE_PARAMS = ParamTable(
             "timing_mode",
             str,
             "realtime",
-            "realtime: compute on a timer against the clock; lockstep: compute on each new "
-            "measurement, in sim time",
+            "realtime: run against the clock (see realtime.trigger); lockstep: compute on each "
+            "new measurement, in sim time",
             choices=TIMING_MODES,
             read_only=True,
         ),
+        realtime_trigger_param(),
         Param("ks", (float,), KS_TUNED, "K_s of (3.9), diagonal (psi s/cm)", (0.0, 1e4), length=9),
         Param("lambda_1", float, LAMBDA_1_TUNED, "lambda_1 of (3.7) (1/s)", (1e-3, 1e3)),
         Param("lambda_2", float, LAMBDA_2_TUNED, "lambda_2 of (3.8)-(3.9) (1/s)", (1e-3, 1e3)),

@@ -129,12 +129,14 @@ class ControllerShell:
     def _timed(self, cycle: Callable[..., None], *args: Any) -> None:
         """`cycle(*args)` as one loop cycle: timed, then the diagnostics if they are due (in the
         rest of the period, once the command is out: rig_common/diagnostics.py)."""
-        self.timing.start(time.monotonic_ns())
+        start = time.monotonic_ns()
+        self.timing.start(start)
         try:
             cycle(*args)
         finally:
-            self.timing.end(time.monotonic_ns())
-        self.diagnostics.after_cycle()
+            end = time.monotonic_ns()
+            self.timing.end(end)
+        self.diagnostics.after_cycle(self.timing.period_ns * 1e-9 - (end - start) * 1e-9)
 
     # --- outputs ---------------------------------------------------------------------------
     _last_state_ns: int = -(2**62)

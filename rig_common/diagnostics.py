@@ -8,7 +8,8 @@ Level WARN when the window had a deadline miss or a counter grew, else OK.
 
 Building and publishing the message takes 0.1-0.3 ms of the executor thread. A controller
 whose cycles run on that thread defers it (`after_cycle`): when it is due, it goes out right
-after the next cycle's command, in the idle rest of the period, not whenever the timer fires.
+after the next cycle that left at least MIN_IDLE_S of its period, in that idle rest, not
+whenever the timer fires.
 Published on the timer, it delayed the next joint state's cycle once a second, by up to 1 ms
 at the old cost: a deadline miss a second, 0.1 % of the cycles.
 """
@@ -44,6 +45,7 @@ def status_strings(
 # A deferred message goes out on the timer after all when no cycle ran this long after it fell due.
 DEFER_LIMIT_S = 0.05
 TICK_S = 0.02  # the timer's period: due times are checked this often
+MIN_IDLE_S = 4e-4  # a deferred message goes out after a cycle that left this much of its period
 
 
 class NodeDiagnostics:
@@ -82,9 +84,10 @@ class NodeDiagnostics:
             else:
                 self.publish()
 
-    def after_cycle(self) -> None:
-        """A cycle's command is out: publish now if a message is due (deferred mode)."""
-        if self._pending_since is not None:
+    def after_cycle(self, idle_s: float = float("inf")) -> None:
+        """A cycle is done, `idle_s` before the next is due: publish now if a message is due
+        (deferred mode) and the publication fits in that idle time."""
+        if self._pending_since is not None and idle_s >= MIN_IDLE_S:
             self.publish()
 
     def publish(self) -> DiagnosticArray:

@@ -215,7 +215,7 @@ def merged_table(*tables: ParamTable, descriptions: Mapping[str, str] | None = N
 
 
 def realtime_trigger_param() -> Param:
-    """How a real-time controller of the WAM paces its cycles (the same for every such node)."""
+    """How a real-time controller paces its cycles (the same for every such node)."""
     return Param(
         "realtime.trigger",
         str,

@@ -37,7 +37,9 @@ def test_a_deferred_message_waits_for_the_next_cycle(node):
     assert sent == []  # due, but a cycle may be running: held for after it
     d._tick()
     assert sent == []
-    d.after_cycle()
+    d.after_cycle(idle_s=diagnostics.MIN_IDLE_S / 2)  # a long cycle: no room after it
+    assert sent == []
+    d.after_cycle(idle_s=diagnostics.MIN_IDLE_S)
     assert len(sent) == 1
     d.after_cycle()
     d._tick()
