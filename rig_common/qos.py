@@ -1,7 +1,10 @@
 """The QoS of the rig's streams (measurements, commands), one definition for every node.
 
 Real time: reliable, keep last 1 (only the newest sample matters to a controller). Lockstep:
-reliable, keep last 100 (no step may be dropped). A lockstep publisher is also transient-local:
+reliable, keep last 1000 (no step may be dropped: a reliable keep-last writer drops its oldest
+sample, acknowledged or not, once its history is full, so a recorder that falls more than the
+depth behind loses steps: with 100, a lockstep recording made under the full test suite's
+load was 8 of 2000 joint states short). A lockstep publisher is also transient-local:
 a subscriber that matches it late - a recorder on a loaded machine, where the writer already
 counts the reader but the reader has not matched the writer yet - still gets the first samples
 from the writer's history. Volatile subscribers (the controllers) are compatible with it and get
@@ -12,7 +15,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-LOCKSTEP_DEPTH = 100
+LOCKSTEP_DEPTH = 1000
 
 
 def stream_qos(lockstep: bool) -> QoSProfile:

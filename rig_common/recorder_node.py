@@ -11,7 +11,10 @@ With the MessageInfo (RIG_EXECUTOR=single; rclpy 7.1's events executor cannot de
 subscriptions), publish time is the sender's source timestamp, and messages that never arrived (a
 topic's single publisher skipped sequence numbers: a KEEP_LAST writer overwrote them while this
 node was starved of CPU) are logged, counted in the close line and in metadata.yaml's custom_data
-`messages_lost`. Without it (the default, for speed), publish time is the reception time.
+`messages_lost`. Without it (the default, for speed), publish time is the reception time, and
+a topic whose messages begin with a stamp (JointState, PoseStamped, Clock, ...) and come at
+least every MAX_PERIOD_S is checked for gaps in its stamps instead (rig_common/stamp_gaps.py):
+states missing from it are logged and go into metadata.yaml's custom_data `stamp_gaps`.
 A watchdog thread, independent of the executor, reports a topic that has been arriving at
 STALL_MIN_RATE_HZ or more and goes silent for `stall_timeout` while it still has publishers
 (logged, in the close line and in metadata.yaml's custom_data `stalls`: topic -> number of
@@ -37,6 +40,7 @@ from rig_common.log_limit import LogLimit
 from rig_common.parameters import Param, ParamTable
 from rig_common.ros_node import default_executor_delivers_message_info, run_node
 from rig_common.ros_parameters import NodeParameters
+from rig_common.stamp_gaps import StampGaps, leading_stamp_ns
 from rig_common.version import software
 
 NODE_NAME = "bag_recorder"
@@ -157,6 +161,8 @@ class RecorderNode(Node):
         # Loss check on topics with a single publisher: its sequence numbers count up by one.
         self.lost: dict[str, int] = {}
         self._last_seq: dict[str, int | None] = {}
+        # Without sequence numbers: gaps in the stamps of stamp-first topics.
+        self.gaps: dict[str, StampGaps] = {}
         self._t0 = time.monotonic()
         # Silence watchdog: arrival times per topic (first, last), silences (count, seconds).
         self._first: dict[str, float] = {}
@@ -219,6 +225,8 @@ class RecorderNode(Node):
             if len(publishers) == 1 and self._message_info:
                 self.lost[topic] = 0
                 self._last_seq[topic] = None
+            if not self._message_info and _stamp_first(msgtype):
+                self.gaps[topic] = StampGaps(max_gap_s=self.params.snapshot["stall_timeout"])
             self.subscribed[topic] = self.create_subscription(
                 _msg_class(msgtype), topic, self._callback(topic), qos, raw=True
             )
@@ -234,11 +242,20 @@ class RecorderNode(Node):
             if topic in self._last_seq:
                 self._sequence(topic, info.get("publication_sequence_number"))
 
+        gaps = self.gaps.get(topic)
+
         def on_message_only(data: bytes) -> None:
             now = self.get_clock().now().nanoseconds
             self.writer.write(topic, data, now, now)
             self.counts[topic] += 1
             self._arrived(topic)
+            stamp = None if gaps is None else leading_stamp_ns(data)
+            if stamp is not None and gaps.add(stamp):
+                self.say.warn(
+                    f"gap {topic}",
+                    f"{topic}: {gaps.missing} states missing so far, in {gaps.gaps} gaps of "
+                    "its stamps (lost, or never published: a bridge's overruns)",
+                )
 
         return on_message if self._message_info else on_message_only
 
@@ -312,13 +329,34 @@ class RecorderNode(Node):
         self._watcher.join(timeout=2.0)
         lost = {t: n for t, n in self.lost.items() if n}
         stalls = self._stall_summary()
+        gaps = {t: f"{g.missing} missing in {g.gaps} gaps" for t, g in self.gaps.items() if g.gaps}
         self.writer.custom_metadata["messages_lost"] = str(lost)
         self.writer.custom_metadata["stalls"] = str(stalls)
+        if not self._message_info:
+            self.writer.custom_metadata["stamp_gaps"] = str(gaps)
         self.writer.close()
         print(
-            f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}; silences: {stalls}",
+            f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}; stamp gaps: {gaps}; "
+            f"silences: {stalls}",
             file=sys.stderr,
         )
+
+
+# Stamped, but not periodic streams: never judged for gaps.
+NOT_PERIODIC = {"rcl_interfaces/msg/ParameterEvent", "rcl_interfaces/msg/Log"}
+
+
+def _stamp_first(msgtype: str) -> bool:
+    """Whether messages of this type begin with a stamp (a Header or a Time field) and may be
+    a periodic stream."""
+    if msgtype in NOT_PERIODIC:
+        return False
+    try:
+        fields = _msg_class(msgtype).get_fields_and_field_types()
+    except (ImportError, AttributeError, ValueError):
+        return False
+    first = next(iter(fields.values()), "")
+    return first in ("std_msgs/Header", "builtin_interfaces/Time")
 
 
 def _msg_class(msgtype: str):

@@ -132,3 +132,47 @@ def test_a_topic_that_falls_silent_while_published_is_reported(ros, tmp_path):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert "/silence_topic" in meta["custom_data"]["stalls"]
     assert "1 silence(s)" in meta["custom_data"]["stalls"]
+
+
+def test_without_sequence_numbers_gaps_in_the_stamps_are_counted(ros, tmp_path):
+    """The default recorder (no MessageInfo: the events executor) finds the states missing
+    from a periodic stamped topic by the gaps in its stamps, says so, and writes the count to
+    metadata.yaml (`stamp_gaps`); the bag holds exactly the rest."""
+    from rclpy.node import Node
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    source = Node("gap_source")
+    pub = source.create_publisher(JointState, "/gap_topic", 100)
+    bag = tmp_path / "bag"
+    recorder, executor = _recorder_on("/gap_topic", bag)
+    msg = JointState()
+    step = 0
+
+    def send(k: int) -> None:
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+        pub.publish(msg)
+        executor.spin_once(timeout_sec=0.005)
+
+    try:
+        deadline = time.monotonic() + 30
+        while recorder.counts.get("/gap_topic", 0) < 30 and time.monotonic() < deadline:
+            send(step)
+            step += 1
+        assert recorder.counts.get("/gap_topic", 0) >= 30, "recorder never subscribed"
+        for k in range(step, step + 200):
+            if not 100 <= k - step < 107 and k - step != 150:  # 7 and 1 states never sent
+                send(k)
+        _spin_until(executor, lambda: False, 0.5)
+        gaps = recorder.gaps["/gap_topic"]
+        got = recorder.counts["/gap_topic"]
+    finally:
+        recorder.close()
+        recorder.destroy_node()
+        source.destroy_node()
+    assert gaps.period_ns == 1_000_000
+    assert (gaps.missing, gaps.gaps) == (8, 2)
+    with AnyReader([bag]) as reader:
+        assert sum(1 for _ in reader.messages()) == got
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["custom_data"]["stamp_gaps"] == str({"/gap_topic": "8 missing in 2 gaps"})

@@ -343,27 +343,18 @@ class TaskSpaceAdaptiveController:
     ) -> tuple[TaskSpaceOutput, np.ndarray, np.ndarray]:
         """compute() through the structure's float law (same equations as the numpy path)."""
         st = self.state
-        pd = pd_derivs.tolist()
         terms = self.s.float_law(
             theta.tolist(),
             theta_dot.tolist(),
             p.tolist(),
-            pd,
+            pd_derivs.tolist(),
             st.phi_j_hat.tolist(),
             st.phi_y_hat.tolist(),
             self._planar_gains(gains),
         )
         phi_j_dot, phi_y_dot = np.array(terms.phi_j_dot), np.array(terms.phi_y_dot)
-        out = TaskSpaceOutput(
-            tau=np.array(terms.tau),
-            p_d=np.array(pd[0]),
-            e_p=np.array(terms.e_p),
-            eta=np.array(terms.eta),
-            phi_j_hat=st.phi_j_hat.copy(),
-            phi_y_hat=st.phi_y_hat.copy(),
-            phi_j_hat_dot=phi_j_dot,
-        )
-        return out, phi_j_dot, phi_y_dot
+        tau, e_p, eta = np.array(terms.tau), np.array(terms.e_p), np.array(terms.eta)
+        return self._output(tau, pd_derivs[0], e_p, eta, phi_j_dot, None), phi_j_dot, phi_y_dot
 
     def _planar_gains(self, gains: TaskSpaceGains) -> Any:
         """The gains as the float law takes them, kept until the gains object changes."""
