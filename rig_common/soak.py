@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 WARMUP_S = 60.0
 
@@ -123,6 +124,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"  bag_recorder             joint states recorded {recorded} of "
         f"{steps.group(1) if steps else '?'} published (one per bridge step)"
+    )
+    meta = yaml.safe_load((out / "recording" / "metadata.yaml").read_text())
+    custom = meta["rosbag2_bagfile_information"].get("custom_data") or {}
+    print(
+        f"  bag_recorder             its own count, stamp gaps {custom.get('stamp_gaps', '?')}, "
+        f"silences {custom.get('stalls', '?')}"
     )
     for name, v in final_diagnostics(out / "recording").items():
         print(
