@@ -105,6 +105,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{k[-1] / 1024:7.1f} MiB, growth {growth_mib_per_hour(t, k):+6.2f} MiB/h"
         )
     from rig_common.bag.reader import read_messages
+    from rig_common.stamp_gaps import leading_stamp_ns
 
     for node in exp.nodes:
         if not node.log_in_process:
@@ -120,11 +121,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
     bridge_log = (out / "logs" / f"{bridge}.log").read_text(errors="replace")
     steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)
-    recorded = sum(1 for _ in read_messages(out / "recording", ["/joint_states"]))
-    print(
-        f"  bag_recorder             joint states recorded {recorded} of "
-        f"{steps.group(1) if steps else '?'} published (one per bridge step)"
+    stamps = np.array(
+        [leading_stamp_ns(d) for *_, d in read_messages(out / "recording", ["/joint_states"])]
     )
+    print(
+        f"  bag_recorder             joint states recorded {len(stamps)} of "
+        f"{steps.group(1) if steps else '?'} published (one per bridge step, also before the "
+        "run starts)"
+    )
+    started = re.search(r"\[INFO\] \[(\d+\.\d+)\] \[[^]]+\]: subscribers present", bridge_log)
+    if args.mode == "realtime" and started and len(stamps) > 1:
+        # Real-time stamps are sim time anchored to the clock that stamps the log lines; they
+        # may trail it by up to the bridge's re-anchoring bound (20 ms), so a few states from
+        # just before the start can count as the run's.
+        period = int(np.median(np.diff(stamps)))
+        t_start = int(float(started.group(1)) * 1e9) - period // 2
+        run = stamps[stamps >= t_start]
+        expected = int(round(duration * 1e9 / period))
+        print(
+            f"  bag_recorder             joint states of the run (stamped from its start on, "
+            f"+-20 ms): "
+            f"{len(run)} of {expected}; recorded before the start: {len(stamps) - len(run)}"
+        )
     meta = yaml.safe_load((out / "recording" / "metadata.yaml").read_text())
     custom = meta["rosbag2_bagfile_information"].get("custom_data") or {}
     print(
