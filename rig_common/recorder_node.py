@@ -46,6 +46,8 @@ from rig_common.version import software
 NODE_NAME = "bag_recorder"
 # Longest wait, from start, for every topic to have a publisher before recording begins.
 START_WAIT_S = 3.0
+# Stopping, the recorder takes what is still in flight until nothing has come for this long.
+DRAIN_QUIET_S = 0.2
 # Topics slower than this (diagnostics, parameter events) are not watched for silences.
 STALL_MIN_RATE_HZ = 5.0
 
@@ -173,6 +175,7 @@ class RecorderNode(Node):
         self._watcher = threading.Thread(target=self._watch, name="recorder-watchdog", daemon=True)
         self._watcher.start()
         self._all_seen = False
+        self._drain_since: float | None = None
         self._discover()
         # Wall clock: under use_sim_time a sim-time timer would wait for /clock, which in
         # lockstep only starts once this recorder has subscribed.
@@ -323,6 +326,18 @@ class RecorderNode(Node):
             if self.count_publishers(topic) > 1:  # sequences of several writers interleave
                 del self._last_seq[topic]
                 self.get_logger().info(f"{topic}: several publishers, loss no longer counted")
+
+    def drained(self) -> bool:
+        """Nothing has arrived for DRAIN_QUIET_S: what was in flight when the stop came is in
+        (rig_common.ros_node.drain, before close())."""
+        last = max(self._last.values(), default=0.0)
+        return time.monotonic() - max(last, self._stop_seen()) > DRAIN_QUIET_S
+
+    def _stop_seen(self) -> float:
+        """When draining began (the first drained() call)."""
+        if self._drain_since is None:
+            self._drain_since = time.monotonic()
+        return self._drain_since
 
     def close(self) -> None:
         self._watch_stop.set()

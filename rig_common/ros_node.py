@@ -8,6 +8,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -129,6 +130,24 @@ def init_with_stop_request(args: Sequence[str]) -> StopRequest:
     return stop
 
 
+DRAIN_MAX_S = 1.0  # the longest a stopping node keeps taking what is still in flight
+
+
+def drain(node: Node, executor: Any) -> None:
+    """Before close(): a node with a `drained()` method (the recorder) keeps spinning until it
+    says nothing is left to take, at most DRAIN_MAX_S. When a graph ends, every process gets
+    its SIGINT at once, and a recorder that lags behind the bridge (a loaded machine) would
+    otherwise drop the messages still queued for it: a lockstep bag was seen 87 of 2000 joint
+    states short, all at the end. A second signal cuts the drain short."""
+    drained = getattr(node, "drained", None)
+    if drained is None:
+        return
+    end = time.monotonic() + DRAIN_MAX_S
+    never = Future()
+    while rclpy.ok() and not drained() and time.monotonic() < end:
+        executor.spin_until_future_complete(never, timeout_sec=0.05)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C, SIGTERM or the node finishes.
 
@@ -154,6 +173,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         while stop.requested is None and rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=0.1)
         code = int(done.result() or 0) if done.done() else 0
+        drain(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as exc:

@@ -176,3 +176,59 @@ def test_without_sequence_numbers_gaps_in_the_stamps_are_counted(ros, tmp_path):
         assert sum(1 for _ in reader.messages()) == got
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["custom_data"]["stamp_gaps"] == str({"/gap_topic": "8 missing in 2 gaps"})
+
+
+def test_a_stopping_recorder_takes_what_is_still_in_flight(ros, tmp_path):
+    """SIGINT to a recorder (the launcher sends it to every process when a graph ends) while
+    messages are still coming: it keeps taking them until none has come for DRAIN_QUIET_S (at
+    most DRAIN_MAX_S), then finishes the bag. Without the drain it stopped within one 0.1 s
+    spin slice, and a lockstep bag made on a loaded machine lacked its last 87 joint states."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from rig_common.bag.reader import read_messages
+    from rig_common.qos import stream_qos, with_history
+
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rig_common.recorder_node", "--ros-args",
+         "-p", "topics:=['/drain_topic']", "-p", f"output:={bag}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    source = Node("drain_source")
+    pub = source.create_publisher(JointState, "/drain_topic", with_history(stream_qos(True)))
+    msg = JointState()
+    sent = 0
+
+    def send() -> None:
+        nonlocal sent
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sent * 1_000_000, 1_000_000_000)
+        pub.publish(msg)
+        sent += 1
+
+    try:
+        deadline = time.monotonic() + 30
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() == 1, "recorder never subscribed"
+        time.sleep(0.5)  # its reader has matched the writer (transient-local history anyway)
+        for _ in range(50):
+            send()
+        proc.send_signal(signal.SIGINT)
+        end = time.monotonic() + 0.3  # well past one spin slice after the signal
+        while time.monotonic() < end:
+            send()
+            time.sleep(0.001)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        source.destroy_node()
+    assert proc.returncode == 0, out.decode(errors="replace")[-2000:]
+    recorded = sum(1 for _ in read_messages(bag, topics=["/drain_topic"]))
+    assert recorded == sent, f"{sent - recorded} of {sent} sent around the stop are missing"
