@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -31,7 +30,7 @@ from octarm_control.nn_rise_params import NN_RISE_PARAMS
 from rig_common.controller_shell import ControllerShell
 from rig_common.inputs import JointStateReader
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
+from rig_common.ros_node import run_node, set_stamp
 from rig_common.ros_parameters import NodeParameters
 
 NODE_NAME = "nn_rise_controller"
@@ -53,7 +52,6 @@ class NnRiseControllerNode(ControllerShell, Node):
         self.reader = JointStateReader(ACTUATORS)
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
-        self._meas: tuple[int, np.ndarray] | None = None  # (stamp_ns, lengths m)
         self._last_computed_ns: int | None = None
         self._cmd = command_message(len(ACTUATORS))
         self._state = JointState()
@@ -79,32 +77,27 @@ class NnRiseControllerNode(ControllerShell, Node):
         return self.resolve_topic_name("~/state")
 
     def _on_joint_state(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
-        last = None if self._meas is None else self._meas[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
+        joint = self.accept_joint_positions(msg)  # (stamp_ns, lengths m)
+        if joint is None:
             return
-        self._meas = (stamp, q)
-        if self.lockstep or (self.on_measurement and not self.stale(stamp)):
+        if self.lockstep or (self.on_measurement and not self.stale(joint[0])):
             self._compute()
 
     def _on_timer(self) -> None:
-        if self._meas is None:
+        if self._joint is None:
             return
-        if self.stale(self._meas[0]):
+        if self.stale(self._joint[0]):
             return
         if self.on_measurement:  # cycles run on arrival; the timer only watches for staleness
             return
-        if self._last_computed_ns is not None and self._meas[0] <= self._last_computed_ns:
+        if self._last_computed_ns is not None and self._joint[0] <= self._last_computed_ns:
             self.stats["repeated"] += 1  # no new sample this period: hold the last command
             self.pub_cmd.publish(self._cmd)
             return
         self._compute()
 
     def _compute_cycle(self) -> None:
-        stamp_ns, q = self._meas
+        stamp_ns, q = self._joint
         if self.cycle.update(stamp_ns, q) is None:
             return
         self._last_computed_ns = stamp_ns

@@ -44,7 +44,7 @@ def status_strings(
 
 # A deferred message goes out on the timer after all when no cycle ran this long after it fell due.
 DEFER_LIMIT_S = 0.05
-TICK_S = 0.02  # the timer's period: due times are checked this often
+TICK_S = 0.02  # deferred: due times are checked this often
 MIN_IDLE_S = 4e-4  # a deferred message goes out after a cycle that left this much of its period
 
 
@@ -69,8 +69,10 @@ class NodeDiagnostics:
         self.period_s = 1.0 / rate_hz
         self._next_due = time.monotonic() + self.period_s
         self._pending_since: float | None = None
+        # Deferred: ticks check often whether a message fell due; else the timer is the rate.
+        tick_s = min(TICK_S, self.period_s) if deferred else self.period_s
         self.timer = node.create_timer(
-            min(TICK_S, self.period_s), self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            tick_s, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
 
     def _tick(self) -> None:

@@ -175,7 +175,6 @@ class RecorderNode(Node):
         self._watcher = threading.Thread(target=self._watch, name="recorder-watchdog", daemon=True)
         self._watcher.start()
         self._all_seen = False
-        self._drain_since: float | None = None
         self._discover()
         # Wall clock: under use_sim_time a sim-time timer would wait for /clock, which in
         # lockstep only starts once this recorder has subscribed.
@@ -327,17 +326,12 @@ class RecorderNode(Node):
                 del self._last_seq[topic]
                 self.get_logger().info(f"{topic}: several publishers, loss no longer counted")
 
-    def drained(self) -> bool:
-        """Nothing has arrived for DRAIN_QUIET_S: what was in flight when the stop came is in
+    def drained(self, since: float) -> bool:
+        """Nothing has arrived for DRAIN_QUIET_S, counted from the later of the last arrival and
+        `since` (when draining began): what was in flight when the stop came is in
         (rig_common.ros_node.drain, before close())."""
         last = max(self._last.values(), default=0.0)
-        return time.monotonic() - max(last, self._stop_seen()) > DRAIN_QUIET_S
-
-    def _stop_seen(self) -> float:
-        """When draining began (the first drained() call)."""
-        if self._drain_since is None:
-            self._drain_since = time.monotonic()
-        return self._drain_since
+        return time.monotonic() - max(last, since) > DRAIN_QUIET_S
 
     def close(self) -> None:
         self._watch_stop.set()

@@ -134,17 +134,17 @@ DRAIN_MAX_S = 1.0  # the longest a stopping node keeps taking what is still in f
 
 
 def drain(node: Node, executor: Any) -> None:
-    """Before close(): a node with a `drained()` method (the recorder) keeps spinning until it
-    says nothing is left to take, at most DRAIN_MAX_S. When a graph ends, every process gets
+    """Before close(): a node with a `drained(since)` method (the recorder) keeps spinning until
+    it says nothing is left to take, at most DRAIN_MAX_S. When a graph ends, every process gets
     its SIGINT at once, and a recorder that lags behind the bridge (a loaded machine) would
     otherwise drop the messages still queued for it: a lockstep bag was seen 87 of 2000 joint
     states short, all at the end. A second signal cuts the drain short."""
     drained = getattr(node, "drained", None)
     if drained is None:
         return
-    end = time.monotonic() + DRAIN_MAX_S
+    start = time.monotonic()
     never = Future()
-    while rclpy.ok() and not drained() and time.monotonic() < end:
+    while rclpy.ok() and not drained(start) and time.monotonic() < start + DRAIN_MAX_S:
         executor.spin_until_future_complete(never, timeout_sec=0.05)
 
 

@@ -21,7 +21,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 WARMUP_S = 60.0
 
@@ -104,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"  {n:<24} RSS after warm-up {after[0] / 1024:7.1f} MiB, at the end "
             f"{k[-1] / 1024:7.1f} MiB, growth {growth_mib_per_hour(t, k):+6.2f} MiB/h"
         )
-    from rig_common.bag.reader import read_messages
+    from rig_common.bag.reader import read_messages, read_metadata
     from rig_common.stamp_gaps import leading_stamp_ns
 
     for node in exp.nodes:
@@ -143,8 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"+-20 ms): "
             f"{len(run)} of {expected}; recorded before the start: {len(stamps) - len(run)}"
         )
-    meta = yaml.safe_load((out / "recording" / "metadata.yaml").read_text())
-    custom = meta["rosbag2_bagfile_information"].get("custom_data") or {}
+    custom = read_metadata(out / "recording").get("custom_data") or {}
     print(
         f"  bag_recorder             its own count, stamp gaps {custom.get('stamp_gaps', '?')}, "
         f"silences {custom.get('stalls', '?')}"

@@ -357,7 +357,7 @@ CONTROLLERS = (
         "nn_rise",
         _nn_rise_node,
         ("pressure_commands", Float64MultiArray),
-        (joint_input(OCTARM, tuple(0.28 + 0.005 * i for i in range(9)), "_meas"),),
+        (joint_input(OCTARM, tuple(0.28 + 0.005 * i for i in range(9)), "_joint"),),
     ),
     Controller(
         "grasp_planner",

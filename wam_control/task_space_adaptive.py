@@ -199,8 +199,7 @@ class TaskSpaceAdaptiveController:
             raise ValueError(f"phi_y_hat0 must have {structure.n_dynamic} elements")
         if structure.orientation and structure.cycle is None:
             raise ValueError("a 6-DOF (orientation) structure needs the general-arm cycle hook")
-        self._gain_cache: tuple[TaskSpaceGains, _GainFloats] | None = None
-        self._planar_cache: tuple[TaskSpaceGains, Any] | None = None
+        self._gain_cache: tuple[TaskSpaceGains, Callable[..., Any], Any] | None = None
 
     def compute(
         self,
@@ -267,7 +266,7 @@ class TaskSpaceAdaptiveController:
         """compute() for a general serial arm in 6 DOF (module docstring): the kinematic chain
         is evaluated once (s.cycle) and shared by J_hat, W_j, J_hat' and W_y."""
         s, st = self.s, self.state
-        gf = self._gain_floats(gains)
+        gf = self._converted(gains, _GainFloats.of)
         p_d, q_d = pd_derivs[0], qd_derivs[0]
         e_p = p_d - p  # (2.16)
         # The orientation algebra and the task-space 3-vectors on plain floats (quaternion.py)
@@ -350,18 +349,11 @@ class TaskSpaceAdaptiveController:
             pd_derivs.tolist(),
             st.phi_j_hat.tolist(),
             st.phi_y_hat.tolist(),
-            self._planar_gains(gains),
+            self._converted(gains, PlanarGains.of),
         )
         phi_j_dot, phi_y_dot = np.array(terms.phi_j_dot), np.array(terms.phi_y_dot)
         tau, e_p, eta = np.array(terms.tau), np.array(terms.e_p), np.array(terms.eta)
         return self._output(tau, pd_derivs[0], e_p, eta, phi_j_dot, None), phi_j_dot, phi_y_dot
-
-    def _planar_gains(self, gains: TaskSpaceGains) -> Any:
-        """The gains as the float law takes them, kept until the gains object changes."""
-        cached = self._planar_cache
-        if cached is None or cached[0] is not gains:
-            cached = self._planar_cache = (gains, PlanarGains.of(gains))
-        return cached[1]
 
     def _output(
         self,
@@ -387,12 +379,13 @@ class TaskSpaceAdaptiveController:
             **orientation,
         )
 
-    def _gain_floats(self, gains: TaskSpaceGains) -> _GainFloats:
-        """The gains as _compute_serial uses them, kept until the gains object changes."""
+    def _converted(self, gains: TaskSpaceGains, convert: Callable[[TaskSpaceGains], Any]) -> Any:
+        """`convert(gains)` (the gains as floats for one of the paths), kept until the gains
+        object or the conversion changes."""
         cached = self._gain_cache
-        if cached is None or cached[0] is not gains:
-            cached = self._gain_cache = (gains, _GainFloats.of(gains))
-        return cached[1]
+        if cached is None or cached[0] is not gains or cached[1] != convert:
+            cached = self._gain_cache = (gains, convert, convert(gains))
+        return cached[2]
 
     def regressor(
         self,
