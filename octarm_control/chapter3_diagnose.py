@@ -81,7 +81,7 @@ def learning_signal(
             zeta = true_dd.update(e2)  # (3.17)
             if k >= k0:
                 c = cycle.core
-                meas[k - k0] = c.e2 + c.dirty.zeta
+                meas[k - k0] = np.add(c.e2, c.zeta)
                 true[k - k0] = e2 + zeta
                 e2_true[k - k0] = e2
             true_dd.advance(dt)  # (3.18)

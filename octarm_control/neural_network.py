@@ -20,10 +20,15 @@ Discretisation (explicit Euler, as the chapter 2 core): `output(x)` evaluates (3
 current weights and keeps sigma and x; `integrate(e, dt)` then advances the weights by dt with
 the rates (3.15)-(3.16) evaluated at those same weights and inputs. All work arrays are
 preallocated; `output` returns a view of an internal buffer that the next call overwrites.
+
+W_hat^T and V_hat are stacked in one array Z = [W_hat^T; V_hat] (`W` and `V` are views of
+it), so that one matrix product R^T [sigma; h] advances both weight laws: a cycle costs 16 numpy
+calls whatever the layer sizes (docs/performance.md).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,14 +51,12 @@ class NetworkGains:
 
 
 def sigmoid(s: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """(3.13) elementwise, numerically safe for large |s| (no overflow warning)."""
+    """(3.13) elementwise, as 1/2 + tanh(s/2)/2: the same function, no overflow for any s."""
     out = np.empty_like(s, dtype=float) if out is None else out
-    np.maximum(s, -500.0, out=out)
-    np.minimum(out, 500.0, out=out)
-    np.negative(out, out=out)
-    np.exp(out, out=out)
-    out += 1.0
-    np.reciprocal(out, out=out)
+    np.multiply(s, 0.5, out=out)
+    np.tanh(out, out=out)
+    np.multiply(out, 0.5, out=out)
+    np.add(out, 0.5, out=out)
     return out
 
 
@@ -117,6 +120,10 @@ class TwoLayerNetwork:
         n_outputs: length of f_hat (chapter 3: 9).
         gains: NetworkGains (defaults: chapter 3's).
         W0, V0: initial weights (default zero, as in the experiment).
+
+    The weights live in one array Z = [W_hat^T; V_hat], (n_outputs + n_inputs, n_hidden); `W`
+    and `V` are views of it. Every numpy call takes arrays (constants included): a Python float
+    operand costs more than the arithmetic at these sizes.
     """
 
     def __init__(
@@ -132,19 +139,29 @@ class TwoLayerNetwork:
             raise ValueError("network dimensions must be >= 1")
         self.n_inputs, self.n_hidden, self.n_outputs = n_inputs, n_hidden, n_outputs
         self.gains = gains or NetworkGains()
-        self.W = np.zeros((n_hidden, n_outputs))
-        self.V = np.zeros((n_inputs, n_hidden))
+        n_z = n_outputs + n_inputs
+        self._Z = np.zeros((n_z, n_hidden))  # [W_hat^T; V_hat]
+        self._Wt = self._Z[:n_outputs]  # W_hat^T, contiguous
+        self.W = self._Wt.T  # (n_hidden, n_outputs)
+        self.V = self._Z[n_outputs:]  # (n_inputs, n_hidden), contiguous
         self._W0 = None if W0 is None else np.array(W0, dtype=float)
         self._V0 = None if V0 is None else np.array(V0, dtype=float)
         self.x = np.zeros(n_inputs)  # input of the last output()
         self.omega = np.zeros(n_hidden)  # V_hat^T x
-        self.sigma = np.zeros(n_hidden)  # sigma_bar(V_hat^T x)
+        self._L = np.zeros((2, n_hidden))  # rows sigma and h of the weight step
+        self.sigma = self._L[0]  # sigma_bar(V_hat^T x)
+        self._h = self._L[1]  # diag(sigma_bar') W_hat s, the back-propagated error
+        self._sp = np.zeros(n_hidden)
+        self._half = np.full(n_hidden, 0.5)
+        self._one = np.ones(n_hidden)
         self.f_hat = np.zeros(n_outputs)
-        self._h = np.zeros(n_hidden)
-        self._dW = np.zeros((n_hidden, n_outputs))
-        self._dV = np.zeros((n_inputs, n_hidden))
-        self._tmpW = np.zeros((n_hidden, n_outputs))
-        self._tmpV = np.zeros((n_inputs, n_hidden))
+        # R = [dt gamma_1 s^T, 0; 0, dt gamma_2 x^T]: the off-diagonal blocks stay zero.
+        self._R = np.zeros((2, n_z))
+        self._step = np.zeros_like(self._Z)
+        self._decay = np.ones((n_z, 1))  # 1 - dt alpha_w for the rows of W^T, alpha_v for V
+        self._rate = np.zeros(n_z)  # dt gamma_1 (n_outputs), then dt gamma_2 (n_inputs)
+        self._s = np.zeros(n_outputs)  # s of the last integrate()
+        self._constants_dt, self._constants_gains = 0.0, None  # what _decay, _rate were made for
         self.reset()
 
     def reset(self) -> None:
@@ -162,11 +179,20 @@ class TwoLayerNetwork:
         self.f_hat[:] = 0.0
 
     def output(self, x: np.ndarray) -> np.ndarray:
-        """f_hat (3.10) for input x with the current weights; keeps x and sigma for integrate()."""
-        self.x[:] = x
-        np.dot(self.x, self.V, out=self.omega)  # V_hat^T x
-        sigmoid(self.omega, out=self.sigma)  # (3.12)-(3.13)
-        np.dot(self.sigma, self.W, out=self.f_hat)  # W_hat^T sigma
+        """f_hat (3.10) for input x with the current weights; keeps x and sigma for integrate().
+
+        `x` may be `self.x` itself, filled in place by the caller (no copy then).
+        """
+        if x is not self.x:
+            self.x[:] = x
+        sigma, half = self.sigma, self._half
+        np.dot(self.x, self.V, self.omega)  # V_hat^T x
+        # (3.12)-(3.13) as sigmoid(): 1/2 + tanh(omega / 2) / 2
+        np.multiply(self.omega, half, sigma)
+        np.tanh(sigma, sigma)
+        np.multiply(sigma, half, sigma)
+        np.add(sigma, half, sigma)
+        np.dot(self._Wt, sigma, self.f_hat)  # W_hat^T sigma
         return self.f_hat
 
     def sigma_prime(self) -> np.ndarray:
@@ -176,43 +202,44 @@ class TwoLayerNetwork:
     def rates(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(W_hat', V_hat') of (3.15)-(3.16) for the already saturated error s = sat(e).
 
-        Evaluated at the weights and the input of the last output(). Returns internal buffers.
+        Evaluated at the weights and the input of the last output(); new arrays (not the hot
+        path: integrate() applies the same rates in place).
         """
         g = self.gains
         self._hidden_error(s)
-        np.outer(self.sigma, s, out=self._dW)  # (3.15)
-        self._dW *= g.gamma_1
-        np.multiply(self.W, g.alpha_w, out=self._tmpW)
-        self._dW -= self._tmpW
-        np.outer(self.x, self._h, out=self._dV)  # (3.16)
-        self._dV *= g.gamma_2
-        np.multiply(self.V, g.alpha_v, out=self._tmpV)
-        self._dV -= self._tmpV
-        return self._dW, self._dV
+        w_dot = g.gamma_1 * np.outer(self.sigma, s) - g.alpha_w * self.W  # (3.15)
+        v_dot = g.gamma_2 * np.outer(self.x, self._h) - g.alpha_v * self.V  # (3.16)
+        return w_dot, v_dot
 
     def _hidden_error(self, s: np.ndarray) -> None:
         """h = diag(sigma (1 - sigma)) W_hat s, (n_hidden,): (3.14) is diagonal."""
-        np.dot(self.W, s, out=self._h)
-        self._h *= self.sigma
-        self._h *= 1.0 - self.sigma
+        np.dot(s, self._Wt, self._h)
+        np.subtract(self._one, self.sigma, self._sp)
+        np.multiply(self._sp, self.sigma, self._sp)
+        np.multiply(self._h, self._sp, self._h)
 
     def integrate(self, s: np.ndarray, dt: float) -> None:
         """Advance the weights by dt (explicit Euler) with the rates for s = sat(e).
 
         W <- (1 - dt alpha_w) W + dt gamma_1 sigma s^T, V <- (1 - dt alpha_v) V + dt gamma_2 x h^T,
-        h from the weights before the step: W + dt W_dot with the rates of rates().
+        h from W before the step. In Z = [W^T; V]: Z <- diag(decay) Z + R^T [sigma; h].
         """
-        g = self.gains
-        self._hidden_error(s)  # from W before its update
-        np.outer(self.sigma, s, out=self._dW)
-        self._dW *= dt * g.gamma_1
-        self.W *= 1.0 - dt * g.alpha_w
-        self.W += self._dW
-        np.outer(self.x, self._h, out=self._dV)
-        self._dV *= dt * g.gamma_2
-        self.V *= 1.0 - dt * g.alpha_v
-        self.V += self._dV
+        g, n = self.gains, self.n_outputs
+        if dt != self._constants_dt or g is not self._constants_gains:
+            self._decay[:n] = 1.0 - dt * g.alpha_w
+            self._decay[n:] = 1.0 - dt * g.alpha_v
+            self._rate[:n] = dt * g.gamma_1
+            self._rate[n:] = dt * g.gamma_2
+            self._constants_dt, self._constants_gains = dt, g
+        self._s[:] = s
+        self._hidden_error(self._s)  # from W before its update
+        R = self._R
+        np.multiply(self._s, self._rate[:n], R[0, :n])
+        np.multiply(self.x, self._rate[n:], R[1, n:])
+        np.multiply(self._Z, self._decay, self._Z)  # the leakage of (3.15)-(3.16)
+        np.dot(R.T, self._L, self._step)  # [(dt g1 s) sigma^T; (dt g2 x) h^T]
+        np.add(self._Z, self._step, self._Z)
 
     def weight_norms(self) -> tuple[float, float]:
         """Frobenius norms (||W_hat||, ||V_hat||)."""
-        return float(np.sqrt(np.vdot(self.W, self.W))), float(np.sqrt(np.vdot(self.V, self.V)))
+        return math.sqrt(np.vdot(self._Wt, self._Wt)), math.sqrt(np.vdot(self.V, self.V))

@@ -19,15 +19,21 @@ Discretisation (explicit Euler, as chapter 2): compute() evaluates everything at
 integrate(dt) then advances the integrals, the dirty-derivative state, the weights and M_e, M_u
 with the values of that sample. network_enabled = False gives f_hat = 0 and freezes the
 weights; the integral of f_hat accumulated so far stays in u (no jump on switching).
+
+Every law but the network's is diagonal (one actuator at a time), so it runs as a loop over the
+nine actuators on Python floats: at nine elements that costs less than the numpy calls it
+replaces (docs/performance.md). The per-actuator signals (e1, e2, u, learn, zeta) are lists of
+floats; the network and f_hat are numpy arrays.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from octarm_control.neural_network import DirtyDerivative, NetworkGains, TwoLayerNetwork
+from octarm_control.neural_network import NetworkGains, TwoLayerNetwork
 
 N = 9
 N_INPUTS = 1 + 4 * N  # (3.11)
@@ -50,8 +56,14 @@ class NnRiseGains:
         beta = np.asarray(self.beta, dtype=float).reshape(N)
         object.__setattr__(self, "ks", ks)
         object.__setattr__(self, "beta", beta)
-        object.__setattr__(self, "_ks1", ks + 1.0)
-        object.__setattr__(self, "_l2ks1", self.lambda_2 * (ks + 1.0))
+        # The per-actuator factors as floats, for the loops of NnRiseController.
+        object.__setattr__(self, "_ks1", (ks + 1.0).tolist())
+        object.__setattr__(self, "_l2ks1", (self.lambda_2 * (ks + 1.0)).tolist())
+        object.__setattr__(self, "_beta", beta.tolist())
+
+
+def _floats(v: Sequence[float]) -> list[float]:
+    return v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[return-value]
 
 
 class NnRiseController:
@@ -59,79 +71,82 @@ class NnRiseController:
 
     def __init__(self, n_hidden: int = 15, gains: NnRiseGains | None = None) -> None:
         self.net = TwoLayerNetwork(N_INPUTS, n_hidden, N, gains.network if gains else None)
-        self.dirty = DirtyDerivative(N, gains.epsilon if gains else 0.01)
-        self.e1 = np.zeros(N)
-        self.e1_dot = np.zeros(N)
-        self.e2 = np.zeros(N)
-        self.e2_0 = np.zeros(N)
-        self.int_f = np.zeros(N)  # int f_hat
-        self.int_r = np.zeros(N)  # int [lambda_2 (K_s + I) e_2 + beta sgn(e_2)]
-        self.u = np.zeros(N)
-        self.x = np.zeros(N_INPUTS)
-        self.x[0] = 1.0
-        self.f_hat = np.zeros(N)
-        self.learn = np.zeros(N)  # sat(e_2 + zeta)
-        self.M_e = 0.0
-        self.M_u = 0.0
-        self._tmp = np.zeros(N)
-        self._started = False
-        self._enabled = False
+        self._no_f_hat = np.zeros(N)
+        self.f_hat = self._no_f_hat  # (3.10), psi/s: the network's output buffer when it is on
+        # The network input (3.11) x = [1, q_d, q_d', q_d'', q_d''']: a caller can have the
+        # trajectory written straight into its rows q_d ... q_d''' (no copy then).
+        self.qd_input = self.net.x[1:].reshape(4, N)
+        self.reset()
 
     def reset(self) -> None:
         self.net.reset()
-        self.dirty.reset()
-        for a in (self.int_f, self.int_r, self.u, self.f_hat, self.learn, self.e2_0):
-            a[:] = 0.0
+        self.e1, self.e2, self.e2_0, self.u = [0.0] * N, [0.0] * N, [0.0] * N, [0.0] * N
+        self.learn = [0.0] * N  # sat(e_2 + zeta)
+        self.zeta = [0.0] * N  # dirty derivative of e_2 (3.17)
+        self.eta = [0.0] * N  # its filter state (3.18)
+        self.int_f = [0.0] * N  # int f_hat
+        self.int_r = [0.0] * N  # int [lambda_2 (K_s + I) e_2 + beta sgn(e_2)]
+        self.f_hat = self._no_f_hat
         self.M_e = self.M_u = 0.0
         self._started = False
+        self._enabled = False
 
     def compute(
-        self, qd: np.ndarray, q: np.ndarray, q_dot: np.ndarray, gains: NnRiseGains
-    ) -> np.ndarray:
-        """u (psi, (9,), a reused buffer) at this sample.
+        self, qd: np.ndarray, q: Sequence[float], q_dot: Sequence[float], gains: NnRiseGains
+    ) -> list[float]:
+        """u (psi, 9 floats, a reused list) at this sample.
 
-        qd: (4, 9) rows q_d, q_d', q_d'', q_d''' (cm, cm/s, ...); q, q_dot: measured (cm, cm/s).
+        qd: (4, 9) rows q_d, q_d', q_d'', q_d''' (cm, cm/s, ...), or `qd_input` filled with them;
+        q, q_dot: measured (cm, cm/s).
         """
-        np.subtract(qd[0], q, out=self.e1)  # (3.6)
-        np.subtract(qd[1], q_dot, out=self.e1_dot)
-        np.multiply(self.e1, gains.lambda_1, out=self.e2)  # (3.7)
-        self.e2 += self.e1_dot
-        if not self._started:
-            self.e2_0[:] = self.e2
-            self._started = True
-        # (3.9): (K_s + I)(e_2 - e_2(t0)) + int f_hat + int [...]
-        np.subtract(self.e2, self.e2_0, out=self.u)
-        self.u *= gains._ks1
-        self.u += self.int_f
-        self.u += self.int_r
-        # (3.10)-(3.11), and the learning signal sat(e_2 + zeta) of (3.15)-(3.18).
+        q, q_dot = _floats(q), _floats(q_dot)
+        qd0, qd1 = qd[0].tolist(), qd[1].tolist()
+        e1s, e2s, e2_0, us = self.e1, self.e2, self.e2_0, self.u
+        learn, zeta, eta = self.learn, self.zeta, self.eta
+        int_f, int_r, ks1 = self.int_f, self.int_r, gains._ks1
+        lam1, eps, lo, hi = gains.lambda_1, gains.epsilon, -gains.xi_min, gains.xi_max
+        first = not self._started
+        self._started = True
+        for i in range(N):
+            e1 = qd0[i] - q[i]  # (3.6)
+            e2 = e1 * lam1 + (qd1[i] - q_dot[i])  # (3.7)
+            if first:
+                e2_0[i] = eta[i] = e2  # e_2(t0); the dirty derivative starts at zeta = 0
+            # (3.9): (K_s + I)(e_2 - e_2(t0)) + int f_hat + int [...]
+            us[i] = (e2 - e2_0[i]) * ks1[i] + int_f[i] + int_r[i]
+            z = (e2 - eta[i]) / eps  # (3.17)
+            s = e2 + z  # the learning signal sat(e_2 + zeta) of (3.15)-(3.16), a clamp
+            learn[i] = lo if s < lo else (hi if s > hi else s)
+            e1s[i], e2s[i], zeta[i] = e1, e2, z
         self._enabled = gains.network_enabled
-        zeta = self.dirty.update(self.e2)
-        np.add(self.e2, zeta, out=self.learn)
-        np.maximum(self.learn, -gains.xi_min, out=self.learn)  # sat(), a clamp
-        np.minimum(self.learn, gains.xi_max, out=self.learn)
-        if self._enabled:
-            self.x[1:] = qd.reshape(-1)
-            self.f_hat[:] = self.net.output(self.x)
+        if self._enabled:  # (3.10)-(3.11): x = [1, q_d, q_d', q_d'', q_d''']
+            x = self.net.x
+            x[0] = 1.0
+            if qd is not self.qd_input:
+                self.qd_input[:] = qd
+            self.f_hat = self.net.output(x)
         else:
-            self.f_hat[:] = 0.0
-        return self.u
+            self.f_hat = self._no_f_hat
+        return us
 
     def integrate(self, dt: float, gains: NnRiseGains) -> None:
         """Advance every integral state by dt with the values of the last compute()."""
-        np.multiply(self.f_hat, dt, out=self._tmp)
-        self.int_f += self._tmp
-        np.sign(self.e2, out=self._tmp)
-        self._tmp *= gains.beta
-        self._tmp *= dt
-        self.int_r += self._tmp
-        np.multiply(self.e2, gains._l2ks1, out=self._tmp)
-        self._tmp *= dt
-        self.int_r += self._tmp
-        self.dirty.epsilon = gains.epsilon
-        self.dirty.advance(dt)
+        f = self.f_hat.tolist()
+        e1s, e2s, us, zeta, eta = self.e1, self.e2, self.u, self.zeta, self.eta
+        int_f, int_r, beta, l2ks1 = self.int_f, self.int_r, gains._beta, gains._l2ks1
+        h = min(dt, gains.epsilon)  # (3.18), clamped so that eta never overshoots e_2
+        se = su = 0.0
+        for i in range(N):
+            e2 = e2s[i]
+            int_f[i] += f[i] * dt
+            sgn = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
+            int_r[i] += sgn * beta[i] * dt
+            int_r[i] += e2 * l2ks1[i] * dt
+            eta[i] += h * zeta[i]
+            se += e1s[i] * e1s[i]
+            su += us[i] * us[i]
         if self._enabled:
             self.net.gains = gains.network
             self.net.integrate(self.learn, dt)
-        self.M_e += dt * float(np.dot(self.e1, self.e1))  # (3.19)
-        self.M_u += dt * float(np.dot(self.u, self.u))  # (3.20)
+        self.M_e += dt * se  # (3.19)
+        self.M_u += dt * su  # (3.20)

@@ -7,7 +7,7 @@ measurement (m) into the rig's units (cm) for the core, and the core's psi into 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -87,10 +87,10 @@ class NnRiseCycle:
         self.p_max = params["pressure_max"]
         self.t0_ns: int | None = None
         self.last_ns: int | None = None
-        self._qd = np.zeros((4, 9))
-        self._q_cm = np.zeros(9)
-        self.command_psi = np.zeros(9)
-        self.command_pa = np.zeros(9)
+        self._qd = self.core.qd_input  # the trajectory goes straight into the network input
+        self._q_cm = [0.0] * 9
+        self.command_psi = [0.0] * 9  # floats, like the core's signals
+        self.command_pa = [0.0] * 9
         self._computed = False
 
     def set_params(self, params: Mapping[str, Any]) -> None:
@@ -104,42 +104,43 @@ class NnRiseCycle:
         """Experiment time (s) of a stamp: zero at the first measurement."""
         return (stamp_ns - (self.t0_ns if self.t0_ns is not None else stamp_ns)) * 1e-9
 
-    def update(self, stamp_ns: int, lengths_m: np.ndarray) -> np.ndarray | None:
-        """Pressure command (psi, (9,), reused buffer) for the measurement at stamp_ns; None if
-        the stamp is not newer than the last one."""
+    def update(self, stamp_ns: int, lengths_m: Sequence[float]) -> list[float] | None:
+        """Pressure command (psi, 9 floats) for the measurement at stamp_ns; None if the stamp is
+        not newer than the last one."""
         if self.last_ns is not None and stamp_ns <= self.last_ns:
             return None
         if self.t0_ns is None:
             self.t0_ns = stamp_ns
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
-        np.multiply(lengths_m, CM_PER_M, out=self._q_cm)
+        lengths = lengths_m.tolist() if isinstance(lengths_m, np.ndarray) else lengths_m
+        self._q_cm = [CM_PER_M * v for v in lengths]
         q_dot = self.velocity.update(self._q_cm, dt)
         if self._computed and 0.0 < dt <= self.max_dt:
             self.core.integrate(dt, self.gains)
         self.trajectory.derivatives(self.time(stamp_ns), out=self._qd)
         u = self.core.compute(self._qd, self._q_cm, q_dot, self.gains)
         self._computed = True
-        np.maximum(u, 0.0, out=self.command_psi)
-        np.minimum(self.command_psi, self.p_max, out=self.command_psi)
-        np.multiply(self.command_psi, PA_PER_PSI, out=self.command_pa)
+        p_max = self.p_max
+        self.command_psi = [p_max if v > p_max else (0.0 if v < 0.0 else v) for v in u]
+        self.command_pa = [PA_PER_PSI * v for v in self.command_psi]
         return self.command_psi
 
     def signals(self) -> np.ndarray:
         """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
         c = self.core
         nw, nv = c.net.weight_norms()
-        return SIGNALS.pack(
-            q_cm=self._q_cm,
-            q_d_cm=self._qd[0],
-            q_dot_cm_s=self.velocity.velocity,
-            e1_cm=c.e1,
-            e2_cm_s=c.e2,
-            u_psi=c.u,
-            p_cmd_psi=self.command_psi,
-            f_hat=c.f_hat,
-            norm_W=nw,
-            norm_V=nv,
-            M_e=c.M_e,
-            M_u=c.M_u,
+        return SIGNALS.pack_ordered(
+            self._q_cm,
+            self._qd[0].tolist(),
+            self.velocity.velocity,
+            c.e1,
+            c.e2,
+            c.u,
+            self.command_psi,
+            c.f_hat.tolist(),
+            nw,
+            nv,
+            c.M_e,
+            c.M_u,
         )

@@ -101,7 +101,7 @@ class NnRiseControllerNode(ControllerShell, Node):
         if self.cycle.update(stamp_ns, q) is None:
             return
         self._last_computed_ns = stamp_ns
-        self._cmd.data = self.cycle.command_pa.tolist()
+        self._cmd.data = self.cycle.command_pa
         self.pub_cmd.publish(self._cmd)
         values = self.cycle.signals()
         set_stamp(self._state.header.stamp, stamp_ns)

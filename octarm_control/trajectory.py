@@ -29,18 +29,20 @@ class OctarmTrajectory:
 
     def __post_init__(self) -> None:
         w = np.repeat([self.omega_1 * self.frequency_ratio**k for k in range(3)], 3)
+        phase = np.tile(2.0 * math.pi * np.arange(1, 4) / 3.0, 3)
+        j = np.arange(4)[:, None]
+        g = np.zeros((6, N))  # rows g^(0..3), l, l_min: out = K g
+        g[4] = np.repeat(self.extension, 3)
+        g[5] = np.repeat(self.l_min, 3)
+        k = np.zeros((4, 6))  # [C(n, j) a^(n - j) | a^(n) | 1 for n = 0]
+        k[0, 5] = 1.0
         ws = {
-            "_w": w,
-            "_w2": w**2,
-            "_w3": w**3,
-            "_phase": np.tile(2.0 * math.pi * np.arange(1, 4) / 3.0, 3),
-            "_lmin": np.repeat(self.l_min, 3).astype(float),
-            "_ext": np.repeat(self.extension, 3).astype(float),
-            "_th": np.zeros(N),
-            "_g": np.zeros((4, N)),  # rows d^j/dt^j [A sin(w t + phase)], j = 0..3
-            "_k": np.zeros((4, 4)),  # Leibniz coefficients
-            "_a": np.zeros(4),
-            "_al": np.zeros((4, N)),
+            # g^(j) = d^j/dt^j [A sin(w t + phase)] = A w^j sin(w t + phase + j pi / 2)
+            "_w4": np.broadcast_to(w, (4, N)).copy(),
+            "_phase4": phase + j * (math.pi / 2.0),
+            "_amp4": self.amplitude * w**j,
+            "_g": g,
+            "_k": k,
         }
         for name, value in ws.items():
             object.__setattr__(self, name, value)
@@ -49,33 +51,21 @@ class OctarmTrajectory:
         """Rows q_d, q_d', q_d'', q_d''' at time t; shape (4, 9); `out` is filled if given.
 
         (a g)^(n) = sum_m C(n, m) a^(m) g^(n - m) with a = 1 - exp(-c t), g = A sin(w t + phase):
-        out = a^(n) l + K G with K[n, j] = C(n, j) a^(n - j), G[j] = g^(j).
+        out[n] = sum_j C(n, j) a^(n - j) g^(j) + a^(n) l + [n = 0] l_min, one product K G.
         """
         out = np.empty((4, N)) if out is None else out
         c = self.rate
         e = math.exp(-c * t)
         a0, a1, a2, a3 = 1.0 - e, c * e, -c * c * e, c * c * c * e
-        a = self._a
-        a[0], a[1], a[2], a[3] = a0, a1, a2, a3
-        th, g = self._th, self._g
-        np.multiply(self._w, t, out=th)
-        th += self._phase
-        np.sin(th, out=g[0])
-        np.cos(th, out=g[1])
-        g[0] *= self.amplitude
-        g[1] *= self.amplitude
-        np.multiply(g[0], self._w2, out=g[2])
-        g[2] *= -1.0
-        np.multiply(g[1], self._w3, out=g[3])
-        g[3] *= -1.0
-        g[1] *= self._w
+        g = self._g[:4]
+        np.multiply(self._w4, t, out=g)
+        np.add(g, self._phase4, out=g)
+        np.sin(g, out=g)
+        np.multiply(g, self._amp4, out=g)
         k = self._k
-        k[0, 0] = a0
-        k[1, 0], k[1, 1] = a1, a0
-        k[2, 0], k[2, 1], k[2, 2] = a2, 2.0 * a1, a0
-        k[3, 0], k[3, 1], k[3, 2], k[3, 3] = a3, 3.0 * a2, 3.0 * a1, a0
-        np.dot(k, g, out=out)
-        np.multiply.outer(a, self._ext, out=self._al)
-        out += self._al
-        out[0] += self._lmin
+        k[0, 0], k[0, 4] = a0, a0
+        k[1, 0], k[1, 1], k[1, 4] = a1, a0, a1
+        k[2, 0], k[2, 1], k[2, 2], k[2, 4] = a2, 2.0 * a1, a0, a2
+        k[3, 0], k[3, 1], k[3, 2], k[3, 3], k[3, 4] = a3, 3.0 * a2, 3.0 * a1, a0, a3
+        np.dot(k, self._g, out=out)
         return out

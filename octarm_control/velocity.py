@@ -9,38 +9,42 @@ difference at the cost of a small lag. v_k: cm/s (or whatever unit q is in, per 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 
 class FilteredDifference:
+    """Per-element floats (nine lengths): a loop over Python floats costs less than the numpy
+    calls on arrays this short (docs/performance.md)."""
+
     def __init__(self, n: int, cutoff_hz: float) -> None:
         if cutoff_hz <= 0.0:
             raise ValueError("cutoff_hz must be positive")
         self.cutoff_hz = cutoff_hz
-        self._q_prev = np.zeros(n)
+        self.n = n
+        self._q_prev = [0.0] * n
         self._started = False
-        self._stage = np.zeros(n)
-        self.velocity = np.zeros(n)
-        self._raw = np.zeros(n)
+        self._stage = [0.0] * n
+        self.velocity = [0.0] * n
 
     def reset(self) -> None:
         self._started = False
-        self._stage[:] = 0.0
-        self.velocity[:] = 0.0
+        self._stage = [0.0] * self.n
+        self.velocity = [0.0] * self.n
 
-    def update(self, q: np.ndarray, dt: float) -> np.ndarray:
-        """Feed q sampled dt after the previous sample; returns the (reused) velocity buffer."""
+    def update(self, q: Sequence[float], dt: float) -> list[float]:
+        """Feed q sampled dt after the previous sample; returns the (reused) velocity list."""
+        q = q.tolist() if isinstance(q, np.ndarray) else list(q)
+        if len(q) != self.n:
+            raise ValueError(f"expected {self.n} values, got {len(q)}")
         if self._started and dt > 0.0:
             a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
-            np.subtract(q, self._q_prev, out=self._raw)
-            self._raw /= dt
-            self._raw -= self._stage
-            self._raw *= a
-            self._stage += self._raw
-            np.subtract(self._stage, self.velocity, out=self._raw)
-            self._raw *= a
-            self.velocity += self._raw
-        self._q_prev[:] = q
+            prev, stage, v = self._q_prev, self._stage, self.velocity
+            for i in range(self.n):
+                raw = (q[i] - prev[i]) / dt
+                stage[i] += (raw - stage[i]) * a  # first stage
+                v[i] += (stage[i] - v[i]) * a  # second stage
+        self._q_prev = q
         self._started = True
         return self.velocity

@@ -32,6 +32,23 @@ class SignalLayout:
             self.values[self.slices[group]] = value
         return self.values
 
+    def pack_ordered(self, *groups: Sequence[float] | float) -> np.ndarray:
+        """`pack` with every group given in declaration order, as floats or lists of floats: one
+        conversion into the buffer instead of one per group (for a controller's hot path)."""
+        flat: list[float] = []
+        for value in groups:
+            if isinstance(value, float):
+                flat.append(value)
+            else:
+                flat.extend(value)
+        if len(groups) != len(self.slices) or len(flat) != len(self.names):
+            raise ValueError(
+                f"expected {len(self.slices)} groups of {len(self.names)} values in all, "
+                f"got {len(groups)} groups of {len(flat)}"
+            )
+        self.values[:] = flat
+        return self.values
+
     def unpack(self, values: np.ndarray, group: str) -> np.ndarray:
         """Columns of a group from one vector (n,) or a stack of them (t, n)."""
         return np.asarray(values)[..., self.slices[group]]

@@ -137,3 +137,34 @@ def test_closed_loop_does_not_depend_on_the_plant_step_size():
     }
     assert np.abs(e[1]).max() < 1.0
     assert np.abs(e[1] - e[4]).max() < 0.1
+
+
+def test_cycle_signals_are_the_named_values():
+    """signals() packs positionally (SignalLayout.pack_ordered): each named group must hold its
+    own value, read back by name."""
+    c = NnRiseCycle(NN_RISE_PARAMS.snapshot({"network.enabled": True}))
+    q = np.repeat([0.28, 0.265, 0.325], 3)
+    for k in range(30):
+        c.update(k * 2_000_000, q + 1e-4 * k)
+    v = c.signals().copy()
+    core = c.core
+    expected = {
+        "q_cm": c._q_cm,
+        "q_d_cm": c.trajectory.derivatives(c.time(29 * 2_000_000))[0],
+        "q_dot_cm_s": c.velocity.velocity,
+        "e1_cm": core.e1,
+        "e2_cm_s": core.e2,
+        "u_psi": core.u,
+        "p_cmd_psi": c.command_psi,
+        "f_hat": core.f_hat,
+        "norm_W": [np.linalg.norm(core.net.W)],
+        "norm_V": [np.linalg.norm(core.net.V)],
+        "M_e": [core.M_e],
+        "M_u": [core.M_u],
+    }
+    assert set(expected) == set(SIGNALS.slices)
+    for group, value in expected.items():
+        np.testing.assert_allclose(SIGNALS.unpack(v, group), value, rtol=1e-12, err_msg=group)
+    np.testing.assert_allclose(c.command_pa, np.asarray(c.command_psi) * 6894.757293168)
+    with pytest.raises(ValueError, match="12 groups"):
+        SIGNALS.pack_ordered(c._q_cm)

@@ -32,7 +32,7 @@ def test_output_is_3_10_and_weights_start_at_zero():
     net = _random_net(rng)
     x = rng.normal(size=7)
     expected = net.W.T @ (1.0 / (1.0 + np.exp(-(net.V.T @ x))))
-    np.testing.assert_allclose(net.output(x), expected, rtol=1e-14)
+    np.testing.assert_allclose(net.output(x), expected, rtol=1e-12, atol=1e-15)
 
 
 def test_sigmoid_and_its_gradient_3_14_match_finite_differences():
