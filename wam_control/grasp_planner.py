@@ -90,6 +90,7 @@ def _point_coefficients() -> tuple[np.ndarray, np.ndarray]:
 
 
 _C, _C_MASKED = _point_coefficients()
+_U_PHASES = np.array([0.0, -math.pi / 2, math.pi / 2, 0.0])  # cos, sin, -sin, cos of theta
 
 
 def points_and_jacobians(
@@ -101,17 +102,12 @@ def points_and_jacobians(
     its own mid-point; d u(theta_k)/d q_j = u_perp(theta_k) for j <= k.
     """
     th = link_angles(q, chain)
-    L = np.asarray(chain.lengths)[:, None]
-    cos, sin = np.cos(th), np.sin(th)
-    u = np.empty((N_JOINTS, 2))  # (cos, sin) per link
-    u[:, 0], u[:, 1] = cos, sin
-    up = np.empty((N_JOINTS, 2))  # (-sin, cos)
-    up[:, 0], up[:, 1] = -sin, cos
-    X = _C @ (L * u)
-    J = np.empty((N_POINTS, 2, N_JOINTS))
-    Lup = L * up
-    for j in range(N_JOINTS):
-        J[:, :, j] = _C_MASKED[j] @ Lup  # links k >= j turn with joint j
+    # One cosine for L u = L (cos, sin) and L u_perp = L (-sin, cos): cos(theta + phase).
+    Lu_Lup = np.cos(th[:, None] + _U_PHASES)
+    Lu_Lup *= np.asarray(chain.lengths)[:, None]
+    X = _C @ Lu_Lup[:, :2]
+    # links k >= j turn with joint j: J[:, :, j] = C_masked[j] (L u_perp), (6, 2, 3)
+    J = np.matmul(_C_MASKED, Lu_Lup[:, 2:]).transpose(1, 2, 0)
     return X, J
 
 
@@ -122,7 +118,14 @@ def points_and_jacobians(
 
 def pseudo_inverse(J: np.ndarray) -> np.ndarray:
     """J^+ = J^T (J J^T)^-1 (4.5), (n, p) for a full-row-rank J (p, n)."""
-    return J.T @ np.linalg.inv(J @ J.T)
+    A = J @ J.T
+    if A.shape != (2, 2):
+        return J.T @ np.linalg.inv(A)
+    (a, b), (c, d) = A.tolist()  # the planar task: the 2 x 2 inverse in closed form
+    det = a * d - b * c
+    if det == 0.0:
+        raise np.linalg.LinAlgError("J J^T is singular")
+    return J.T @ np.array([[d / det, -b / det], [-c / det, a / det]])
 
 
 def null_projector(J: np.ndarray, J_pinv: np.ndarray | None = None) -> np.ndarray:
@@ -151,12 +154,15 @@ class FieldGains:
 
 def velocity_field(X6: np.ndarray, g: FieldGains) -> np.ndarray:
     """theta(X6) (2,) m/s of (4.35): approach along -grad f, circulation along its normal."""
-    d = X6 - np.asarray(g.center)
-    f = d @ d - g.radius**2
-    grad_norm = 2.0 * math.sqrt(d @ d)  # ||df/dX6||
+    x, y = X6.tolist()
+    dx, dy = x - g.center[0], y - g.center[1]  # on floats: a 2-vector
+    dd = dx * dx + dy * dy
+    f = dd - g.radius**2
+    grad_norm = 2.0 * math.sqrt(dd)  # ||df/dX6||
     K = g.k0 / (abs(f) * grad_norm + g.eps0)
     c = g.c0 * math.exp(-g.mu0 * abs(f)) / max(grad_norm, 1e-12)
-    return -2.0 * K * f * d + 2.0 * c * np.array([-d[1], d[0]])
+    a = -2.0 * K * f
+    return np.array([a * dx - 2.0 * c * dy, a * dy + 2.0 * c * dx])
 
 
 @dataclass(frozen=True)
@@ -168,22 +174,31 @@ class RepulsionGains:
     center: tuple[float, float] = (0.307, -0.117)
     radius: float = 0.16
 
+    def __post_init__(self) -> None:
+        # numpy copies of the tuples, made once (the planner evaluates them every cycle)
+        object.__setattr__(self, "_k_h", np.asarray(self.k_h, dtype=float))
+        object.__setattr__(self, "_alpha", np.asarray(self.alpha, dtype=float))
+        object.__setattr__(self, "_center", np.asarray(self.center, dtype=float))
+
 
 def beta(X: np.ndarray, g: RepulsionGains) -> np.ndarray:
     """beta_i = ||X_i - X_c||^2 - r_0^2 (4.34), (6,) m^2."""
-    d = X - np.asarray(g.center)
+    d = X - g._center
     return np.einsum("ij,ij->i", d, d) - g.radius**2
 
 
-def repulsion(X: np.ndarray, J: np.ndarray, g: RepulsionGains) -> tuple[float, np.ndarray]:
-    """y_a (4.18)-(4.19) and J_s (3,) of (4.21) for points X (6, 2) with Jacobians J (6, 2, 3).
+def repulsion(
+    X: np.ndarray, J: np.ndarray, g: RepulsionGains, b: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
+    """y_a (4.18)-(4.19) and J_s (3,) of (4.21) for points X (6, 2) with Jacobians J (6, 2, 3);
+    b: beta(X, g) when the caller has it already.
 
     dh_i/dX_i = -4 alpha_i beta_i h_i (X_i - X_c)^T; J_s = sum_i dh_i/dX_i J_i.
     """
-    d = X - np.asarray(g.center)
-    b = np.einsum("ij,ij->i", d, d) - g.radius**2
-    alpha = np.asarray(g.alpha)
-    h = np.asarray(g.k_h) * np.exp(-alpha * b**2)
+    d = X - g._center
+    b = np.einsum("ij,ij->i", d, d) - g.radius**2 if b is None else b
+    alpha = g._alpha
+    h = g._k_h * np.exp(-alpha * b**2)
     dh_dX = (-4.0 * alpha * b * h)[:, None] * d  # (6, 2)
     J_s = np.einsum("ij,ijk->k", dh_dX, J)
     return float(h.sum()), J_s
@@ -250,6 +265,10 @@ class PlannerGains:
     field: FieldGains = dc_field(default_factory=FieldGains)
     repulsion: RepulsionGains = dc_field(default_factory=RepulsionGains)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_K_e", np.asarray(self.K_e, dtype=float))
+        object.__setattr__(self, "_lim", np.asarray(self.sat_limit, dtype=float))
+
 
 @dataclass(frozen=True)
 class PlannerOutput:
@@ -270,28 +289,34 @@ class PlannerOutput:
     held: np.ndarray = dc_field(default_factory=lambda: np.zeros(N_JOINTS, dtype=bool))
 
 
-_ZERO2, _ZERO2x3 = np.zeros(2), np.zeros((2, N_JOINTS))
-
-
 def link_gaps(
     X: np.ndarray, J: np.ndarray, center: np.ndarray, radius: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Gap (3,) m between each link's axis segment and the augmented circle (distance of the
     segment from the centre minus r_0; 0 = the link's surface touches the object), and its
     gradient (3, 3) 1/rad in q (row k: d gap_k / dq, at the segment's closest point)."""
-    ends = [(None, 1), (1, 3), (3, 5)]  # segment k: X_a -> X_b (a = None: the shoulder)
-    gaps, grads = np.zeros(N_JOINTS), np.zeros((N_JOINTS, N_JOINTS))
-    for k, (a, b) in enumerate(ends):
-        pa = _ZERO2 if a is None else X[a]
-        Ja = _ZERO2x3 if a is None else J[a]
-        d = X[b] - pa
-        t = min(max(float((center - pa) @ d / (d @ d)), 0.0), 1.0)  # np.clip's value
-        p = pa + t * d
-        r = p - center
-        dist = float(np.linalg.norm(r))
-        gaps[k] = dist - radius
-        grads[k] = (r / max(dist, 1e-12)) @ ((1.0 - t) * Ja + t * J[b])
-    return gaps, grads
+    # On floats (2-vectors and 2 x 3 Jacobians): segment k runs X_a -> X_b, a = None the shoulder.
+    Xl, Jl = X.tolist(), J.tolist()
+    cx, cy = center.tolist()
+    zero = ([0.0] * N_JOINTS, [0.0] * N_JOINTS)
+    gaps, grads = [], []
+    for a, b in ((None, 1), (1, 3), (3, 5)):
+        (ax, ay), Ja = ((0.0, 0.0), zero) if a is None else (Xl[a], Jl[a])
+        (bx, by), Jb = Xl[b], Jl[b]
+        dx, dy = bx - ax, by - ay
+        t = min(max(((cx - ax) * dx + (cy - ay) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
+        rx, ry = ax + t * dx - cx, ay + t * dy - cy  # closest point minus the centre
+        dist = math.hypot(rx, ry)
+        gaps.append(dist - radius)
+        nx, ny = rx / max(dist, 1e-12), ry / max(dist, 1e-12)
+        s = 1.0 - t
+        grads.append(
+            [
+                nx * (s * Ja[0][j] + t * Jb[0][j]) + ny * (s * Ja[1][j] + t * Jb[1][j])
+                for j in range(3)
+            ]
+        )
+    return np.array(gaps), np.array(grads)
 
 
 def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains) -> PlannerOutput:
@@ -302,18 +327,18 @@ def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains
     N = null_projector(Jn, Jp)
     e = X_d - X6  # (4.11)
     vf = velocity_field(X6, g.field)
-    dV_sq = (8.0 * np.linalg.norm(X_d)) ** 2  # ||dV/dX_d||^2 with V = 4 ||X_d||^2
-    U_e = vf + np.asarray(g.K_e) * e + g.k_n * dV_sq * e  # (4.10), rho = 1
-    y_a, J_s = repulsion(X, J, g.repulsion)
+    dV_sq = 64.0 * float(X_d @ X_d)  # ||dV/dX_d||^2 = (8 ||X_d||)^2 with V = 4 ||X_d||^2
+    U_e = vf + g._K_e * e + g.k_n * dV_sq * e  # (4.10), rho = 1
+    b = beta(X, g.repulsion)
+    y_a, J_s = repulsion(X, J, g.repulsion, b)
     JsN = J_s @ N
     U_m = -g.k_m * JsN * y_a  # (4.17)
     qdot = Jp @ U_e + N @ U_m  # (4.9)
-    lim = np.asarray(g.sat_limit)
-    b = beta(X, g.repulsion)
-    b_norm = float(np.linalg.norm(b))
+    lim = g._lim
+    b_norm = math.sqrt(b @ b)
     stopped = stopped or b_norm <= g.eta0  # stop rule: X_d_dot = 0 once ||beta|| <= eta0
-    qdot_sat = np.clip(qdot, -lim, lim)  # (4.27)
-    gaps, grads = link_gaps(X, J, np.asarray(g.repulsion.center), g.repulsion.radius)
+    qdot_sat = np.minimum(np.maximum(qdot, -lim), lim)  # (4.27), np.clip's value
+    gaps, grads = link_gaps(X, J, g.repulsion._center, g.repulsion.radius)
     held = np.zeros(N_JOINTS, dtype=bool)
     if g.contact_stop:
         # A link that has reached the object (gap <= -squeeze) is not driven further in
@@ -339,7 +364,7 @@ def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains
         beta=b,
         beta_norm=b_norm,
         y_a=y_a,
-        null_norm=float(np.linalg.norm(JsN)),
+        null_norm=math.sqrt(JsN @ JsN),
         stopped=stopped,
         gaps=gaps,
         held=held,
@@ -385,6 +410,7 @@ class TrajectoryFilter:
 
     def __init__(self, q0: np.ndarray, eps: float, kappa: float, dt: float) -> None:
         self.q0 = np.array(q0, dtype=float)
+        self._q0 = self.q0.tolist()
         self.kappa, self.dt = float(kappa), float(dt)
         self._discretize(float(eps))
         # z is stored as deviations from q(0): the leak acts on x - q(0) (state 0)
@@ -408,19 +434,25 @@ class TrajectoryFilter:
 
     def derivatives(self, u: np.ndarray) -> np.ndarray:
         """(5, n): q_d and its first four time derivatives for the current state and input u."""
-        z, k, e = self.z, self.kappa, self.eps
-        x, y1, y2, qd = z
-        x_dot = u - e * x
-        y1_dot = k * (x - y1)
-        y2_dot = k * (y1 - y2)
-        d1 = k * (y2 - qd)
-        y1_dd = k * (x_dot - y1_dot)
-        y2_dd = k * (y1_dot - y2_dot)
-        d2 = k * (y2_dot - d1)
-        y2_ddd = k * (y1_dd - y2_dd)
-        d3 = k * (y2_dd - d2)
-        d4 = k * (y2_ddd - d3)
-        return np.vstack((qd + self.q0, d1, d2, d3, d4))
+        k, e = self.kappa, self.eps
+        rows: list[list[float]] = [[], [], [], [], []]
+        # per joint on floats (three joints: fewer interpreter calls than numpy's)
+        for x, y1, y2, qd, uj, q0 in zip(
+            *self.z.tolist(), np.asarray(u).tolist(), self._q0, strict=True
+        ):
+            x_dot = uj - e * x
+            y1_dot = k * (x - y1)
+            y2_dot = k * (y1 - y2)
+            d1 = k * (y2 - qd)
+            y1_dd = k * (x_dot - y1_dot)
+            y2_dd = k * (y1_dot - y2_dot)
+            d2 = k * (y2_dot - d1)
+            y2_ddd = k * (y1_dd - y2_dd)
+            d3 = k * (y2_dd - d2)
+            d4 = k * (y2_ddd - d3)
+            for row, value in zip(rows, (qd + q0, d1, d2, d3, d4), strict=True):
+                row.append(value)
+        return np.array(rows)
 
     def step(self, u: np.ndarray) -> None:
         """Advance one dt with u (n,) held constant."""
