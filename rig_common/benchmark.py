@@ -148,6 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         work = Path(args.output or tmp)
         print(f"rig benchmark on {os.cpu_count()} cores; runs under {work}", flush=True)
+        failed = 0
         for exp in exps:
             sections = [
                 ("1", f"real time, {args.realtime_s:g} s with recording",
@@ -161,11 +162,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             for key, title, fn in sections:
                 if key in args.sections:
                     print(f"[{key}] {exp.name}: {title}", flush=True)
-                    print("\n".join(fn()), flush=True)
+                    failed += not _print_section(fn)
         if "5" in args.sections:
             print("[5] recorder: JointState (7 joints) over DDS into a bag", flush=True)
-            print("\n".join(bench_recorder()), flush=True)
-    return 0
+            failed += not _print_section(bench_recorder)
+    if failed:
+        print(f"rig benchmark: {failed} figure(s) could not be measured (FAILED above)")
+    return 1 if failed else 0
+
+
+def _print_section(fn: Callable[[], list[str]]) -> bool:
+    """Print a section's lines; a run that fails is reported as such (the other figures are
+    still measured). Returns whether it succeeded."""
+    try:
+        lines = fn()
+    except RuntimeError as exc:
+        print(f"  FAILED: {exc}", flush=True)
+        return False
+    print("\n".join(lines), flush=True)
+    return True
 
 
 if __name__ == "__main__":
