@@ -44,6 +44,13 @@ def node_class(module_name: str) -> type:
     return found[0]
 
 
+def rcl_arguments(ros_args: Sequence[str], params_file: str) -> list[str]:
+    """rclpy.init's arguments: the parameters file applies to every node by name, as with one
+    process per node. It needs a `--ros-args` section of its own: after only a program name (no
+    ROS arguments given) rcl would ignore it, and every node would run on its defaults."""
+    return ["composed", *ros_args, "--ros-args", "--params-file", str(params_file)]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -74,8 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
 
     print(f"[composed] {apply_realtime_priority()}", file=sys.stderr)
-    # The parameters file applies to every node by name, as with one process per node.
-    stop = init_with_stop_request(["composed", *ros_args, "--params-file", spec["params_file"]])
+    stop = init_with_stop_request(rcl_arguments(ros_args, spec["params_file"]))
     nodes: dict[str, object] = {}
     code = 0
     try:
