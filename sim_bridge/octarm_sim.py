@@ -90,6 +90,7 @@ class OctarmSim:
         self.n_joints = 9 * n
         self._build_maps()
         self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self._state: tuple[np.ndarray, np.ndarray] | None = None  # see _q_qd
         try:
             self._load(gravity)
         except Exception:
@@ -210,15 +211,18 @@ class OctarmSim:
         q = self.equilibrium_q() if q is None else np.asarray(q, dtype=float)
         for j, qj in zip(self._joints, q, strict=True):
             self._client.resetJointState(self._body, j, float(qj), 0.0)
+        self._state = None
         self.pressure_psi[:] = 0.0
         self.force[:] = 0.0
         self.step_count = 0
 
     def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
-        states = self._client.getJointStates(self._body, self._joints)
-        q = np.fromiter((s[0] for s in states), float, self.n_joints)
-        qd = np.fromiter((s[1] for s in states), float, self.n_joints)
-        return q, qd
+        """(q, qd) of the current physics state, read from PyBullet once (a step and a reset
+        drop it; the read is 20 us of a 28-joint chain). Internal arrays: do not modify."""
+        if self._state is None:
+            states = self._client.getJointStates(self._body, self._joints)
+            self._state = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
+        return self._state
 
     def step(self, command_psi: np.ndarray) -> None:
         """Regulators follow `command_psi` (9,) (clamped to 0..130 psi) for dt; physics steps.
@@ -263,6 +267,7 @@ class OctarmSim:
                 self._body, self._joints, p.TORQUE_CONTROL, forces=Q.tolist()
             )
             c.stepSimulation()
+            self._state = None
         self.step_count += 1
 
     def step_pa(self, command_pa: np.ndarray) -> None:
@@ -271,7 +276,8 @@ class OctarmSim:
 
     def joint_q_qd(self) -> tuple[np.ndarray, np.ndarray]:
         """The chain's joint coordinates and rates (rad, m; rad/s, m/s)."""
-        return self._q_qd()
+        q, qd = self._q_qd()
+        return q.copy(), qd.copy()
 
     def true_lengths(self) -> tuple[np.ndarray, np.ndarray]:
         """Exact actuator lengths (m) and rates (m/s) from the segment geometry."""
