@@ -15,6 +15,13 @@ Two checks, both headless and ROS-free:
         fraction of samples beyond xi (where sat() clips) and the correlation of the two
         saturated signals, plus where the true e_2's power lies in frequency.
 
+    python -m octarm_control.chapter3_diagnose plant [--regulator-time-constant 0.05]
+            [--friction-scale 5] [--duration 60]
+        a what-if plant, harder than the model (slower regulators, more Coulomb friction),
+        with the feedback gains unchanged: M_e (3.19) over 5, 10 and 60 s without and with the
+        network, and its change. Whether a plant the feedback tracks worse lets the network
+        help more (octarm_control/README.md, fifth pass).
+
 The simulator's exact lengths are read here for diagnosis only; the controller never sees them.
 """
 
@@ -105,9 +112,35 @@ def learning_signal(
     }
 
 
+def plant_probe(
+    duration: float, controller: Mapping[str, Any], tau: float, friction_scale: float
+) -> dict[bool, list[float]]:
+    """M_e over (5, 10, duration) s, network off (False) and on (True), on the what-if plant."""
+    from octarm_control.chapter3_headless import run_chapter3
+    from octarm_control.chapter3_report import measures
+    from sim_bridge.octarm_model import OctarmParameters
+
+    friction = OctarmParameters().coulomb_friction
+    model = {"coulomb_friction": tuple(friction_scale * f for f in friction)}
+    windows = (5.0, 10.0, duration)
+    out = {}
+    for on in (False, True):
+        log = run_chapter3(
+            duration,
+            {**controller, "network.enabled": on},
+            {"regulator_time_constant": tau},
+            model=model,
+        )
+        m = measures(log, windows)
+        out[on] = [m[w][0] for w in windows]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("check", choices=("substeps", "signal"))
+    ap.add_argument("check", choices=("substeps", "signal", "plant"))
+    ap.add_argument("--regulator-time-constant", type=float, default=0.05)
+    ap.add_argument("--friction-scale", type=float, default=1.0)
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--substeps", type=int, default=1)
     ap.add_argument("--controller", default="{}", help="JSON overrides of the node's parameters")
@@ -120,6 +153,16 @@ def main() -> None:
                 + " ".join(f"{w:.3f}" for w in wins)
                 + f" cm; saturated {sat:.2f}"
             )
+    elif args.check == "plant":
+        d = args.duration or 60.0
+        r = plant_probe(d, ctrl, args.regulator_time_constant, args.friction_scale)
+        print(
+            f"regulator time constant {args.regulator_time_constant:g} s, Coulomb friction "
+            f"x{args.friction_scale:g}, gains unchanged"
+        )
+        for w, off, on in zip((5.0, 10.0, d), r[False], r[True], strict=True):
+            change = 100.0 * (on / off - 1.0)
+            print(f"  M_e first {w:g} s: {off:.5f} without, {on:.5f} with, {change:+.1f} %")
     else:
         r = learning_signal(args.duration or 20.0, ctrl, {"physics_substeps": args.substeps})
         print(json.dumps(r, indent=1))

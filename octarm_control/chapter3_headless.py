@@ -24,10 +24,13 @@ def run_chapter3(
     controller: Mapping[str, Any] | None = None,
     bridge: Mapping[str, Any] | None = None,
     record_every: int = 1,
+    model: Mapping[str, Any] | None = None,
 ) -> SignalLog:
     """Run `duration` s of sim time; parameters as overrides of the two nodes' tables.
 
     record_every > 1 keeps every n-th cycle's signals only (long runs); the loop is unchanged.
+    model: overrides of the plant's OctarmParameters that the bridge does not expose (what-if
+    plants for chapter3_diagnose; the experiment never uses it).
     """
     from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
     from sim_bridge.octarm_sim import make_sim
@@ -41,7 +44,7 @@ def run_chapter3(
     n_rec = (steps + record_every - 1) // record_every
     stamps = np.empty(n_rec, dtype=np.int64)
     rows = np.empty((n_rec, len(SIGNALS.names)))
-    with make_sim(bparams) as sim:
+    with make_sim(bparams, model) as sim:
         for k in range(steps):
             q = sim.measured_lengths()
             cycle.update(k * dt_ns, q)

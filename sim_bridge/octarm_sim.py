@@ -313,12 +313,14 @@ class OctarmSim:
         self.close()
 
 
-def make_sim(snap: Mapping[str, Any]) -> OctarmSim:
+def make_sim(snap: Mapping[str, Any], model: Mapping[str, Any] | None = None) -> OctarmSim:
     """The simulator as the bridge's parameters (OCTARM_BRIDGE_PARAMS) configure it; the bridge
-    node and the headless runner both build it here."""
+    node and the headless runner both build it here. `model`: further OctarmParameters fields
+    (what-if plants for diagnostics only)."""
     params = OctarmParameters(
         segments=snap["segments"],
         regulator_time_constant=snap["regulator_time_constant"],
         encoder_resolution=snap["encoder_resolution"],
+        **dict(model or {}),
     )
     return OctarmSim(1.0 / snap["physics_rate"], params, substeps=snap["physics_substeps"])

@@ -168,3 +168,20 @@ def test_cycle_signals_are_the_named_values():
     np.testing.assert_allclose(c.command_pa, np.asarray(c.command_psi) * 6894.757293168)
     with pytest.raises(ValueError, match="12 groups"):
         SIGNALS.pack_ordered(c._q_cm)
+
+
+def test_a_what_if_plant_changes_the_plant_and_only_on_request():
+    """run_chapter3(model=...) (chapter3_diagnose plant) builds another plant; without it the run
+    is the experiment's."""
+    from octarm_control.chapter3_headless import run_chapter3
+    from sim_bridge.octarm_model import OctarmParameters
+
+    base = run_chapter3(1.0, {"network.enabled": False})
+    again = run_chapter3(1.0, {"network.enabled": False}, model={})
+    friction = tuple(5.0 * f for f in OctarmParameters().coulomb_friction)
+    harder = run_chapter3(1.0, {"network.enabled": False}, model={"coulomb_friction": friction})
+    np.testing.assert_array_equal(base.values, again.values)
+    e_base, e_hard = base.group("e1_cm"), harder.group("e1_cm")
+    assert np.abs(e_hard - e_base).max() > 0.01  # cm: the friction moved the arm
+    with pytest.raises(TypeError):
+        run_chapter3(0.1, model={"no_such_field": 1.0})
