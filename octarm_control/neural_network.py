@@ -50,13 +50,16 @@ class NetworkGains:
                 raise ValueError(f"{name} must be finite and >= 0, got {v}")
 
 
-def sigmoid(s: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """(3.13) elementwise, as 1/2 + tanh(s/2)/2: the same function, no overflow for any s."""
+def sigmoid(
+    s: np.ndarray, out: np.ndarray | None = None, half: float | np.ndarray = 0.5
+) -> np.ndarray:
+    """(3.13) elementwise, as 1/2 + tanh(s/2)/2: the same function, no overflow for any s.
+    `half`: 0.5, or an array of 0.5 shaped like s (array operands are the cheaper ones)."""
     out = np.empty_like(s, dtype=float) if out is None else out
-    np.multiply(s, 0.5, out=out)
-    np.tanh(out, out=out)
-    np.multiply(out, 0.5, out=out)
-    np.add(out, 0.5, out=out)
+    np.multiply(s, half, out)
+    np.tanh(out, out)
+    np.multiply(out, half, out)
+    np.add(out, half, out)
     return out
 
 
@@ -185,14 +188,9 @@ class TwoLayerNetwork:
         """
         if x is not self.x:
             self.x[:] = x
-        sigma, half = self.sigma, self._half
         np.dot(self.x, self.V, self.omega)  # V_hat^T x
-        # (3.12)-(3.13) as sigmoid(): 1/2 + tanh(omega / 2) / 2
-        np.multiply(self.omega, half, sigma)
-        np.tanh(sigma, sigma)
-        np.multiply(sigma, half, sigma)
-        np.add(sigma, half, sigma)
-        np.dot(self._Wt, sigma, self.f_hat)  # W_hat^T sigma
+        sigmoid(self.omega, self.sigma, self._half)  # (3.12)-(3.13)
+        np.dot(self._Wt, self.sigma, self.f_hat)  # W_hat^T sigma
         return self.f_hat
 
     def sigma_prime(self) -> np.ndarray:

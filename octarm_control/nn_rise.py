@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from octarm_control.neural_network import NetworkGains, TwoLayerNetwork
+from rig_common.inputs import float_list
 
 N = 9
 N_INPUTS = 1 + 4 * N  # (3.11)
@@ -60,10 +61,6 @@ class NnRiseGains:
         object.__setattr__(self, "_ks1", (ks + 1.0).tolist())
         object.__setattr__(self, "_l2ks1", (self.lambda_2 * (ks + 1.0)).tolist())
         object.__setattr__(self, "_beta", beta.tolist())
-
-
-def _floats(v: Sequence[float]) -> list[float]:
-    return v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[return-value]
 
 
 class NnRiseController:
@@ -99,7 +96,7 @@ class NnRiseController:
         qd: (4, 9) rows q_d, q_d', q_d'', q_d''' (cm, cm/s, ...), or `qd_input` filled with them;
         q, q_dot: measured (cm, cm/s).
         """
-        q, q_dot = _floats(q), _floats(q_dot)
+        q, q_dot = float_list(q), float_list(q_dot)
         qd0, qd1 = qd[0].tolist(), qd[1].tolist()
         e1s, e2s, e2_0, us = self.e1, self.e2, self.e2_0, self.u
         learn, zeta, eta = self.learn, self.zeta, self.eta

@@ -16,6 +16,7 @@ from octarm_control.neural_network import NetworkGains
 from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.trajectory import OctarmTrajectory
 from octarm_control.velocity import FilteredDifference
+from rig_common.inputs import float_list
 from rig_common.signals import SignalLayout
 
 CM_PER_M = 100.0
@@ -113,8 +114,7 @@ class NnRiseCycle:
             self.t0_ns = stamp_ns
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
-        lengths = lengths_m.tolist() if isinstance(lengths_m, np.ndarray) else lengths_m
-        self._q_cm = [CM_PER_M * v for v in lengths]
+        self._q_cm = [CM_PER_M * v for v in float_list(lengths_m)]
         q_dot = self.velocity.update(self._q_cm, dt)
         if self._computed and 0.0 < dt <= self.max_dt:
             self.core.integrate(dt, self.gains)

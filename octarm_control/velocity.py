@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numpy as np
+from rig_common.inputs import float_list
 
 
 class FilteredDifference:
@@ -35,7 +35,7 @@ class FilteredDifference:
 
     def update(self, q: Sequence[float], dt: float) -> list[float]:
         """Feed q sampled dt after the previous sample; returns the (reused) velocity list."""
-        q = q.tolist() if isinstance(q, np.ndarray) else list(q)
+        q = float_list(q)  # a copy: kept as the previous sample
         if len(q) != self.n:
             raise ValueError(f"expected {self.n} values, got {len(q)}")
         if self._started and dt > 0.0:

@@ -11,6 +11,12 @@ class InvalidMessage(ValueError):
     """A message that must not be used; the text says why."""
 
 
+def float_list(values: Sequence[float] | np.ndarray) -> list[float]:
+    """`values` as a new list of Python floats (for the cores' per-element loops: at a few
+    elements plain floats cost less than numpy calls)."""
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+
+
 # Beyond this magnitude a measured position (rad, m) or velocity is a broken message, not a state.
 MAX_ABS = 1e3
 SMALL = 16  # up to this many values are checked as plain floats

@@ -321,6 +321,6 @@ def make_sim(snap: Mapping[str, Any], model: Mapping[str, Any] | None = None) ->
         segments=snap["segments"],
         regulator_time_constant=snap["regulator_time_constant"],
         encoder_resolution=snap["encoder_resolution"],
-        **dict(model or {}),
+        **(model or {}),
     )
     return OctarmSim(1.0 / snap["physics_rate"], params, substeps=snap["physics_substeps"])

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from rig_common.inputs import float_list
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 Rows3 = tuple[Vec3, Vec3, Vec3]
@@ -102,16 +104,12 @@ def error_rate3(e_o: float, e_v: Sequence[float], w: Sequence[float]) -> tuple[f
     )
 
 
-def _floats(a: Sequence[float] | np.ndarray) -> list[float]:
-    return a.tolist() if isinstance(a, np.ndarray) else [float(x) for x in a]
-
-
 # ----------------------------------------------------------------------------------------------
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of two 3-vectors (np.cross is slow on one small pair)."""
-    return np.array(cross3(_floats(a), _floats(b)))
+    return np.array(cross3(float_list(a), float_list(b)))
 
 
 def skew(a: np.ndarray) -> np.ndarray:
@@ -131,7 +129,7 @@ def to_xyzw(q: np.ndarray) -> np.ndarray:
 
 def rotation(q: np.ndarray) -> np.ndarray:
     """R(q) of (2.7): (q_o^2 - q_v^T q_v) I + 2 q_v q_v^T + 2 q_o q_v^x."""
-    return np.array(rotation_rows(_floats(q)))
+    return np.array(rotation_rows(float_list(q)))
 
 
 def from_rotation(R: np.ndarray) -> np.ndarray:
@@ -164,7 +162,7 @@ def from_rotation(R: np.ndarray) -> np.ndarray:
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a (x) b, scalar first: rotation(a (x) b) == rotation(a) @ rotation(b)."""
-    return np.array(multiply4(_floats(a), _floats(b)))
+    return np.array(multiply4(float_list(a), float_list(b)))
 
 
 def conjugate(q: np.ndarray) -> np.ndarray:
@@ -180,13 +178,13 @@ def B(q: np.ndarray) -> np.ndarray:
 
 def error(q: np.ndarray, q_d: np.ndarray) -> tuple[float, np.ndarray]:
     """(e_o, e_v) of (2.22): the unit quaternion of R_tilde = R_d^T R (2.19)."""
-    e_o, e_v = error4(_floats(q), _floats(q_d))
+    e_o, e_v = error4(float_list(q), float_list(q_d))
     return e_o, np.array(e_v)
 
 
 def error_rate(e_o: float, e_v: np.ndarray, omega_tilde: np.ndarray) -> tuple[float, np.ndarray]:
     """(2.23): (e_o', e_v') = (-1/2 e_v^T w~, 1/2 (e_o I - e_v^x) w~), w~ = R_d^T (w - w_d)."""
-    de_o, de_v = error_rate3(float(e_o), _floats(e_v), _floats(omega_tilde))
+    de_o, de_v = error_rate3(float(e_o), float_list(e_v), float_list(omega_tilde))
     return de_o, np.array(de_v)
 
 
