@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from rig_common.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
@@ -134,6 +135,42 @@ def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
     assert gaps.max() > 0.5, "no gap while the bridge was down"
     resumed = log.stamps_ns > log.stamps_ns[int(np.argmax(gaps))]
     assert resumed.sum() > 100, "the controller did not resume with the restarted bridge"
+
+
+def test_a_recorder_stopped_while_a_participant_joins_records_again(tmp_path):
+    """A recorder that cannot run for a few seconds (SIGSTOP here; starved of CPU in the
+    chapter 4 soaks) while another participant joins (`rig param` here) records again once it
+    runs. Over Fast DDS's shared memory it went deaf for good: the joining participant's health
+    check of the stopped reader's port failed and the port was destroyed under it
+    (recorder_node.TRANSPORT). What it missed is reported as a silence."""
+    out = tmp_path / "stopped_recorder"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph.start()
+    try:
+        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
+        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
+        time.sleep(1.0)
+        recorder = graph.procs["bag_recorder"].pid
+        os.kill(recorder, signal.SIGSTOP)
+        try:
+            t_stop = time.time()
+            joined = subprocess.run(
+                [sys.executable, "-m", "rig_common.cli", "param", "list", "/task_space_controller"],
+                cwd=REPO, capture_output=True, text=True, timeout=60,
+            )  # fmt: skip
+            time.sleep(max(0.0, 5.0 - (time.time() - t_stop)))
+        finally:
+            os.kill(recorder, signal.SIGCONT)
+        t_cont = time.time()
+        time.sleep(3.0)
+    finally:
+        graph.stop(5.0)
+    assert "control_rate" in joined.stdout, joined.stdout + joined.stderr
+    t, _ = _joint_states(out / "recording")
+    after = np.count_nonzero(t > t_cont + 1.0)
+    assert after > 1000, f"{after} joint states recorded in the 2 s after the recorder ran again"
+    meta = yaml.safe_load((out / "recording" / "metadata.yaml").read_text())
+    assert "/joint_states" in meta["rosbag2_bagfile_information"]["custom_data"]["stalls"]
 
 
 def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):
