@@ -26,7 +26,6 @@ running, and the bag held 3 % of the run with no word said.
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 import threading
 import time
@@ -51,15 +50,6 @@ START_WAIT_S = 3.0
 DRAIN_QUIET_S = 0.2
 # Topics slower than this (diagnostics, parameter events) are not watched for silences.
 STALL_MIN_RATE_HZ = 5.0
-# The recorder's own DDS transport (Fast DDS reads it when the participant is created; an
-# environment that sets it wins). UDP on the loopback, not shared memory: a Fast DDS
-# shared-memory port whose reader does not answer a health check (made when another
-# participant opens the port, e.g. `rig param` starting) is destroyed, and its reader never
-# receives again. A recorder starved of CPU or stopped for a few seconds at such a moment went
-# deaf for good (docs/reliability.md); over UDP it loses what its socket could not hold, says
-# so, and records again.
-TRANSPORT_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
-TRANSPORT = "UDPv4"
 
 RECORDER_PARAMS = ParamTable(
     [
@@ -385,8 +375,6 @@ def _msg_class(msgtype: str):
 
 
 def main(args: list[str] | None = None) -> int:
-    if not os.environ.get(TRANSPORT_ENV):
-        os.environ[TRANSPORT_ENV] = TRANSPORT
     return run_node(RecorderNode, args)
 
 
