@@ -28,7 +28,7 @@ RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far bel
 # does not answer a health check (made when another participant opens it, e.g. `rig param`) is
 # destroyed, and its reader never receives again: a recorder starved of CPU or stopped for a
 # few seconds at such a moment went deaf for good (docs/reliability.md). Over UDP it loses what
-# its socket could not hold, says so, and records again. Not in lockstep, whose bags must be
+# its socket could not hold and records again. Not in lockstep, whose bags must be
 # complete: there a UDP recorder of a loaded graph missed 15 of 2000 states (shared memory: 0).
 RECORDER_TRANSPORT_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
 RECORDER_TRANSPORT_REALTIME = "UDPv4"
