@@ -14,7 +14,9 @@ node was starved of CPU) are logged, counted in the close line and in metadata.y
 `messages_lost`. Without it (the default, for speed), publish time is the reception time, and
 a topic whose messages begin with a stamp (JointState, PoseStamped, Clock, ...) and come at
 least every MAX_PERIOD_S is checked for gaps in its stamps instead (rig_common/stamp_gaps.py):
-states missing from it are logged and go into metadata.yaml's custom_data `stamp_gaps`.
+states missing from it are logged and go into metadata.yaml's custom_data `stamp_gaps`, and
+jumps of its stamps longer than `stall_timeout` (a pause, of the publisher or of this node) into
+`stamp_jumps`.
 A watchdog thread, independent of the executor, reports a topic that has been arriving at
 STALL_MIN_RATE_HZ or more and goes silent for `stall_timeout` while it still has publishers
 (logged, in the close line and in metadata.yaml's custom_data `stalls`: topic -> number of
@@ -252,11 +254,19 @@ class RecorderNode(Node):
             self.counts[topic] += 1
             self._arrived(topic)
             stamp = None if gaps is None else leading_stamp_ns(data)
-            if stamp is not None and gaps.add(stamp):
+            if stamp is None:
+                return
+            jumps = gaps.jumps
+            if gaps.add(stamp):
                 self.say.warn(
                     f"gap {topic}",
                     f"{topic}: {gaps.missing} states missing so far, in {gaps.gaps} gaps of "
                     "its stamps (lost, or never published: a bridge's overruns)",
+                )
+            elif gaps.jumps > jumps:
+                self.get_logger().warn(
+                    f"{topic}: the stamps jump {gaps.jump_s:.1f} s in all ({gaps.jumps} "
+                    "jump(s)): its publisher paused, or this recorder could not take them"
                 )
 
         return on_message if self._message_info else on_message_only
@@ -339,14 +349,16 @@ class RecorderNode(Node):
         lost = {t: n for t, n in self.lost.items() if n}
         stalls = self._stall_summary()
         gaps = {t: f"{g.missing} missing in {g.gaps} gaps" for t, g in self.gaps.items() if g.gaps}
+        jumps = {t: f"{g.jumps} jump(s), {g.jump_s:.1f} s" for t, g in self.gaps.items() if g.jumps}
         self.writer.custom_metadata["messages_lost"] = str(lost)
         self.writer.custom_metadata["stalls"] = str(stalls)
         if not self._message_info:
             self.writer.custom_metadata["stamp_gaps"] = str(gaps)
+            self.writer.custom_metadata["stamp_jumps"] = str(jumps)
         self.writer.close()
         print(
             f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}; stamp gaps: {gaps}; "
-            f"silences: {stalls}",
+            f"stamp jumps: {jumps}; silences: {stalls}",
             file=sys.stderr,
         )
 

@@ -10,8 +10,10 @@ no publisher sequence numbers, still says what its bag lacks.
 The period is learned as the median of the stream's first LEARN stamp steps; a stream slower
 than MAX_PERIOD_S (diagnostics) is not judged. A stamp that does not advance (a restarted
 publisher, a repeated stamp) starts the count again from it, and so does a gap longer than
-max_gap_s: a publisher that paused (a recorder's silence watchdog reports those), not states
-lost in between.
+max_gap_s: a publisher that paused, or a receiver that could not run for that long, not a
+number of states lost in between. Such a jump is counted apart (`jumps`, `jump_s`): a
+recorder's silence watchdog misses the pause when the messages still queued for it arrive
+before the watchdog looks, and the stamps are then all that shows the hole.
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ class StampGaps:
         self.judged = True  # False once the stream proved slower than max_period_s
         self.missing = 0
         self.gaps = 0
+        self.jumps = 0  # forward steps longer than max_gap_s
+        self.jump_s = 0.0
         self._steps: list[int] = []
         self._last: int | None = None
 
@@ -65,7 +69,11 @@ class StampGaps:
                 self.period_ns = int(statistics.median(self._steps))
                 self.judged = self.period_ns <= self.max_period_ns
             return 0
-        if step <= MISS_FACTOR * self.period_ns or step > self.max_gap_ns:
+        if step > self.max_gap_ns:
+            self.jumps += 1
+            self.jump_s += step * 1e-9
+            return 0
+        if step <= MISS_FACTOR * self.period_ns:
             return 0
         n = round(step / self.period_ns) - 1
         self.missing += n

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from rig_common.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
@@ -168,6 +169,10 @@ def test_a_recorder_stopped_while_a_participant_joins_records_again(tmp_path):
     t, _ = _joint_states(out / "recording")
     after = np.count_nonzero(t > t_cont + 1.0)
     assert after > 1000, f"{after} joint states recorded in the 2 s after the recorder ran again"
+    # The hole is in metadata.yaml: the stamps jump over it (the silence watchdog may miss it).
+    meta = yaml.safe_load((out / "recording" / "metadata.yaml").read_text())
+    jumps = meta["rosbag2_bagfile_information"]["custom_data"]["stamp_jumps"]
+    assert "/joint_states" in jumps, jumps
 
 
 def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):

@@ -45,10 +45,12 @@ def test_a_restart_or_a_pause_is_not_a_loss():
     feed(g, [k * MS for k in range(50)])
     feed(g, [k * MS for k in range(10)])  # stamps start again (a restarted bridge)
     assert g.missing == 0
+    assert g.jumps == 0  # a restart goes backwards: not a jump
     feed(g, [10 * MS + 5_000 * MS, 10 * MS + 5_001 * MS])  # a 5 s pause: a silence
     assert g.missing == 0
+    assert (g.jumps, round(g.jump_s, 3)) == (1, 5.001)  # ... counted apart
     g.add(10 * MS + 5_004 * MS)
-    assert g.missing == 2
+    assert g.missing == 2 and g.jumps == 1
 
 
 def test_leading_stamp_of_serialized_messages():
