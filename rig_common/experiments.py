@@ -23,15 +23,6 @@ from rig_common.parameters import ParamTable
 from rig_common.version import PACKAGE, software
 
 RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far below the loops'
-# In real time the recorder talks UDP on the loopback, not Fast DDS shared memory (read when its
-# participant is created; an environment that sets it wins). A shared-memory port whose reader
-# does not answer a health check (made when another participant opens it, e.g. `rig param`) is
-# destroyed, and its reader never receives again: a recorder starved of CPU or stopped for a
-# few seconds at such a moment went deaf for good (docs/reliability.md). Over UDP it loses what
-# its socket could not hold and records again. Not in lockstep, whose bags must be
-# complete: there a UDP recorder of a loaded graph missed 15 of 2000 states (shared memory: 0).
-RECORDER_TRANSPORT_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
-RECORDER_TRANSPORT_REALTIME = "UDPv4"
 
 
 @dataclass(frozen=True)
@@ -245,8 +236,6 @@ def build_graph(
     if timing_mode == "realtime" and rt_priority > 0:
         rt_env = {RT_PRIORITY_ENV: str(int(rt_priority))}
         recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
-    if timing_mode == "realtime" and not env.get(RECORDER_TRANSPORT_ENV):
-        recorder_env[RECORDER_TRANSPORT_ENV] = RECORDER_TRANSPORT_REALTIME
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,

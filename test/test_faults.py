@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from rig_common.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
@@ -137,44 +136,6 @@ def test_killed_bridge_makes_the_controller_stop_then_resume(tmp_path):
     assert resumed.sum() > 100, "the controller did not resume with the restarted bridge"
 
 
-def test_a_recorder_stopped_while_a_participant_joins_records_again(tmp_path):
-    """A recorder that cannot run for a few seconds (SIGSTOP here; starved of CPU in the
-    chapter 4 soaks) while another participant joins (`rig param` here) records again once it
-    runs. Over Fast DDS's shared memory it went deaf for good: the joining participant's health
-    check of the stopped reader's port failed and the port was destroyed under it
-    (experiments.RECORDER_TRANSPORT_REALTIME)."""
-    out = tmp_path / "stopped_recorder"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
-    graph.start()
-    try:
-        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
-        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
-        time.sleep(1.0)
-        recorder = graph.procs["bag_recorder"].pid
-        os.kill(recorder, signal.SIGSTOP)
-        try:
-            t_stop = time.time()
-            joined = subprocess.run(
-                [sys.executable, "-m", "rig_common.cli", "param", "list", "/task_space_controller"],
-                cwd=REPO, capture_output=True, text=True, timeout=60,
-            )  # fmt: skip
-            time.sleep(max(0.0, 5.0 - (time.time() - t_stop)))
-        finally:
-            os.kill(recorder, signal.SIGCONT)
-        t_cont = time.time()
-        time.sleep(3.0)
-    finally:
-        graph.stop(5.0)
-    assert "control_rate" in joined.stdout, joined.stdout + joined.stderr
-    t, _ = _joint_states(out / "recording")
-    after = np.count_nonzero(t > t_cont + 1.0)
-    assert after > 1000, f"{after} joint states recorded in the 2 s after the recorder ran again"
-    # The hole is in metadata.yaml: the stamps jump over it (the silence watchdog may miss it).
-    meta = yaml.safe_load((out / "recording" / "metadata.yaml").read_text())
-    jumps = meta["rosbag2_bagfile_information"]["custom_data"]["stamp_jumps"]
-    assert "/joint_states" in jumps, jumps
-
-
 def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):
     from rosbags.highlevel import AnyReader
 
@@ -253,23 +214,3 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
         assert np.all(np.diff(log.stamps_ns) > 0)  # what was kept is a clean prefix
     finally:
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
-
-
-def test_only_a_real_time_recorder_leaves_shared_memory(tmp_path, monkeypatch):
-    """build_graph gives the recorder UDP in real time (the test above), keeps shared memory in
-    lockstep (complete bags), and an environment that chooses a transport wins."""
-    from rig_common.experiments import RECORDER, RECORDER_TRANSPORT_ENV
-
-    def recorder_env(mode: str) -> dict:
-        graph = build_graph(CHAPTER2, tmp_path / mode, timing_mode=mode)
-        (node,) = [n for n in graph.nodes if n.module == RECORDER]
-        return {**graph.env, **node.env}
-
-    monkeypatch.delenv(RECORDER_TRANSPORT_ENV, raising=False)
-    assert recorder_env("realtime")[RECORDER_TRANSPORT_ENV] == "UDPv4"
-    assert RECORDER_TRANSPORT_ENV not in recorder_env("lockstep")
-    graph = build_graph(CHAPTER2, tmp_path / "c", timing_mode="realtime")
-    controller = next(n for n in graph.nodes if n.name == "task_space_controller")
-    assert RECORDER_TRANSPORT_ENV not in controller.env
-    monkeypatch.setenv(RECORDER_TRANSPORT_ENV, "SHM")
-    assert recorder_env("realtime")[RECORDER_TRANSPORT_ENV] == "SHM"

@@ -178,6 +178,49 @@ def test_without_sequence_numbers_gaps_in_the_stamps_are_counted(ros, tmp_path):
     assert meta["custom_data"]["stamp_gaps"] == str({"/gap_topic": "8 missing in 2 gaps"})
 
 
+def test_a_jump_in_the_stamps_is_reported_when_no_silence_is_seen(ros, tmp_path):
+    """Messages keep arriving, but their stamps jump 5 s (what a recorder paused by SIGSTOP
+    sees when the messages still queued for it arrive before its silence watchdog looks): the
+    jump is counted apart from missing states and written to metadata.yaml (`stamp_jumps`)."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    source = Node("jump_source")
+    pub = source.create_publisher(JointState, "/jump_topic", 100)
+    bag = tmp_path / "bag"
+    recorder, executor = _recorder_on("/jump_topic", bag, stall_timeout=3.0)
+    msg = JointState()
+    step = 0
+
+    def send(k: int) -> None:
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+        pub.publish(msg)
+        executor.spin_once(timeout_sec=0.005)
+
+    try:
+        deadline = time.monotonic() + 30
+        while recorder.counts.get("/jump_topic", 0) < 30 and time.monotonic() < deadline:
+            send(step)
+            step += 1
+        assert recorder.counts.get("/jump_topic", 0) >= 30, "recorder never subscribed"
+        for k in range(step, step + 50):
+            send(k)
+        for k in range(step + 5050, step + 5100):  # 5 s of stamps skipped, no pause in arrival
+            send(k)
+        _spin_until(executor, lambda: False, 0.3)
+        gaps = recorder.gaps["/jump_topic"]
+        stalls = dict(recorder.stalls)
+    finally:
+        recorder.close()
+        recorder.destroy_node()
+        source.destroy_node()
+    assert (gaps.missing, gaps.jumps, round(gaps.jump_s, 3)) == (0, 1, 5.001)
+    assert "/jump_topic" not in stalls
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["custom_data"]["stamp_jumps"] == str({"/jump_topic": "1 jump(s), 5.0 s"})
+    assert meta["custom_data"]["stamp_gaps"] == "{}"
+
+
 def test_a_stopping_recorder_takes_what_is_still_in_flight(ros, tmp_path):
     """SIGINT to a recorder (the launcher sends it to every process when a graph ends) while
     messages are still coming: it keeps taking them until none has come for DRAIN_QUIET_S (at
