@@ -134,32 +134,46 @@ def test_a_topic_that_falls_silent_while_published_is_reported(ros, tmp_path):
     assert "1 silence(s)" in meta["custom_data"]["stalls"]
 
 
-def test_without_sequence_numbers_gaps_in_the_stamps_are_counted(ros, tmp_path):
-    """The default recorder (no MessageInfo: the events executor) finds the states missing
-    from a periodic stamped topic by the gaps in its stamps, says so, and writes the count to
-    metadata.yaml (`stamp_gaps`); the bag holds exactly the rest."""
+def _stamped_source(name: str, topic: str, executor):
+    """A node publishing JointStates on `topic`, and send(k): one stamped k ms, then a spin of
+    the recorder's executor."""
     from rclpy.node import Node
-    from rosbags.highlevel import AnyReader
     from sensor_msgs.msg import JointState
 
-    source = Node("gap_source")
-    pub = source.create_publisher(JointState, "/gap_topic", 100)
-    bag = tmp_path / "bag"
-    recorder, executor = _recorder_on("/gap_topic", bag)
+    source = Node(name)
+    pub = source.create_publisher(JointState, topic, 100)
     msg = JointState()
-    step = 0
 
     def send(k: int) -> None:
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
         pub.publish(msg)
         executor.spin_once(timeout_sec=0.005)
 
+    return source, send
+
+
+def _send_until_recorded(recorder, topic: str, send, n: int = 30) -> int:
+    """Stamps 0, 1, ... ms until the recorder has `n` of them (bounded); the next stamp."""
+    step = 0
+    deadline = time.monotonic() + 30
+    while recorder.counts.get(topic, 0) < n and time.monotonic() < deadline:
+        send(step)
+        step += 1
+    assert recorder.counts.get(topic, 0) >= n, "recorder never subscribed"
+    return step
+
+
+def test_without_sequence_numbers_gaps_in_the_stamps_are_counted(ros, tmp_path):
+    """The default recorder (no MessageInfo: the events executor) finds the states missing
+    from a periodic stamped topic by the gaps in its stamps, says so, and writes the count to
+    metadata.yaml (`stamp_gaps`); the bag holds exactly the rest."""
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "bag"
+    recorder, executor = _recorder_on("/gap_topic", bag)
+    source, send = _stamped_source("gap_source", "/gap_topic", executor)
     try:
-        deadline = time.monotonic() + 30
-        while recorder.counts.get("/gap_topic", 0) < 30 and time.monotonic() < deadline:
-            send(step)
-            step += 1
-        assert recorder.counts.get("/gap_topic", 0) >= 30, "recorder never subscribed"
+        step = _send_until_recorded(recorder, "/gap_topic", send)
         for k in range(step, step + 200):
             if not 100 <= k - step < 107 and k - step != 150:  # 7 and 1 states never sent
                 send(k)
@@ -182,27 +196,11 @@ def test_a_jump_in_the_stamps_is_reported_when_no_silence_is_seen(ros, tmp_path)
     """Messages keep arriving, but their stamps jump 5 s (what a recorder paused by SIGSTOP
     sees when the messages still queued for it arrive before its silence watchdog looks): the
     jump is counted apart from missing states and written to metadata.yaml (`stamp_jumps`)."""
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-
-    source = Node("jump_source")
-    pub = source.create_publisher(JointState, "/jump_topic", 100)
     bag = tmp_path / "bag"
     recorder, executor = _recorder_on("/jump_topic", bag, stall_timeout=3.0)
-    msg = JointState()
-    step = 0
-
-    def send(k: int) -> None:
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
-        pub.publish(msg)
-        executor.spin_once(timeout_sec=0.005)
-
+    source, send = _stamped_source("jump_source", "/jump_topic", executor)
     try:
-        deadline = time.monotonic() + 30
-        while recorder.counts.get("/jump_topic", 0) < 30 and time.monotonic() < deadline:
-            send(step)
-            step += 1
-        assert recorder.counts.get("/jump_topic", 0) >= 30, "recorder never subscribed"
+        step = _send_until_recorded(recorder, "/jump_topic", send)
         for k in range(step, step + 50):
             send(k)
         for k in range(step + 5050, step + 5100):  # 5 s of stamps skipped, no pause in arrival
