@@ -23,6 +23,12 @@ from rig_common.parameters import ParamTable
 from rig_common.version import PACKAGE, software
 
 RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far below the loops'
+# In real time, with localhost-only discovery, the recorder runs on UDP over the loopback, not on
+# Fast DDS shared memory: paused 3.5 s on shared memory, it stopped both loops for 2.0 s in 17 of
+# 38 planar runs and went deaf for good in 6; on UDP, 0 of 13 (docs/reliability.md). rmw_fastrtps
+# ignores transport settings under LOCALHOST, so the profile is loaded with SYSTEM_DEFAULT and
+# keeps to 127.0.0.1 by its interface whitelist. An environment with a profile of its own wins.
+RECORDER_DDS_PROFILE = "fastdds/recorder_udp_loopback.xml"
 
 
 @dataclass(frozen=True)
@@ -236,6 +242,8 @@ def build_graph(
     if timing_mode == "realtime" and rt_priority > 0:
         rt_env = {RT_PRIORITY_ENV: str(int(rt_priority))}
         recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
+    if timing_mode == "realtime":
+        recorder_env.update(recorder_transport_env(env))
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,
@@ -278,6 +286,19 @@ def build_graph(
         for node in experiment.nodes
     ]
     return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo, env=env)
+
+
+def recorder_transport_env(env: Mapping[str, str]) -> dict[str, str]:
+    """What a real-time recorder adds to the graph's environment `env` (RECORDER_DDS_PROFILE):
+    nothing unless discovery is localhost-only and no Fast DDS profile is chosen already."""
+    if env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() != "LOCALHOST":
+        return {}
+    if env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
+        return {}
+    return {
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT",
+        "FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir() / RECORDER_DDS_PROFILE),
+    }
 
 
 def graph_environment(discovery: str | None = None) -> dict[str, str]:

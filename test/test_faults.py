@@ -13,6 +13,7 @@ Evidence comes from the recordings (the bridge publishes the applied torque in j
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -214,3 +215,66 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
         assert np.all(np.diff(log.stamps_ns) > 0)  # what was kept is a clean prefix
     finally:
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
+    """A real-time recorder paused for 3.5 s (SIGSTOP; a starved one is paused too): on Fast
+    DDS shared memory both loops then stopped for 2.0 s in 17 of 38 runs (the bridge's watchdog
+    took over in 8) and the recorder went deaf for good in 6. On UDP over the loopback
+    (experiments.RECORDER_DDS_PROFILE) the loops run on and the recording resumes."""
+    out = tmp_path / "paused_recorder"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph.start()
+    try:
+        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
+        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
+        time.sleep(2.0)
+        recorder = graph.procs["bag_recorder"].pid
+        tasks = Path(f"/proc/{recorder}/task")
+        threads = [(tasks / t / "comm").read_text().strip() for t in os.listdir(tasks)]
+        os.kill(recorder, signal.SIGSTOP)
+        try:
+            time.sleep(3.5)
+        finally:
+            os.kill(recorder, signal.SIGCONT)
+        t_cont = time.time()
+        time.sleep(4.0)
+    finally:
+        graph.stop(5.0)
+    assert not any(t.startswith("dds.shm") for t in threads), threads  # no shared memory
+    bridge = (out / "logs" / "wam_bridge.log").read_text()
+    longest = float(re.search(r"period_max_ms=([0-9.]+)", bridge).group(1))
+    assert longest < 1000.0, f"the bridge's loop stopped for {longest:.0f} ms"
+    assert "no valid command" not in bridge
+    t, _ = _joint_states(out / "recording")
+    after = np.count_nonzero(t > t_cont + 1.0)
+    assert after > 1000, f"{after} joint states recorded in the 3 s after the recorder ran again"
+
+
+def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, monkeypatch):
+    """build_graph gives the recorder the UDP loopback profile in real time with localhost
+    discovery only: not in lockstep, not to the other nodes, not with another discovery range
+    (the profile would keep a multi-host graph's recorder on 127.0.0.1), and not over a
+    profile the environment chose."""
+    from rig_common.experiments import RECORDER, RECORDER_DDS_PROFILE
+
+    profile = "FASTRTPS_DEFAULT_PROFILES_FILE"
+
+    def envs(mode: str, discovery: str | None = None) -> dict[str, dict]:
+        graph = build_graph(CHAPTER2, tmp_path / mode, timing_mode=mode, discovery=discovery)
+        return {n.module: {**graph.env, **n.env} for n in graph.nodes}
+
+    monkeypatch.delenv(profile, raising=False)
+    monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
+    realtime = envs("realtime")
+    assert realtime[RECORDER][profile].endswith(RECORDER_DDS_PROFILE)
+    assert Path(realtime[RECORDER][profile]).is_file()
+    assert realtime[RECORDER]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    others = [env for module, env in realtime.items() if module != RECORDER]
+    assert others and all(
+        profile not in env and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" for env in others
+    )
+    assert profile not in envs("lockstep")[RECORDER]
+    assert profile not in envs("realtime", discovery="subnet")[RECORDER]
+    monkeypatch.setenv(profile, "/somewhere/mine.xml")
+    assert envs("realtime")[RECORDER][profile] == "/somewhere/mine.xml"
