@@ -24,8 +24,8 @@ from rig_common.version import PACKAGE, software
 
 RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far below the loops'
 # In real time, with localhost-only discovery, the recorder runs on UDP over the loopback, not on
-# Fast DDS shared memory: paused 3.5 s on shared memory, it stopped both loops for 2.0 s in 17 of
-# 38 planar runs and went deaf for good in 6; on UDP, 0 of 13 (docs/reliability.md). rmw_fastrtps
+# Fast DDS shared memory: paused 3.5 s on shared memory, it stopped both loops for 2.0 s in 19 of
+# 44 planar runs and went deaf for good in 7; on UDP, 0 of 13 (docs/reliability.md). rmw_fastrtps
 # ignores transport settings under LOCALHOST, so the profile is loaded with SYSTEM_DEFAULT and
 # keeps to 127.0.0.1 by its interface whitelist. An environment with a profile of its own wins.
 RECORDER_DDS_PROFILE = "fastdds/recorder_udp_loopback.xml"
