@@ -219,8 +219,8 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
 
 def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
     """A real-time recorder paused for 3.5 s (SIGSTOP; a starved one is paused too): on Fast
-    DDS shared memory both loops then stopped for 2.0 s in 17 of 38 runs (the bridge's watchdog
-    took over in 8) and the recorder went deaf for good in 6. On UDP over the loopback
+    DDS shared memory both loops then stopped for 2.0 s in 19 of 44 runs (the bridge's watchdog
+    took over in 9) and the recorder went deaf for good in 7. On UDP over the loopback
     (experiments.RECORDER_DDS_PROFILE) the loops run on and the recording resumes."""
     out = tmp_path / "paused_recorder"
     graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
