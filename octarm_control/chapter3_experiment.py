@@ -48,6 +48,7 @@ CHAPTER3 = Experiment(
     control_rate=500.0,
     headless="rig_common.headless_hooks:chapter3_run",
     core_benchmark="rig_common.headless_hooks:chapter3_core_cycle_times",
+    realtime_cores=0.89,
     sweep_point="rig_common.headless_hooks:chapter3_sweep_point",
     sweep_node="nn_rise_controller",
     sweep_metric="rms_error_after_5s_cm",

@@ -61,6 +61,10 @@ class Experiment:
     sweep_point: str = ""
     sweep_node: str = ""
     sweep_metric: str = ""  # the metric to rank points by (smaller is better)
+    # CPU the whole graph used in real time with recording on the project's 2-core machine
+    # (cores, the highest of the runs in docs/performance.md); 0: not measured
+    realtime_cores: float = 0.0
+    lighter_layout: str = ""  # an experiment that does the same job on less CPU, if any
 
     @property
     def control_period(self) -> float:
@@ -170,6 +174,27 @@ def config_path(experiment: Experiment) -> Path:
     return path
 
 
+CPU_FULL = 0.9  # of the CPUs: above it the kernel's RT throttling (95 %) is one spike away
+
+
+def realtime_cpu_warning(experiment: Experiment, cpus: int) -> str | None:
+    """A warning when the experiment's real-time graph needs most of the `cpus` it may use.
+
+    Past 95 % of the CPUs the kernel stops every SCHED_FIFO thread for the rest of the second
+    (docs/performance.md, "The 50 ms stalls"): cycles are missed and a starved recorder loses
+    messages (it says which, docs/reliability.md)."""
+    need = experiment.realtime_cores
+    if need <= 0 or need <= CPU_FULL * cpus:
+        return None
+    lighter = experiment.lighter_layout
+    hint = f"; `{lighter}` does the same job on less" if lighter else ""
+    return (
+        f"warning: {experiment.name} in real time needs about {need:.2f} cores (measured with "
+        f"recording) and may use {cpus} here: expect missed cycles and an incomplete recording "
+        f"when the machine is busy{hint} (docs/performance.md)"
+    )
+
+
 def node_overrides(
     experiment: Experiment,
     output: Path,
@@ -244,6 +269,9 @@ def build_graph(
         recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
     if timing_mode == "realtime":
         recorder_env.update(recorder_transport_env(env))
+        warning = realtime_cpu_warning(experiment, len(os.sched_getaffinity(0)))
+        if warning:
+            print(warning, file=sys.stderr)
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,

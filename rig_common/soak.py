@@ -83,6 +83,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if t > duration * (1.5 if args.mode == "realtime" else 30.0) + 120:
                 break
             time.sleep(0.2)  # the graph ends soon after its main node (no idle run-out)
+    except KeyboardInterrupt:  # SIGINT before graph.run installs its handler: stop, then report
+        graph.request_stop("interrupted")
     finally:
         result = graph.run(timeout_s=duration * 2 + 120)
     with open(out / "rss.csv", "w", newline="") as f:

@@ -251,6 +251,37 @@ def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
     assert after > 1000, f"{after} joint states recorded in the 3 s after the recorder ran again"
 
 
+def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
+    """The real-time recorder's UDP socket holds about 2 s of the planar graph's streams
+    (receiveBufferSize in config/fastdds/recorder_udp_loopback.xml). With the default buffer
+    (208 KiB: 166 datagrams, 50 ms) the kernel dropped the rest whenever the loops kept the
+    recorder off the CPU for longer: 0.28 % of the joint states in a 30-minute planar soak,
+    and 0.55 s of them in this test. The stamps of the recorded joint states show a hole of
+    that length; the bridge's own re-anchoring (20 ms behind) makes shorter ones."""
+    out = tmp_path / "stopped_recorder"
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph.start()
+    try:
+        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
+        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
+        time.sleep(1.0)
+        recorder = graph.procs["bag_recorder"].pid
+        t_stop = time.time()
+        os.kill(recorder, signal.SIGSTOP)
+        try:
+            time.sleep(0.6)
+        finally:
+            os.kill(recorder, signal.SIGCONT)
+        time.sleep(2.0)
+    finally:
+        graph.stop(5.0)
+    t, _ = _joint_states(out / "recording")
+    around = t[(t > t_stop - 0.5) & (t < t_stop + 1.6)]
+    assert len(around) > 1000, f"{len(around)} joint states around the pause"
+    hole = float(np.max(np.diff(around)))
+    assert hole < 0.2, f"a hole of {hole:.3f} s in the recorded joint states"
+
+
 def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, monkeypatch):
     """build_graph gives the recorder the UDP loopback profile in real time with localhost
     discovery only: not in lockstep, not to the other nodes, not with another discovery range
@@ -278,3 +309,24 @@ def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, m
     assert profile not in envs("realtime", discovery="subnet")[RECORDER]
     monkeypatch.setenv(profile, "/somewhere/mine.xml")
     assert envs("realtime")[RECORDER][profile] == "/somewhere/mine.xml"
+
+
+def test_a_real_time_graph_that_fills_the_cpus_is_warned_about(tmp_path, capsys, monkeypatch):
+    """The two-node chapter 4 graph needs 1.9 of this machine's 2 cores in real time: the
+    launcher says so and names the one-node layout; graphs that fit, lockstep runs and a
+    machine with more cores get no warning."""
+    from rig_common.experiments import experiments, realtime_cpu_warning
+    from wam_control.chapter4_experiment import CHAPTER4, CHAPTER4_ONE_NODE
+
+    assert all(exp.realtime_cores > 0 for exp in experiments().values()), "a graph not measured"
+    warning = realtime_cpu_warning(CHAPTER4, 2)
+    assert warning and "1.90 cores" in warning and "chapter4_one_node" in warning
+    assert realtime_cpu_warning(CHAPTER4, 3) is None
+    assert realtime_cpu_warning(CHAPTER4_ONE_NODE, 2) is None
+    assert realtime_cpu_warning(CHAPTER2, 2) is None
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    build_graph(CHAPTER4, tmp_path / "lockstep", timing_mode="lockstep")
+    assert "warning" not in capsys.readouterr().err
+    build_graph(CHAPTER4, tmp_path / "realtime", timing_mode="realtime")
+    assert capsys.readouterr().err.strip() == warning

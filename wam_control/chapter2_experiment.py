@@ -42,6 +42,7 @@ CHAPTER2 = Experiment(
     aliases=("chapter2",),
     headless="wam_control.chapter2_headless:run_chapter2",
     core_benchmark="wam_control.chapter2_headless:core_cycle_times",
+    realtime_cores=1.55,
     sweep_point="wam_control.chapter2_headless:sweep_point",
     sweep_node="task_space_controller",
     sweep_metric="rms_error_after_10s_mm",

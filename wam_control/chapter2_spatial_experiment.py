@@ -63,6 +63,7 @@ CHAPTER2_SPATIAL = Experiment(
     aliases=("chapter2_6dof",),
     headless="rig_common.headless_hooks:spatial_run",
     core_benchmark="rig_common.headless_hooks:spatial_core_cycle_times",
+    realtime_cores=1.87,
     sweep_point="rig_common.headless_hooks:spatial_sweep_point",
     sweep_node="spatial_task_space_controller",
     sweep_metric="rms_position_error_after_10s_mm",

@@ -127,6 +127,8 @@ CHAPTER4 = Experiment(
     aliases=("chapter4",),
     headless="rig_common.headless_hooks:chapter4_run",
     core_benchmark="rig_common.headless_hooks:chapter4_core_cycle_times",
+    realtime_cores=1.90,  # three 1 kHz loops
+    lighter_layout="chapter4_one_node",
     sweep_point="rig_common.headless_hooks:chapter4_sweep_point",
     sweep_node="rise_joint_controller",
     sweep_metric="max_joint_error_deg",
@@ -154,5 +156,7 @@ CHAPTER4_ONE_NODE = replace(
         BRIDGE,
     ),
     aliases=("chapter4_one_node",),
+    realtime_cores=1.72,
+    lighter_layout="",
     sweep_node="grasp_controller",
 )
