@@ -23,6 +23,9 @@ STALL_MIN_RATE_HZ or more and goes silent for `stall_timeout` while it still has
 silences and their total length). Seen in a starved 30-minute real-time soak (2026-12-17): the
 recorder stopped receiving anything, topics and services alike, 48 s in, while its executor kept
 running, and the bag held 3 % of the run with no word said.
+The same thread watches the datagrams the kernel dropped on this node's UDP sockets, their
+receive buffers full (rig_common/udp_drops.py): logged as they grow, in the close line and in
+metadata.yaml's custom_data `udp_drops` (none on shared memory, which has no such count).
 """
 
 from __future__ import annotations
@@ -40,9 +43,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rig_common.bag.writer import BackgroundBagWriter
 from rig_common.log_limit import LogLimit
 from rig_common.parameters import Param, ParamTable
-from rig_common.ros_node import default_executor_delivers_message_info, run_node
+from rig_common.ros_node import clock_ns, default_executor_delivers_message_info, run_node
 from rig_common.ros_parameters import NodeParameters
 from rig_common.stamp_gaps import StampGaps, leading_stamp_ns
+from rig_common.udp_drops import udp_drops
 from rig_common.version import software
 
 NODE_NAME = "bag_recorder"
@@ -173,6 +177,8 @@ class RecorderNode(Node):
         self._last: dict[str, float] = {}
         self._silent_since: dict[str, float] = {}
         self.stalls: dict[str, list[float]] = {}
+        self._drops0 = udp_drops()  # sockets opened with the participant, before any data
+        self.drops = 0
         self._watch_stop = threading.Event()
         self._watcher = threading.Thread(target=self._watch, name="recorder-watchdog", daemon=True)
         self._watcher.start()
@@ -239,7 +245,7 @@ class RecorderNode(Node):
     def _callback(self, topic: str):
         # rclpy passes the MessageInfo only to a callback whose second argument has no default.
         def on_message(data: bytes, info: dict[str, Any]) -> None:
-            now = self.get_clock().now().nanoseconds
+            now = clock_ns(self)  # 0.5 us; Clock.now() 7 us, a message
             self.writer.write(topic, data, now, int(info["source_timestamp"]))
             self.counts[topic] += 1
             self._arrived(topic)
@@ -249,7 +255,7 @@ class RecorderNode(Node):
         gaps = self.gaps.get(topic)
 
         def on_message_only(data: bytes) -> None:
-            now = self.get_clock().now().nanoseconds
+            now = clock_ns(self)  # 0.5 us; Clock.now() 7 us, a message
             self.writer.write(topic, data, now, now)
             self.counts[topic] += 1
             self._arrived(topic)
@@ -283,6 +289,7 @@ class RecorderNode(Node):
         while not self._watch_stop.wait(min(0.5, timeout / 10.0)):
             try:
                 self._check_silences(time.monotonic(), timeout)
+                self._check_drops()
             except Exception as exc:  # never let the watchdog take the recorder down
                 print(f"[{NODE_NAME}] silence watchdog: {exc!r}", file=sys.stderr)
 
@@ -306,6 +313,17 @@ class RecorderNode(Node):
                     f"{topic}: no message for {now - last:.1f} s while it has publishers: the "
                     "recording is missing what they send (a starved or wedged receiver)"
                 )
+
+    def _check_drops(self) -> None:
+        now = udp_drops()
+        if now is None or self._drops0 is None or now - self._drops0 <= self.drops:
+            return
+        self.drops = now - self._drops0
+        self.say.warn(
+            "udp drops",
+            f"{self.drops} datagram(s) dropped by the kernel so far, this node's UDP receive "
+            "buffer full: the recording is missing what they carried",
+        )
 
     def _stall_summary(self) -> dict[str, str]:
         now = time.monotonic()
@@ -346,19 +364,21 @@ class RecorderNode(Node):
     def close(self) -> None:
         self._watch_stop.set()
         self._watcher.join(timeout=2.0)
+        self._check_drops()
         lost = {t: n for t, n in self.lost.items() if n}
         stalls = self._stall_summary()
         gaps = {t: f"{g.missing} missing in {g.gaps} gaps" for t, g in self.gaps.items() if g.gaps}
         jumps = {t: f"{g.jumps} jump(s), {g.jump_s:.1f} s" for t, g in self.gaps.items() if g.jumps}
         self.writer.custom_metadata["messages_lost"] = str(lost)
         self.writer.custom_metadata["stalls"] = str(stalls)
+        self.writer.custom_metadata["udp_drops"] = str(self.drops)
         if not self._message_info:
             self.writer.custom_metadata["stamp_gaps"] = str(gaps)
             self.writer.custom_metadata["stamp_jumps"] = str(jumps)
         self.writer.close()
         print(
             f"[{NODE_NAME}] bag closed: {self.counts}; lost: {lost}; stamp gaps: {gaps}; "
-            f"stamp jumps: {jumps}; silences: {stalls}",
+            f"stamp jumps: {jumps}; silences: {stalls}; udp datagrams dropped: {self.drops}",
             file=sys.stderr,
         )
 

@@ -147,7 +147,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     custom = read_metadata(out / "recording").get("custom_data") or {}
     print(
         f"  bag_recorder             its own count, stamp gaps {custom.get('stamp_gaps', '?')}, "
-        f"stamp jumps {custom.get('stamp_jumps', '?')}, silences {custom.get('stalls', '?')}"
+        f"stamp jumps {custom.get('stamp_jumps', '?')}, silences {custom.get('stalls', '?')}, "
+        f"udp datagrams dropped {custom.get('udp_drops', '?')}"
     )
     for name, v in final_diagnostics(out / "recording").items():
         print(

@@ -256,8 +256,9 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     (receiveBufferSize in config/fastdds/recorder_udp_loopback.xml). With the default buffer
     (208 KiB: 166 datagrams, 50 ms) the kernel dropped the rest whenever the loops kept the
     recorder off the CPU for longer: 0.28 % of the joint states in a 30-minute planar soak,
-    and 0.55 s of them in this test. The stamps of the recorded joint states show a hole of
-    that length; the bridge's own re-anchoring (20 ms behind) makes shorter ones."""
+    and 0.55 s of them in this test (1703 datagrams, counted by the recorder as `udp_drops`).
+    The stamps of the recorded joint states show a hole of that length; the bridge's own
+    re-anchoring (20 ms behind) makes shorter ones."""
     out = tmp_path / "stopped_recorder"
     graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
     graph.start()
@@ -280,6 +281,9 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     assert len(around) > 1000, f"{len(around)} joint states around the pause"
     hole = float(np.max(np.diff(around)))
     assert hole < 0.2, f"a hole of {hole:.3f} s in the recorded joint states"
+    from rig_common.bag.reader import read_metadata
+
+    assert read_metadata(out / "recording")["custom_data"]["udp_drops"] == "0"
 
 
 def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, monkeypatch):
