@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import csv
 import re
+import signal
+import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -66,13 +68,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(args.output)
     duration = args.minutes * 60.0
     graph = build_graph(exp, out, timing_mode=args.mode, duration=duration)
+    # SIGINT or SIGTERM (also where SIGINT is ignored: a background job) ends the soak early,
+    # with its report; graph.run() then stops the graph.
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     graph.start()
     t0 = time.monotonic()
     rows: list[tuple[float, str, int]] = []
     names = list(graph.procs)
     next_sample = 0.0
     try:
-        while all(graph.procs[n].poll() is None for n in names):
+        while not stop.is_set() and all(graph.procs[n].poll() is None for n in names):
             t = time.monotonic() - t0
             if t >= next_sample:
                 next_sample += args.sample_s
@@ -82,10 +89,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         rows.append((t, n, kib))
             if t > duration * (1.5 if args.mode == "realtime" else 30.0) + 120:
                 break
-            time.sleep(0.2)  # the graph ends soon after its main node (no idle run-out)
-    except KeyboardInterrupt:  # SIGINT before graph.run installs its handler: stop, then report
-        graph.request_stop("interrupted")
+            stop.wait(0.2)  # the graph ends soon after its main node (no idle run-out)
     finally:
+        if stop.is_set():
+            graph.request_stop("interrupted")
         result = graph.run(timeout_s=duration * 2 + 120)
     with open(out / "rss.csv", "w", newline="") as f:
         w = csv.writer(f)

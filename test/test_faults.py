@@ -53,6 +53,23 @@ def _wait_for(path: Path, text: str, timeout: float = 30.0, count: int = 1) -> N
     raise AssertionError(f"{path}: {text!r} not {count} time(s) within {timeout} s")
 
 
+def _children(pid: int) -> list[int]:
+    """The processes `pid` started (the graph's nodes: each in a session of its own)."""
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+def _alive(pids: list[int]) -> list[int]:
+    alive = []
+    for pid in pids:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            continue
+        alive.append(pid)
+    return alive
+
+
 def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
     out = tmp_path / "kill_ctrl"
     graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
@@ -164,6 +181,39 @@ def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):
             assert sum(1 for _ in reader.messages()) > 100
 
 
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
+    """A soak started in the background (SIGINT ignored, as a shell's `&` leaves it) used to
+    ignore SIGINT and die on SIGTERM without its report; now either ends the graph, every bag
+    is finished and the report is printed."""
+    out = tmp_path / "soak"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rig_common.soak", "chapter2", "--minutes", "10", "--mode",
+         "lockstep", "--output", str(out)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )  # fmt: skip
+    nodes: list[int] = []
+    try:
+        _wait_for(out / "logs" / "wam_bridge.log", "lockstep starts", 60.0)
+        time.sleep(2.0)
+        nodes = _children(proc.pid)
+        proc.send_signal(sig)
+        text, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        left = _alive(nodes)
+        for pid in left:  # in sessions of their own: never leave them running
+            os.kill(pid, signal.SIGKILL)
+    assert len(nodes) == 3, nodes
+    assert left == [], f"processes left behind: {left}"
+    assert "soak chapter2_planar lockstep 10 min: interrupted" in text, text[-3000:]
+    assert "joint states recorded" in text, text[-3000:]
+    for bag in (out / "recording", out / "task_space_controller"):
+        assert (bag / "metadata.yaml").is_file(), f"{bag} not finished"
+
+
 def _mount_tmpfs(path: Path, size: str) -> bool:
     path.mkdir(parents=True, exist_ok=True)
     r = subprocess.run(
@@ -255,8 +305,8 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     """The real-time recorder's UDP socket holds about 2 s of the planar graph's streams
     (receiveBufferSize in config/fastdds/recorder_udp_loopback.xml). With the default buffer
     (208 KiB: 166 datagrams, 50 ms) the kernel dropped the rest whenever the loops kept the
-    recorder off the CPU for longer: 0.28 % of the joint states in a 30-minute planar soak,
-    and 0.55 s of them in this test (1703 datagrams, counted by the recorder as `udp_drops`).
+    recorder off the CPU for longer: here 0.55 s of the joint states (1703 datagrams, `ss
+    -uampn`), and most likely the 0.28 % a 30-minute planar soak did not record.
     The stamps of the recorded joint states show a hole of that length; the bridge's own
     re-anchoring (20 ms behind) makes shorter ones."""
     out = tmp_path / "stopped_recorder"
