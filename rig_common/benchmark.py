@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
 import tempfile
 import time
@@ -62,13 +63,15 @@ def bench_realtime(exp: Experiment, duration: float, work: Path) -> list[str]:
         cycles = int(v["total.cycles"])
         misses = int(v["total.deadline_misses"])
         period = float(v["total.period_mean_ms"])
-        lines.append(
+        line = (
             f"  {name:<40} {1e3 / period:7.1f} Hz  period p50/p99/max "
             f"{v['total.period_p50_ms']}/{v['total.period_p99_ms']}/"
             f"{float(v['total.period_max_ms']):.2f} ms  misses {misses}/{cycles} "
-            f"({100.0 * (1 - misses / max(cycles, 1)):.2f} % on time)  latency p50/p99 "
-            f"{v['total.latency_p50_ms']}/{v['total.latency_p99_ms']} ms"
+            f"({100.0 * (1 - misses / max(cycles, 1)):.2f} % on time)"
         )
+        if not math.isnan(float(v.get("total.latency_p99_ms", "nan"))):  # the bridges measure it
+            line += f"  latency p50/p99 {v['total.latency_p50_ms']}/{v['total.latency_p99_ms']} ms"
+        lines.append(line)
     cores = result.cpu_time / result.wall_time
     lines.append(
         f"  graph CPU use: {result.cpu_time:.1f} s over {result.wall_time:.1f} s wall "
