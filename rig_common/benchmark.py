@@ -134,6 +134,35 @@ def bench_recorder(rates: Sequence[int] = (1000, 2000, 5000, 10000, 20000), seco
     return lines
 
 
+def machine(proc: Path = Path("/proc")) -> str:
+    """The CPU model, its clock, the kernel and the CPU pressure before the runs.
+
+    The same graph's figures differ by 2x between the hosts this machine has been given
+    (docs/performance.md), so each benchmark says on which it ran, and how busy it was.
+    """
+
+    def read(name: str) -> str:
+        try:
+            return (proc / name).read_text()
+        except OSError:
+            return ""
+
+    fields = dict(
+        line.split(":", 1) for line in read("cpuinfo").splitlines() if ":" in line
+    )  # the last CPU's fields: the same on every CPU of a VM
+    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    parts = [fields.get("model name", "CPU model unknown")]
+    if "cpu MHz" in fields:
+        parts.append(f"{float(fields['cpu MHz']):.0f} MHz")
+    if kernel := read("sys/kernel/osrelease").strip():
+        parts.append(f"Linux {kernel}")
+    some = read("pressure/cpu").split("\n")[0].split()
+    avg60 = dict(f.split("=") for f in some[1:] if "=" in f).get("avg60")
+    if avg60 is not None:
+        parts.append(f"CPU pressure avg60 {avg60} %")
+    return ", ".join(parts)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="rig benchmark", description=__doc__.split("\n")[0])
     ap.add_argument("--realtime-s", type=float, default=60.0, help="real-time run length")
@@ -150,7 +179,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         exps = [e for e in exps if e.name in args.only or set(e.aliases) & set(args.only)]
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         work = Path(args.output or tmp)
-        print(f"rig benchmark on {os.cpu_count()} cores; runs under {work}", flush=True)
+        print(
+            f"rig benchmark on {os.cpu_count()} cores ({machine()}); runs under {work}",
+            flush=True,
+        )
         failed = 0
         for exp in exps:
             sections = [

@@ -29,3 +29,19 @@ def test_an_unexpected_error_is_not_hidden(monkeypatch):
     monkeypatch.setattr(benchmark, "bench_core", broken)
     with pytest.raises(KeyError):
         benchmark.main(["--sections", "4", "--only", "chapter2_planar"])
+
+
+def test_the_header_names_the_host_and_how_busy_it_was(tmp_path):
+    (tmp_path / "sys/kernel").mkdir(parents=True)
+    (tmp_path / "pressure").mkdir()
+    cpu = "processor\t: {}\nmodel name\t: AMD EPYC 7B13\ncpu MHz\t\t: 2596.158\n\n"
+    (tmp_path / "cpuinfo").write_text(cpu.format(0) + cpu.format(1))
+    (tmp_path / "sys/kernel/osrelease").write_text("6.18.44-fc\n")
+    (tmp_path / "pressure/cpu").write_text(
+        "some avg10=2.73 avg60=1.97 avg300=0.53 total=1821584\n"
+        "full avg10=0.00 avg60=0.00 avg300=0.00 total=0\n"
+    )
+    assert benchmark.machine(tmp_path) == (
+        "AMD EPYC 7B13, 2596 MHz, Linux 6.18.44-fc, CPU pressure avg60 1.97 %"
+    )
+    assert benchmark.machine(tmp_path / "absent") == "CPU model unknown"
