@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 import pybullet as p
-from pybullet_utils import bullet_client
 
+from sim_bridge.direct_client import DirectClient
 from sim_bridge.octarm_model import (
     ACTUATOR_ANGLES,
     ACTUATOR_NAMES,
@@ -89,7 +89,7 @@ class OctarmSim:
         n = self.params.segments
         self.n_joints = 9 * n
         self._build_maps()
-        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self._client = DirectClient()
         self._state: tuple[np.ndarray, np.ndarray] | None = None  # see _q_qd
         try:
             self._load(gravity)

@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 import pybullet as p
-from pybullet_utils import bullet_client
 
 from sim_bridge import grasp_object as grasp_object_mod
 from sim_bridge import wam_model
+from sim_bridge.direct_client import DirectClient
 
 CONFIGURATIONS = wam_model.CONFIGURATIONS
 JOINT_LIMIT_MODES = ("stop", "free")
@@ -126,7 +126,7 @@ class WamSim:
         self.grasp_object = grasp_object
         if grasp_object is not None and configuration != "wam_planar3":
             raise ValueError("grasp_object: only the wam_planar3 configuration has link shapes")
-        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self._client = DirectClient()
         try:
             self._load(path)
             self._object = None

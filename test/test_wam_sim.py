@@ -487,3 +487,14 @@ def test_grasp_object_only_on_planar3_and_others_unchanged() -> None:
         sim.contacts()
     for name in ("wam7", "wam_planar2"):
         assert "<collision" not in wm.urdf_path(name).read_text()
+
+
+def test_a_simulator_writes_nothing_to_stdout(capfd) -> None:
+    """pybullet prints "argv[0]=" from C for any `options` given to connect (BulletClient's
+    default too): it must not land in headless runs' and benchmarks' output."""
+    from sim_bridge.octarm_sim import OctarmSim
+
+    for sim in (WamSim("wam_planar2"), OctarmSim()):
+        sim.close()
+    out, _ = capfd.readouterr()
+    assert out == ""
