@@ -70,6 +70,22 @@ class ControllerShell:
             self._armed = True
             self.get_logger().info("the bridge applies the commands: experiment time starts")
 
+    def restart_experiment(self, reason: str) -> None:
+        """Give up this run of the experiment (its law diverged): the arm is brought back to the
+        start by a fresh `self.homing` and the experiment starts afresh, with a fresh cycle, as
+        for a restarted controller (start_when_applied). Counted in stats['restarts']."""
+        self._armed = False
+        self.homing = type(self.homing)(self.params.snapshot)
+        self.stats["restarts"] = self.stats.get("restarts", 0) + 1
+        n = self.stats["restarts"]
+        self.say.error(
+            "diverged",
+            lambda: (
+                f"{reason}: bringing the arm back to the start to run the experiment again "
+                f"(restart {n})"
+            ),
+        )
+
     def pre_start_command(self, law: Any) -> Any:
         """What to send: the law's command, or the homing's (`self.homing`) while the
         experiment has not started and the arm is not at the start (saying so once a second)."""

@@ -7,6 +7,7 @@ and checks what they wrote, read back with independent readers.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -126,11 +127,23 @@ def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
 
 
 def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
-    """k1 raised live to [4, 3] (from [2.5, 2]); [6, 5] was seen to leave too little delay
-    margin for a slow spell of the machine in real time (the loop diverged)."""
+    """k1 lowered live to [2, 1.5] (from [2.5, 2]). Raising it shrinks the loop's delay margin:
+    [6, 5] diverged in a slow spell of the machine in real time, and [4, 3], used here until
+    2026-12-20, diverged within 1-2 s of every start on the host of 2026-12-19 evening on.
+    On that host even [2, 1.5] diverged once 7.7 s after the change, with the CLI's processes
+    joining the graph (DDS discovery in every node) while the graph needs 1.88 of the 2 cores;
+    the same gains from the start held 20 s. The eta check below recomputes the law from the
+    logged signals on one trajectory clock, which a restart of the experiment would reset, so
+    safety.max_tracking_error is off here (its own test: the diverging run below)."""
     out = tmp_path / "rt"
     # Runs until stopped: on a loaded machine the CLI's first answer can take seconds.
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph = build_graph(
+        CHAPTER2,
+        out,
+        timing_mode="realtime",
+        duration=0.0,
+        overrides={"task_space_controller": {"safety.max_tracking_error": 0.0}},
+    )
     graph.start()
     try:
         node = "/task_space_controller"
@@ -144,7 +157,7 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         deadline = time.monotonic() + 30
         ok = None
         while time.monotonic() < deadline:
-            ok = cli("param", "set", node, "k1", "[4.0, 3.0]")
+            ok = cli("param", "set", node, "k1", "[2.0, 1.5]")
             if "Set parameter successful" in ok.stdout:
                 break
         assert "Set parameter successful" in ok.stdout, (ok.stdout, ok.stderr)
@@ -152,7 +165,7 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         assert "Setting parameter failed" in bad.stdout + bad.stderr
         assert "k1[0]" in bad.stdout + bad.stderr and "outside" in bad.stdout + bad.stderr
         got = cli("param", "get", node, "k1")
-        assert "4.0" in got.stdout and "3.0" in got.stdout, got.stdout
+        assert "2.0" in got.stdout and "1.5" in got.stdout, got.stdout
         time.sleep(2.0)  # cycles with the new gain
     finally:
         graph.stop(5.0)
@@ -202,7 +215,7 @@ def _check_k1_change_visible(bag: Path) -> int:
 
     eta = log.group("eta")
     old_ok = np.all(np.isclose(eta_with([2.5, 2.0]), eta, rtol=0, atol=1e-9), axis=1)
-    new_ok = np.all(np.isclose(eta_with([4.0, 3.0]), eta, rtol=0, atol=1e-9), axis=1)
+    new_ok = np.all(np.isclose(eta_with([2.0, 1.5]), eta, rtol=0, atol=1e-9), axis=1)
     # One switch: every cycle before it used the old gain, every cycle from it the new one.
     switch = int(np.argmax(new_ok & ~old_ok))
     assert switch > 100 and len(eta) - switch > 100
@@ -267,3 +280,35 @@ def _messages_on_disk(mcap: Path) -> int:
         except Exception:  # the torn tail after the last complete chunk
             pass
     return n
+
+
+def test_a_diverging_run_is_stopped_homed_and_started_again(tmp_path):
+    """safety.max_tracking_error: an error beyond it ends the run (seen: a controller starved
+    of CPU in a soak diverged, wound up its estimates and commanded > 1000 N m for the rest of
+    the half hour, docs/reliability.md). At 10 mm the default gains' first-second transient
+    (24.9 mm) trips it in every run: each time the arm goes back to the start and the
+    experiment starts again, and the logged error never passes the limit by more than a cycle.
+    (Lockstep: deterministic; the guard is the same in real time.)"""
+    limit = 0.010
+    out = tmp_path / "guard"
+    graph = build_graph(
+        CHAPTER2,
+        out,
+        timing_mode="lockstep",
+        duration=6.0,
+        overrides={"task_space_controller": {"safety.max_tracking_error": limit}},
+    )
+    graph.start()
+    result = graph.run(timeout_s=120)
+    assert result.ok, (result, _logs(out))
+    ctrl = (out / "logs" / "task_space_controller.log").read_text()
+    assert "above safety.max_tracking_error (10.0 mm): the loop diverged" in ctrl, ctrl[-2000:]
+    restarts = int(re.search(r"'restarts': (\d+)", ctrl).group(1))
+    assert restarts >= 2, ctrl[-2000:]
+    # each restart starts the experiment again once the arm is back (the last may not be yet)
+    assert restarts - 1 <= ctrl.count("experiment time starts") <= restarts, ctrl[-2000:]
+    assert ctrl.index("bringing the arm to the start") > ctrl.index("the loop diverged")
+    e = np.abs(load_signals(out / "task_space_controller").group("e_p")).max()
+    assert 0.005 < e <= limit * 1.05, e  # logged cycles stay inside the limit
+    bridge = (out / "logs" / "wam_bridge.log").read_text()
+    assert "'refused': 0" in bridge, bridge[-2000:]

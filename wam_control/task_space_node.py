@@ -50,7 +50,9 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         self.homing = Homing(snap)
         self.reader = JointStateReader(JOINTS)
         self.lockstep = snap["timing_mode"] == "lockstep"
-        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0, adaptation_held=0)
+        self.stats = dict(
+            cycles=0, invalid=0, stale=0, repeated=0, off_rate=0, adaptation_held=0, restarts=0
+        )
         self._joint: tuple[int, np.ndarray] | None = None
         self._applied: np.ndarray | None = None  # efforts of the newest joint state
         self._pose: tuple[int, np.ndarray] | None = None
@@ -151,6 +153,13 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         if out is None:
             return
         self.report_hold(self.cycle.hold)
+        limit = self.params.snapshot["safety.max_tracking_error"]
+        if self.started and 0.0 < limit < float(np.abs(out.e_p).max()):
+            self.restart_experiment(
+                f"tracking error {np.abs(out.e_p).max() * 1e3:.1f} mm, above "
+                f"safety.max_tracking_error ({limit * 1e3:.1f} mm): the loop diverged"
+            )
+            self.homing.observe(stamp_ns, self._joint[1])
         self._cmd.data = self.pre_start_command(out.tau).tolist()
         self.pub_cmd.publish(self._cmd)
         self._last_computed_ns = stamp_ns

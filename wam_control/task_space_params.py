@@ -262,6 +262,16 @@ TASK_SPACE_PARAMS = ParamTable(
             (1e-3, 10.0),
             unit="s",
         ),
+        Param(
+            "safety.max_tracking_error",
+            float,
+            0.1,
+            "a task-space position error beyond this on either axis ends the run as diverged: the "
+            "arm is brought back to the start and the experiment starts again (a loop starved "
+            "of CPU for long enough diverges; docs/reliability.md); 0 = never",
+            (0.0, 10.0),
+            unit="m",
+        ),
         state_rate_param(),
         *log_params(),
     ],
