@@ -342,7 +342,9 @@ CONTROLLERS = (
             joint_input(WAM2, (0.3, 1.2), "_joint"),
             pose_input(planar_pose, PLANAR_POSE_BAD, np.array([0.5, 0.2])),
         ),
-        {"start.positions": [0.3, 1.2]},  # the probe's arm is at the start (no homing)
+        # the probe's arm is at the start (no homing), and its pose, held still, is 0.25 m from
+        # the trajectory's: the divergence guard would end every run (test_graph_chapter2.py)
+        {"start.positions": [0.3, 1.2], "safety.max_tracking_error": 0.0},
     ),
     Controller(
         "spatial",
