@@ -73,10 +73,11 @@ class ControllerShell:
     def restart_experiment(self, reason: str) -> None:
         """Give up this run of the experiment (its law diverged): the arm is brought back to the
         start by a fresh `self.homing` and the experiment starts afresh, with a fresh cycle, as
-        for a restarted controller (start_when_applied). Counted in stats['restarts']."""
+        for a restarted controller (start_when_applied). Counted in stats['restarts'], which a
+        node that calls this declares."""
         self._armed = False
         self.homing = type(self.homing)(self.params.snapshot)
-        self.stats["restarts"] = self.stats.get("restarts", 0) + 1
+        self.stats["restarts"] += 1
         n = self.stats["restarts"]
         self.say.error(
             "diverged",

@@ -154,12 +154,14 @@ class TaskSpaceControllerNode(ControllerShell, Node):
             return
         self.report_hold(self.cycle.hold)
         limit = self.params.snapshot["safety.max_tracking_error"]
-        if self.started and 0.0 < limit < float(np.abs(out.e_p).max()):
-            self.restart_experiment(
-                f"tracking error {np.abs(out.e_p).max() * 1e3:.1f} mm, above "
-                f"safety.max_tracking_error ({limit * 1e3:.1f} mm): the loop diverged"
-            )
-            self.homing.observe(stamp_ns, self._joint[1])
+        if self.started and limit > 0.0:
+            error = max(abs(out.e_p[0]), abs(out.e_p[1]))  # 0.5 us; np.abs(e_p).max() 1.8 us
+            if error > limit:
+                self.restart_experiment(
+                    f"tracking error {error * 1e3:.1f} mm, above "
+                    f"safety.max_tracking_error ({limit * 1e3:.1f} mm): the loop diverged"
+                )
+                self.homing.observe(stamp_ns, self._joint[1])
         self._cmd.data = self.pre_start_command(out.tau).tolist()
         self.pub_cmd.publish(self._cmd)
         self._last_computed_ns = stamp_ns
