@@ -39,7 +39,7 @@ task_space_controller:
       omega: 2.0
     velocity_filter: {cutoff_hz: 200.0}
     stale_timeout: 0.05
-    safety: {max_tracking_error: 0.1}
+    safety: {max_tracking_error: 0.1, max_torque: 1000.0}
     state_rate: 100.0
     log: {directory: '', flush_period: 0.5, split_period: 600.0}
 wam_bridge:

@@ -40,6 +40,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rig_common.ros_node import set_stamp, stamp_to_ns
+from wam_control.task_space_params import DIVERGENCE_GUARD_OFF
 
 NAN, INF = float("nan"), float("inf")
 STALE_TIMEOUT_S = 0.2
@@ -344,7 +345,7 @@ CONTROLLERS = (
         ),
         # the probe's arm is at the start (no homing), and its pose, held still, is 0.25 m from
         # the trajectory's: the divergence guard would end every run (test_graph_chapter2.py)
-        {"start.positions": [0.3, 1.2], "safety.max_tracking_error": 0.0},
+        {"start.positions": [0.3, 1.2], **DIVERGENCE_GUARD_OFF},
     ),
     Controller(
         "spatial",

@@ -25,6 +25,7 @@ import pytest
 
 from rig_common.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
+from wam_control.task_space_params import DIVERGENCE_GUARD_OFF
 
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(240)
@@ -237,7 +238,7 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
             # this test fills the disk with the log (under the suite's load on the host of
             # 2026-12-19 on, the real-time loop diverged within 1-2 s of most starts).
             overrides={"task_space_controller": {
-                "log.directory": str(disk / "ctrl"), "safety.max_tracking_error": 0.0,
+                "log.directory": str(disk / "ctrl"), **DIVERGENCE_GUARD_OFF,
             }},
         )  # fmt: skip
         graph.start()

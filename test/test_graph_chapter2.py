@@ -21,6 +21,7 @@ from rig_common.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
 from wam_control.chapter2_report import load_signals
 from wam_control.task_space_cycle import SIGNALS
+from wam_control.task_space_params import DIVERGENCE_GUARD_OFF
 
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(240)
@@ -134,7 +135,7 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
     joining the graph (DDS discovery in every node) while the graph needs 1.88 of the 2 cores;
     the same gains from the start held 20 s. The eta check below recomputes the law from the
     logged signals on one trajectory clock, which a restart of the experiment would reset, so
-    safety.max_tracking_error is off here (its own test: the diverging run below)."""
+    the divergence guard is off here (its own test: the diverging run below)."""
     out = tmp_path / "rt"
     # Runs until stopped: on a loaded machine the CLI's first answer can take seconds.
     graph = build_graph(
@@ -142,7 +143,7 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         out,
         timing_mode="realtime",
         duration=0.0,
-        overrides={"task_space_controller": {"safety.max_tracking_error": 0.0}},
+        overrides={"task_space_controller": DIVERGENCE_GUARD_OFF},
     )
     graph.start()
     try:
@@ -282,33 +283,42 @@ def _messages_on_disk(mcap: Path) -> int:
     return n
 
 
-def test_a_diverging_run_is_stopped_homed_and_started_again(tmp_path):
-    """safety.max_tracking_error: an error beyond it ends the run (seen: a controller starved
-    of CPU in a soak diverged, wound up its estimates and commanded > 1000 N m for the rest of
-    the half hour, docs/reliability.md). At 10 mm the default gains' first-second transient
-    (24.9 mm) trips it in every run: each time the arm goes back to the start and the
-    experiment starts again, and the logged error never passes the limit by more than a cycle.
-    (Lockstep: deterministic; the guard is the same in real time.)"""
-    limit = 0.010
+@pytest.mark.parametrize(
+    ("key", "limit", "said", "signal", "healthy_peak"),
+    [
+        ("safety.max_tracking_error", 0.010, "(10.0 mm)", "e_p", 0.005),
+        ("safety.max_torque", 90.0, "(90 N m)", "tau", 70.0),
+    ],
+)
+def test_a_diverging_run_is_stopped_homed_and_started_again(
+    tmp_path, key, limit, said, signal, healthy_peak
+):
+    """The divergence guard (wam_control/divergence_guard.py): beyond either limit the run ends
+    (seen: a controller starved of CPU in a soak diverged, wound up its estimates and commanded
+    > 1000 N m for the rest of the half hour, docs/reliability.md). At 10 mm or 90 N m the
+    default gains' first-second transient (24.9 mm, 93 N m) trips it in every run: each time the
+    arm goes back to the start and the experiment starts again, and no logged cycle passes the
+    limit by more than one cycle's growth. (Lockstep: deterministic; the guard is the same in
+    real time.)"""
     out = tmp_path / "guard"
     graph = build_graph(
         CHAPTER2,
         out,
         timing_mode="lockstep",
         duration=6.0,
-        overrides={"task_space_controller": {"safety.max_tracking_error": limit}},
+        overrides={"task_space_controller": {**DIVERGENCE_GUARD_OFF, key: limit}},
     )
     graph.start()
     result = graph.run(timeout_s=120)
     assert result.ok, (result, _logs(out))
     ctrl = (out / "logs" / "task_space_controller.log").read_text()
-    assert "above safety.max_tracking_error (10.0 mm): the loop diverged" in ctrl, ctrl[-2000:]
+    assert f"above {key} {said}: the loop diverged" in ctrl, ctrl[-2000:]
     restarts = int(re.search(r"'restarts': (\d+)", ctrl).group(1))
     assert restarts >= 2, ctrl[-2000:]
     # each restart starts the experiment again once the arm is back (the last may not be yet)
     assert restarts - 1 <= ctrl.count("experiment time starts") <= restarts, ctrl[-2000:]
     assert ctrl.index("bringing the arm to the start") > ctrl.index("the loop diverged")
-    e = np.abs(load_signals(out / "task_space_controller").group("e_p")).max()
-    assert 0.005 < e <= limit * 1.05, e  # logged cycles stay inside the limit
+    peak = np.abs(load_signals(out / "task_space_controller").group(signal)).max()
+    assert healthy_peak < peak <= limit * 1.05, peak  # logged cycles stay inside the limit
     bridge = (out / "logs" / "wam_bridge.log").read_text()
     assert "'refused': 0" in bridge, bridge[-2000:]

@@ -26,6 +26,7 @@ from rig_common.inputs import JointStateReader, finite_array
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import run_node, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
+from wam_control.divergence_guard import divergence
 from wam_control.homing import Homing
 from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
 from wam_control.task_space_params import TASK_SPACE_PARAMS
@@ -153,14 +154,10 @@ class TaskSpaceControllerNode(ControllerShell, Node):
         if out is None:
             return
         self.report_hold(self.cycle.hold)
-        limit = self.params.snapshot["safety.max_tracking_error"]
-        if self.started and limit > 0.0:
-            error = max(abs(out.e_p[0]), abs(out.e_p[1]))  # 0.5 us; np.abs(e_p).max() 1.8 us
-            if error > limit:
-                self.restart_experiment(
-                    f"tracking error {error * 1e3:.1f} mm, above "
-                    f"safety.max_tracking_error ({limit * 1e3:.1f} mm): the loop diverged"
-                )
+        if self.started:
+            reason = divergence(out.e_p, out.tau, self.params.snapshot)
+            if reason is not None:
+                self.restart_experiment(reason)
                 self.homing.observe(stamp_ns, self._joint[1])
         self._cmd.data = self.pre_start_command(out.tau).tolist()
         self.pub_cmd.publish(self._cmd)

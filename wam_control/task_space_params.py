@@ -6,6 +6,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from rig_common.inputs import MAX_ABS
 from rig_common.parameters import (
     Param,
     ParamTable,
@@ -272,8 +273,23 @@ TASK_SPACE_PARAMS = ParamTable(
             (0.0, 10.0),
             unit="m",
         ),
+        Param(
+            "safety.max_torque",
+            float,
+            MAX_ABS,
+            "a commanded torque beyond this on either joint ends the run as diverged, as "
+            "safety.max_tracking_error does; by default the bridge's own limit, beyond which it "
+            "refuses a command as garbage and its watchdog then applies zero torque (a starved "
+            "loop's torque passes it before its error passes safety.max_tracking_error, "
+            "docs/reliability.md); 0 = never",
+            (0.0, MAX_ABS),
+            unit="N m",
+        ),
         state_rate_param(),
         *log_params(),
     ],
     rules=[_bounds_rule],
 )
+
+# Overrides that turn the divergence guard (wam_control/divergence_guard.py) off.
+DIVERGENCE_GUARD_OFF = {"safety.max_tracking_error": 0.0, "safety.max_torque": 0.0}

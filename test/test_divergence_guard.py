@@ -1,0 +1,86 @@
+"""The planar chapter 2 divergence guard (wam_control/divergence_guard.py), on the headless core."""
+
+import numpy as np
+import pytest
+
+from rig_common.inputs import MAX_ABS
+from rig_common.parameters import ParameterError
+from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
+from sim_bridge.wam_sim import WamSim
+from wam_control.chapter2_headless import run_chapter2
+from wam_control.divergence_guard import divergence
+from wam_control.task_space_cycle import TaskSpaceCycle
+from wam_control.task_space_params import TASK_SPACE_PARAMS
+
+DEFAULTS = TASK_SPACE_PARAMS.snapshot({})
+
+
+def starved_run(start: int, length: int, every: int, steps: int) -> list[tuple[int, object]]:
+    """1 kHz planar run whose controller, from step `start` for `length` steps, computes only
+    every `every`-th step (the bridge holds the last command in between), as a loop starved of
+    CPU does; measurements, adaptation hold and elapsed time as in real time. (step, output)."""
+    bridge = WAM_BRIDGE_PARAMS.snapshot({"configuration": "wam_planar2"})
+    cycle = TaskSpaceCycle(DEFAULTS)
+    outs = []
+    with WamSim("wam_planar2", dt=1e-3, q0=bridge["initial_positions"]) as sim:
+        tau = np.zeros(2)
+        for k in range(steps):
+            q, _, applied = sim.joint_state()
+            p, _ = sim.end_effector_pose()
+            if start <= k < start + length and k % every:
+                sim.step(tau)
+                continue
+            out = cycle.update(k * 1_000_000, q, p[:2], applied)
+            outs.append((k, out))
+            tau = out.tau
+            sim.step(tau)
+    return outs
+
+
+def test_a_healthy_run_is_never_judged_diverged():
+    log = run_chapter2(10.0)  # the experiment's first-second transient: 93 N m, 24.9 mm
+    tau, e_p = log.group("tau"), log.group("e_p")
+    assert np.abs(tau).max() > 50.0  # the transient is in the run
+    assert all(divergence(e, t, DEFAULTS) is None for e, t in zip(e_p, tau, strict=True))
+
+
+def test_a_starved_loop_is_stopped_before_it_commands_what_the_bridge_refuses():
+    """Cycles 30 ms apart for 0.2 s (3 s in): the law winds up, and its torque passes the
+    bridge's garbage limit 0.85 s before its error passes 0.1 m. On the error alone those
+    commands would reach the bridge, which refuses them (CI, 2026-12-20: 33 refused, then its
+    watchdog applied zero torque)."""
+    outs = starved_run(start=3000, length=200, every=30, steps=5000)
+    garbage = [k for k, out in outs if np.abs(out.tau).max() > MAX_ABS]
+    assert garbage, "the starved loop did not wind up"
+    tripped = [k for k, out in outs if divergence(out.e_p, out.tau, DEFAULTS) is not None]
+    assert tripped[0] <= garbage[0]
+    reason = divergence(*next((o.e_p, o.tau) for k, o in outs if k == tripped[0]), DEFAULTS)
+    assert "above safety.max_torque (1000 N m)" in reason, reason
+    error_only = {**DEFAULTS, "safety.max_torque": 0.0}
+    late = [k for k, out in outs if divergence(out.e_p, out.tau, error_only) is not None]
+    assert late[0] - garbage[0] > 500, (late[0], garbage[0])  # steps (ms)
+
+
+@pytest.mark.parametrize(
+    ("e_p", "tau", "expected"),
+    [
+        ((0.1, -0.1), (1000.0, -1000.0), None),  # at the limits: not beyond them
+        ((0.0, -0.1001), (0.0, 0.0), "tracking error 100.1 mm"),
+        ((0.0, 0.0), (0.0, -1000.5), "commanded torque 1000 N m"),
+        ((0.2, 0.0), (2000.0, 0.0), "tracking error 200.0 mm"),  # the error is judged first
+    ],
+)
+def test_each_limit_is_judged_on_either_component(e_p, tau, expected):
+    reason = divergence(np.array(e_p), np.array(tau), DEFAULTS)
+    assert reason is None if expected is None else reason.startswith(expected), reason
+
+
+def test_a_limit_of_zero_is_never_checked():
+    off = {**DEFAULTS, "safety.max_tracking_error": 0.0, "safety.max_torque": 0.0}
+    assert divergence(np.array([5.0, 5.0]), np.array([1e9, 1e9]), off) is None
+
+
+def test_max_torque_cannot_be_set_beyond_what_the_bridge_accepts():
+    assert DEFAULTS["safety.max_torque"] == MAX_ABS
+    with pytest.raises(ParameterError, match=r"safety\.max_torque"):
+        TASK_SPACE_PARAMS.snapshot({"safety.max_torque": 2 * MAX_ABS})
