@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from rig_common.cpu_steal import describe
 from rig_common.experiments import Experiment, build_graph, experiments
 
 
@@ -77,6 +78,7 @@ def bench_realtime(exp: Experiment, duration: float, work: Path) -> list[str]:
         f"  graph CPU use: {result.cpu_time:.1f} s over {result.wall_time:.1f} s wall "
         f"= {cores:.2f} cores of {os.cpu_count()}"
     )
+    lines.append(f"  {describe(result.steal)}")
     return lines
 
 

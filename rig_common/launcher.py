@@ -25,6 +25,8 @@ from typing import Any
 
 import yaml
 
+from rig_common.cpu_steal import StealMeter
+
 # SCHED_FIFO priority a node process asks for (rig_common.ros_node.apply_realtime_priority).
 RT_PRIORITY_ENV = "RIG_RT_PRIORITY"
 # A node killed with SIGKILL leaves its Fast DDS shared-memory port behind. Restarted at once,
@@ -93,6 +95,7 @@ class GraphResult:
     reason: str
     wall_time: float
     cpu_time: float = float("nan")  # user + system s of all the graph's processes
+    steal: float | None = None  # share of the CPU time the hypervisor took (cpu_steal.py)
 
     @property
     def ok(self) -> bool:
@@ -122,10 +125,12 @@ class ProcessGraph:
         self._stop = threading.Event()
         self._stop_reason = "interrupted"
         self.restarts: dict[str, int] = {}
+        self._steal: StealMeter | None = None  # from start()
 
     def start(self, settle_s: float = 0.0) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self._cpu0 = _children_cpu()
+        self._steal = StealMeter()
         clean_dead_shared_memory()
         for node in self.nodes:
             self._spawn(node, f"{node.name}.log")
@@ -192,6 +197,7 @@ class ProcessGraph:
             reason,
             time.monotonic() - t0,
             _children_cpu() - getattr(self, "_cpu0", 0.0),
+            self._steal.share() if self._steal is not None else None,
         )
 
     def stop(self, grace_s: float = 10.0) -> None:

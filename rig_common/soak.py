@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rig_common.cpu_steal import describe
+
 WARMUP_S = 60.0
 
 
@@ -102,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"soak {exp.name} {args.mode} {args.minutes:g} min: {result.reason}, "
         f"exit codes {result.returncodes}"
     )
+    print(f"  {describe(result.steal)}")
     for n in names:
         pts = [(t, k) for t, p, k in rows if p == n]
         if len(pts) < 2:

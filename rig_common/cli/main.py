@@ -31,6 +31,8 @@ from typing import Any
 
 import yaml
 
+from rig_common.cpu_steal import describe
+
 PACKAGE = "manipulator_rig"
 
 
@@ -112,6 +114,8 @@ def _launch(args: argparse.Namespace):
         f"graph ended ({result.reason}) after {result.wall_time:.1f} s; exit codes "
         f"{result.returncodes}"
     )
+    if args.mode == "realtime":
+        print(describe(result.steal))
     return experiment, output, result
 
 
