@@ -30,7 +30,7 @@ def cpu_jiffies(proc: Path = Path("/proc")) -> tuple[int, int] | None:
 
 
 class StealMeter:
-    """Steal share from its creation (or the last `restart`) to each `share()` call."""
+    """Steal share from its creation to each `share()` call."""
 
     def __init__(self, proc: Path = Path("/proc")) -> None:
         self.proc = proc

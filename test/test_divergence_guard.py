@@ -10,7 +10,7 @@ from sim_bridge.wam_sim import WamSim
 from wam_control.chapter2_headless import run_chapter2
 from wam_control.divergence_guard import divergence
 from wam_control.task_space_cycle import TaskSpaceCycle
-from wam_control.task_space_params import TASK_SPACE_PARAMS
+from wam_control.task_space_params import DIVERGENCE_GUARD_OFF, TASK_SPACE_PARAMS
 
 DEFAULTS = TASK_SPACE_PARAMS.snapshot({})
 
@@ -76,7 +76,7 @@ def test_each_limit_is_judged_on_either_component(e_p, tau, expected):
 
 
 def test_a_limit_of_zero_is_never_checked():
-    off = {**DEFAULTS, "safety.max_tracking_error": 0.0, "safety.max_torque": 0.0}
+    off = {**DEFAULTS, **DIVERGENCE_GUARD_OFF}
     assert divergence(np.array([5.0, 5.0]), np.array([1e9, 1e9]), off) is None
 
 
