@@ -228,7 +228,10 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
     from wam_control.chapter2_report import load_signals
 
     disk = tmp_path / "small_disk"
-    if not _mount_tmpfs(disk, "384k"):
+    # 192 KiB: about 700 logged cycles (250 B each). 384 KiB did not fill in a fresh-clone run
+    # of 2026-12-20 night, whose controller, starved by the hypervisor's steal, logged 1634
+    # cycles in the 8 s; at 1 kHz the first 0.5 s flush (about 125 KiB) still fits.
+    if not _mount_tmpfs(disk, "192k"):
         pytest.skip("cannot mount a small tmpfs here (needs CAP_SYS_ADMIN)")
     try:
         out = tmp_path / "full"
