@@ -215,16 +215,35 @@ def _check_k1_change_visible(bag: Path) -> int:
         return out
 
     eta = log.group("eta")
-    old_ok = np.all(np.isclose(eta_with([2.5, 2.0]), eta, rtol=0, atol=1e-9), axis=1)
-    new_ok = np.all(np.isclose(eta_with([2.0, 1.5]), eta, rtol=0, atol=1e-9), axis=1)
+    eta_old, eta_new = eta_with([2.5, 2.0]), eta_with([2.0, 1.5])
+    # Which gain each cycle used, judged against the two laws' own difference: the node inverts
+    # J_hat where this solves with it, and the rounding grows with J_hat's condition: 3.9e-10
+    # rad/s in a run whose loop diverged (guard off) through cond 1.9e4, and over 1e-9 in CI's
+    # run of 2026-12-20. Against the laws' difference it stayed below 1e-12 in five runs.
+    gap = np.abs(eta_old - eta_new).max(axis=1)
+    old_ok = np.abs(eta_old - eta).max(axis=1) <= 1e-6 * gap
+    new_ok = np.abs(eta_new - eta).max(axis=1) <= 1e-6 * gap
     # One switch: every cycle before it used the old gain, every cycle from it the new one.
     switch = int(np.argmax(new_ok & ~old_ok))
     assert switch > 100 and len(eta) - switch > 100
-    assert old_ok[:switch].all() and new_ok[switch:].all()
+    wrong = np.flatnonzero(np.r_[~old_ok[:switch], ~new_ok[switch:]])
+    assert wrong.size == 0, _eta_mismatch_report(log, wrong, switch, eta, eta_old, eta_new)
     # The switch is the first cycle computed after the change; cycles are stamped with their
     # measurement time, which is at most one stale_timeout older than the computation.
     assert change_ns - 50_000_000 < log.stamps_ns[switch] <= change_ns + 50_000_000
     return int(log.stamps_ns[switch])
+
+
+def _eta_mismatch_report(log, wrong, switch, eta, eta_old, eta_new) -> str:
+    """What a failure of the gain check needs to be understood from CI's output alone."""
+    lines = [f"{wrong.size} of {len(eta)} cycles use neither gain as expected (switch {switch})"]
+    for i in wrong[:5]:
+        lines.append(
+            f"cycle {i} t={log.t[i]:.4f} s |e_p|={np.abs(log.group('e_p')[i]).max():.3g} m "
+            f"|eta|={np.abs(eta[i]).max():.3g} off old {np.abs(eta_old[i] - eta[i]).max():.3g} "
+            f"off new {np.abs(eta_new[i] - eta[i]).max():.3g}"
+        )
+    return "\n".join(lines)
 
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
