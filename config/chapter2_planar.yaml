@@ -50,6 +50,7 @@ wam_bridge:
     initial_positions: [0.05759586531581287, 0.7871434926494426]
     duration: 40.0
     command_timeout: 0.1
+    command_max_hold: 0.005
     realtime: {hold_until_command: false}
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}

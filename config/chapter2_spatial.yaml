@@ -51,6 +51,7 @@ wam_bridge:
     initial_positions: [0.0, 0.6, 0.0, 1.7, 0.0, 0.9, 0.0]
     duration: 40.0
     command_timeout: 0.1
+    command_max_hold: 0.0
     realtime: {hold_until_command: true}
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}

@@ -42,6 +42,7 @@ octarm_bridge:
     encoder_resolution: 0.0001
     duration: 60.0
     command_timeout: 0.1
+    command_max_hold: 0.0
     safe_pressure: 0.0
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}

@@ -59,6 +59,7 @@ wam_bridge:
     initial_positions: [-0.13962634015954634, 0.7993607974134029, 0.5410520681182421]
     duration: 36.0
     command_timeout: 0.1
+    command_max_hold: 0.0
     realtime: {hold_until_command: true}
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}

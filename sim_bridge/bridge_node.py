@@ -13,7 +13,9 @@ Start       the run starts once the graph is connected (start.wait_for_subscribe
             steps from then; realtime steps and publishes from the node's start, but applies
             the safe command until then and counts the duration from then, so that a recorder
             that comes up late (seen: 2 s on a loaded machine) misses nothing of the run.
-Watchdog    with no valid command for command_timeout, the safe command (and before the first).
+Watchdog    with no valid command for command_timeout, the safe command (and before the first);
+            with command_max_hold, the safe command too once one command has acted that much
+            simulated time (counted as hold_limited, not logged: it is a per-step decision).
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
 """
@@ -39,7 +41,7 @@ from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import clock_ns, set_stamp
 from rig_common.ros_parameters import NodeParameters
 from rig_common.rt_loop import PeriodicThread
-from sim_bridge.command_hold import CommandHold
+from sim_bridge.command_hold import CommandHold, hold_steps
 
 # Real time: if the simulation falls behind the clock by more than this, re-anchor its stamps.
 REANCHOR_S = 0.02
@@ -58,7 +60,9 @@ class SimBridgeNode(Node):
         self.max_steps = int(round(snap["duration"] / self.dt)) if snap["duration"] > 0 else None
         self.done = Future()
         self.say = LogLimit(self.get_logger())  # not rclpy's throttle: ~0.4 ms per call
-        self.stats = dict(steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, overruns=0)
+        self.stats = dict(
+            steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, hold_limited=0, overruns=0
+        )
         self.timing = StepTiming(self.dt, periodic=not self.lockstep)
         self.qos = stream_qos(self.lockstep)  # subscriptions (commands)
         self.pub_qos = with_history(self.qos)  # measurements (see rig_common.qos)
@@ -70,6 +74,7 @@ class SimBridgeNode(Node):
 
     def start_timing(self) -> None:
         """Call at the end of the subclass's __init__ (simulator, hold and topics exist)."""
+        self.hold.max_hold_steps = hold_steps(self.params.snapshot["command_max_hold"], self.dt)
         self._started = False
         self._start_wall = time.monotonic()
         self._start_step = 0
@@ -99,6 +104,7 @@ class SimBridgeNode(Node):
 
     def _on_params(self, changes: Mapping[str, Any], snap: Mapping[str, Any]) -> None:
         self.hold.timeout = snap["command_timeout"]
+        self.hold.max_hold_steps = hold_steps(snap["command_max_hold"], self.dt)
 
     # --- time ----------------------------------------------------------------------------
     def sim_ns(self) -> int:
@@ -150,7 +156,9 @@ class SimBridgeNode(Node):
         if not stale and self._watchdog_active:
             self.get_logger().info("commands arriving: applying them")
         self._watchdog_active = stale
-        return self.hold.current(now)
+        command = self.hold.current(now)
+        self.stats["hold_limited"] = self.hold.hold_limited
+        return command
 
     # --- stepping ------------------------------------------------------------------------
     def _publish_state(self) -> None:

@@ -9,12 +9,21 @@ import numpy as np
 from rig_common.inputs import MAX_ABS, InvalidMessage, finite_array
 
 
+def hold_steps(max_hold_s: float, dt: float) -> int:
+    """command_max_hold (s) as physics steps; 0 stays 0 (no limit), anything else >= 1."""
+    return 0 if max_hold_s <= 0 else max(1, round(max_hold_s / dt))
+
+
 class CommandHold:
     """Zero-order hold of validated commands with a watchdog.
 
     accept() validates (length, finiteness) and keeps the command; a refused command leaves the
-    last good one in place. current(now) returns the held command, or `safe` once no good
-    command has arrived for `timeout` seconds (and before the first one).
+    last good one in place. current(now), called once per physics step, returns the held
+    command, or `safe` once no good command has arrived for `timeout` seconds (and before the
+    first one), or once the command has been applied for `max_hold_steps` steps (0: no limit).
+    The step limit bounds the simulated time one command acts: a real-time loop that falls
+    behind steps in bursts, in which a late controller's command would act many steps on the
+    wall-clock watchdog's reckoning.
     """
 
     def __init__(
@@ -24,6 +33,7 @@ class CommandHold:
         timeout: float,
         what: str = "effort_commands.data",
         max_abs: float = MAX_ABS,
+        max_hold_steps: int = 0,
     ) -> None:
         """what: the field named in refusals; max_abs: beyond it a value is garbage (refused,
         not clamped)."""
@@ -32,7 +42,10 @@ class CommandHold:
         self.max_abs = max_abs
         self.safe = np.array(safe, dtype=float)
         self.timeout = timeout
+        self.max_hold_steps = max_hold_steps
         self.command = self.safe.copy()
+        self.steps_held = 0  # steps the current command has been applied
+        self.hold_limited = 0  # steps given the safe command by max_hold_steps
         self.received_at: float | None = None
         self.refused = 0
         self.accepted = 0
@@ -46,6 +59,7 @@ class CommandHold:
             raise
         self.command = cmd
         self.received_at = now
+        self.steps_held = 0
         self.accepted += 1
         return cmd
 
@@ -53,4 +67,10 @@ class CommandHold:
         return self.received_at is None or now - self.received_at > self.timeout
 
     def current(self, now: float) -> np.ndarray:
-        return self.safe if self.stale(now) else self.command
+        if self.stale(now):
+            return self.safe
+        self.steps_held += 1
+        if self.max_hold_steps and self.steps_held > self.max_hold_steps:
+            self.hold_limited += 1
+            return self.safe
+        return self.command

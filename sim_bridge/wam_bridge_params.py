@@ -83,6 +83,16 @@ WAM_BRIDGE_PARAMS = ParamTable(
             unit="s",
         ),
         Param(
+            "command_max_hold",
+            float,
+            0.0,
+            "apply one command for at most this much simulated time, then zero torque until the "
+            "next one arrives (0: hold it until command_timeout); bounds what a late "
+            "controller's command does while a real-time loop catches up in a burst of steps",
+            (0.0, 10.0),
+            unit="s",
+        ),
+        Param(
             "realtime.hold_until_command",
             bool,
             False,

@@ -11,7 +11,7 @@ import pytest
 from rig_common.inputs import InvalidMessage
 from rig_common.parameters import ParameterError
 from sim_bridge.camera import VirtualCamera
-from sim_bridge.command_hold import CommandHold
+from sim_bridge.command_hold import CommandHold, hold_steps
 
 
 def test_command_hold_keeps_last_good_and_goes_safe_when_stale():
@@ -24,6 +24,25 @@ def test_command_hold_keeps_last_good_and_goes_safe_when_stale():
     np.testing.assert_array_equal(hold.current(1.05), [1.0, 2.0])  # last good one kept
     np.testing.assert_array_equal(hold.current(1.2), [0.0, 0.0])  # watchdog: safe command
     assert hold.refused == 4 and hold.accepted == 1
+
+
+def test_command_hold_applies_one_command_for_at_most_max_hold_steps():
+    hold = CommandHold(2, [0.0, 0.0], timeout=1.0, max_hold_steps=3)
+    hold.accept([1.0, 2.0], now=0.0)
+    applied = [hold.current(0.001 * k).tolist() for k in range(5)]  # one call per step
+    assert applied == [[1.0, 2.0]] * 3 + [[0.0, 0.0]] * 2
+    assert hold.hold_limited == 2 and not hold.stale(0.004)  # not the watchdog's doing
+    hold.accept([3.0, 4.0], now=0.005)  # a new command: applied again, for 3 steps
+    assert [hold.current(0.005).tolist() for _ in range(4)][2:] == [[3.0, 4.0], [0.0, 0.0]]
+    hold.max_hold_steps = 0  # no limit: held until the watchdog's timeout
+    hold.accept([5.0, 6.0], now=0.01)
+    assert all(hold.current(0.5).tolist() == [5.0, 6.0] for _ in range(100))
+    assert hold.current(1.02).tolist() == [0.0, 0.0] and hold.hold_limited == 3
+
+
+@pytest.mark.parametrize(("seconds", "steps"), [(0.0, 0), (0.005, 5), (0.0054, 5), (1e-4, 1)])
+def test_command_max_hold_in_steps(seconds, steps):
+    assert hold_steps(seconds, 1e-3) == steps
 
 
 def test_camera_defaults_pass_the_true_pose_every_step():
@@ -114,6 +133,65 @@ def test_planar2_locked_joints_and_limits_from_the_model():
         assert sim.n_joints == 2
         applied = sim.step(np.array([500.0, -500.0]))
         np.testing.assert_allclose(np.abs(applied), sim.torque_limits)
+
+
+@pytest.mark.timeout(120)
+def test_bridge_command_max_hold_is_applied_and_tuned_live(ros):
+    """A command every 10 ms: with command_max_hold 5 ms each one acts 5 steps, then zero
+    torque until the next (counted, not the watchdog); set to 0 live, every step gets one."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from sim_bridge.wam_bridge_node import WamBridgeNode
+
+    bridge = WamBridgeNode(
+        parameter_overrides=[
+            Parameter("command_timeout", value=1.0),
+            Parameter("command_max_hold", value=0.005),
+        ]
+    )
+    probe = Node("probe_hold")
+    pub = probe.create_publisher(Float64MultiArray, "effort_commands", 10)
+    efforts: list[list[float]] = []
+    probe.create_subscription(
+        JointState, "joint_states", lambda m: efforts.append(list(m.effort)), 10
+    )
+    ex = SingleThreadedExecutor()
+    ex.add_node(bridge)
+    ex.add_node(probe)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [ex.spin_once(0.05) for _ in iter(stop.is_set, True)])
+    spinner.start()
+
+    def send(values, hold_s):
+        t_end = time.monotonic() + hold_s
+        while time.monotonic() < t_end:
+            pub.publish(Float64MultiArray(data=values))
+            time.sleep(0.01)
+
+    try:
+        send([10.0, -10.0], 0.5)
+        first = efforts.index([10.0, -10.0])  # before it: the safe command of the start
+        limited = list(efforts[first:])
+        counted = bridge.stats["hold_limited"]
+        assert bridge.set_parameters([Parameter("command_max_hold", value=0.0)])[0].successful
+        send([10.0, -10.0], 0.2)
+        mark = len(efforts)
+        send([10.0, -10.0], 0.5)
+        unlimited = list(efforts[mark:])
+    finally:
+        stop.set()
+        spinner.join(5)
+        bridge.close()
+        bridge.destroy_node()
+        probe.destroy_node()
+    assert [10.0, -10.0] in limited and [0.0, 0.0] in limited
+    assert counted >= limited.count([0.0, 0.0]) > 0
+    assert unlimited and all(e == [10.0, -10.0] for e in unlimited)
+    assert bridge.stats["watchdog"] == 0
 
 
 @pytest.mark.timeout(60)

@@ -5,6 +5,7 @@ import pytest
 
 from rig_common.inputs import MAX_ABS
 from rig_common.parameters import ParameterError
+from sim_bridge.command_hold import CommandHold, hold_steps
 from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 from sim_bridge.wam_sim import WamSim
 from wam_control.chapter2_headless import run_chapter2
@@ -15,25 +16,28 @@ from wam_control.task_space_params import DIVERGENCE_GUARD_OFF, TASK_SPACE_PARAM
 DEFAULTS = TASK_SPACE_PARAMS.snapshot({})
 
 
-def starved_run(start: int, length: int, every: int, steps: int) -> list[tuple[int, object]]:
+def starved_run(
+    start: int, length: int, every: int, steps: int, max_hold: float = 0.0
+) -> list[tuple[int, object]]:
     """1 kHz planar run whose controller, from step `start` for `length` steps, computes only
-    every `every`-th step (the bridge holds the last command in between), as a loop starved of
-    CPU does; measurements, adaptation hold and elapsed time as in real time. (step, output)."""
+    every `every`-th step, as a loop starved of CPU does; measurements, adaptation hold and
+    elapsed time as in real time. In between, the bridge's CommandHold applies the last command
+    (for at most `max_hold` s of sim time: command_max_hold), with no garbage limit, so that
+    the law's own torques act. (step, output)."""
     bridge = WAM_BRIDGE_PARAMS.snapshot({"configuration": "wam_planar2"})
     cycle = TaskSpaceCycle(DEFAULTS)
+    hold = CommandHold(2, [0.0, 0.0], timeout=0.1, max_abs=np.inf)
+    hold.max_hold_steps = hold_steps(max_hold, 1e-3)
     outs = []
     with WamSim("wam_planar2", dt=1e-3, q0=bridge["initial_positions"]) as sim:
-        tau = np.zeros(2)
         for k in range(steps):
             q, _, applied = sim.joint_state()
             p, _ = sim.end_effector_pose()
-            if start <= k < start + length and k % every:
-                sim.step(tau)
-                continue
-            out = cycle.update(k * 1_000_000, q, p[:2], applied)
-            outs.append((k, out))
-            tau = out.tau
-            sim.step(tau)
+            if not (start <= k < start + length and k % every):
+                out = cycle.update(k * 1_000_000, q, p[:2], applied)
+                outs.append((k, out))
+                hold.accept(out.tau, now=k * 1e-3)
+            sim.step(hold.current(now=k * 1e-3))
     return outs
 
 
@@ -59,6 +63,19 @@ def test_a_starved_loop_is_stopped_before_it_commands_what_the_bridge_refuses():
     error_only = {**DEFAULTS, "safety.max_torque": 0.0}
     late = [k for k, out in outs if divergence(out.e_p, out.tau, error_only) is not None]
     assert late[0] - garbage[0] > 500, (late[0], garbage[0])  # steps (ms)
+
+
+def test_the_bridges_hold_limit_keeps_the_starved_loop_from_diverging():
+    """The same starvation with the bridge's command_max_hold at chapter 2's 5 ms: a late
+    command acts 5 ms, then zero torque (the planar arm has no gravity to hold) until the next.
+    The loop keeps its error at the healthy run's level instead of winding up."""
+    healthy = starved_run(start=3000, length=200, every=1, steps=5000)
+    limited = starved_run(start=3000, length=200, every=30, steps=5000, max_hold=0.005)
+    e_max = max(np.abs(out.e_p).max() for k, out in limited if k >= 3000)
+    e_healthy = max(np.abs(out.e_p).max() for k, out in healthy if k >= 3000)
+    assert e_max < 1.1 * e_healthy, (e_max, e_healthy)
+    assert max(np.abs(out.tau).max() for _, out in limited) < 100.0
+    assert all(divergence(out.e_p, out.tau, DEFAULTS) is None for _, out in limited)
 
 
 @pytest.mark.parametrize(

@@ -32,7 +32,10 @@ CHAPTER2 = Experiment(
             "wam_bridge",
             "sim_bridge.wam_bridge_node",
             "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
-            {"configuration": "wam_planar2", "duration": 40.0},
+            # command_max_hold: a late command acts at most 5 ms, then zero torque (the plane
+            # has no gravity to hold). Starved by the hypervisor's steal (40 %), 20 s real-time
+            # runs restarted 9 times without it and none with it (docs/reliability.md).
+            {"configuration": "wam_planar2", "duration": 40.0, "command_max_hold": 0.005},
             sim_time_in_lockstep=False,
         ),
     ),
