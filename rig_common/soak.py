@@ -55,6 +55,11 @@ def log_records(log_dir: Path) -> Counter:
     return Counter(t for t, *_ in read_messages(log_dir) if t != "/parameter_events")
 
 
+def logs_text(out: Path, node: str) -> str:
+    path = out / "logs" / f"{node}.log"
+    return path.read_text(errors="replace") if path.exists() else ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from rig_common.benchmark import final_diagnostics
     from rig_common.experiments import build_graph, get_experiment
@@ -121,7 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for node in exp.nodes:
         if not node.log_in_process:
             continue
-        text = (out / "logs" / f"{node.name}.log").read_text(errors="replace")
+        text = logs_text(out, node.name)
         m = re.search(r"stopped: \{'cycles': (\d+)", text)
         computed = int(m.group(1)) if m else None
         for topic, logged in sorted(log_records(out / node.name).items()):  # one per cycle each
@@ -130,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{logged}{'' if computed in (None, logged) else '  MISSING'}"
             )
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
-    bridge_log = (out / "logs" / f"{bridge}.log").read_text(errors="replace")
+    bridge_log = logs_text(out, bridge)
     steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)
     stamps = np.array(
         [leading_stamp_ns(d) for *_, d in read_messages(out / "recording", ["/joint_states"])]
@@ -160,6 +165,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"stamp jumps {custom.get('stamp_jumps', '?')}, silences {custom.get('stalls', '?')}, "
         f"udp datagrams dropped {custom.get('udp_drops', '?')}"
     )
+    for node in exp.nodes:  # the close lines' counts: restarts, refused, watchdog, hold_limited
+        closed = re.search(r"stopped: (\{[^}]*\})", logs_text(out, node.name))
+        if closed:
+            print(f"  {node.name:<24} at its close: {closed.group(1)}")
     for name, v in final_diagnostics(out / "recording").items():
         print(
             f"  {name:<40} deadline misses {v.get('total.deadline_misses')} of "

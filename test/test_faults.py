@@ -211,6 +211,8 @@ def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
     assert left == [], f"processes left behind: {left}"
     assert "soak chapter2_planar lockstep 10 min: interrupted" in text, text[-3000:]
     assert "joint states recorded" in text, text[-3000:]
+    closed = re.search(r"wam_bridge +at its close: \{'steps': \d+.*'hold_limited': 0", text)
+    assert closed, text[-3000:]  # lockstep applies each command on arrival: never limited
     for bag in (out / "recording", out / "task_space_controller"):
         assert (bag / "metadata.yaml").is_file(), f"{bag} not finished"
 
