@@ -71,59 +71,76 @@ def ros():
     rclpy.try_shutdown()
 
 
+class BridgeProbe:
+    """A real-time WAM bridge in this process with a probe node that sends effort commands and
+    records the efforts each joint state reports (what the bridge applied), spun on a thread."""
+
+    def __init__(self, **overrides: float) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from sim_bridge.wam_bridge_node import WamBridgeNode
+
+        self._msg = Float64MultiArray
+        self.bridge = WamBridgeNode(
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]
+        )
+        self.probe = Node("probe")
+        self._pub = self.probe.create_publisher(Float64MultiArray, "effort_commands", 10)
+        self.efforts: list[list[float]] = []
+        self.probe.create_subscription(
+            JointState, "joint_states", lambda m: self.efforts.append(list(m.effort)), 10
+        )
+        self._ex = SingleThreadedExecutor()
+        self._ex.add_node(self.bridge)
+        self._ex.add_node(self.probe)
+        self._stop = threading.Event()
+        self._spinner = threading.Thread(
+            target=lambda: [self._ex.spin_once(0.05) for _ in iter(self._stop.is_set, True)]
+        )
+
+    def __enter__(self) -> BridgeProbe:
+        self._spinner.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._spinner.join(5)
+        self.bridge.close()
+        self.bridge.destroy_node()
+        self.probe.destroy_node()
+
+    def send(self, values: list[float], for_s: float) -> None:
+        """Publish `values` every 10 ms for `for_s` seconds."""
+        t_end = time.monotonic() + for_s
+        while time.monotonic() < t_end:
+            self._pub.publish(self._msg(data=values))
+            time.sleep(0.01)
+
+
 @pytest.mark.timeout(120)
 def test_bridge_clamps_refuses_and_watchdogs(ros):
     """Realtime bridge in-process: effort in joint_states shows what was applied."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
-    from sim_bridge.wam_bridge_node import WamBridgeNode
     from sim_bridge.wam_model import TORQUE_LIMITS
 
-    bridge = WamBridgeNode(parameter_overrides=[Parameter("command_timeout", value=0.3)])
-    probe = Node("probe")
-    pub = probe.create_publisher(Float64MultiArray, "effort_commands", 10)
-    efforts: list[tuple[float, list[float]]] = []
-    probe.create_subscription(
-        JointState, "joint_states", lambda m: efforts.append((time.monotonic(), list(m.effort))), 10
-    )
-    ex = SingleThreadedExecutor()
-    ex.add_node(bridge)
-    ex.add_node(probe)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [ex.spin_once(0.05) for _ in iter(stop.is_set, True)])
-    spinner.start()
-    try:
-
-        def send(values, hold_s):
-            t_end = time.monotonic() + hold_s
-            while time.monotonic() < t_end:
-                pub.publish(Float64MultiArray(data=values))
-                time.sleep(0.01)
-
-        send([1000.0, -1000.0], 0.5)  # beyond the limits: clamped
-        clamped = efforts[-1][1]
-        send([float("nan"), 1.0], 0.1)  # refused: last good command kept
-        kept = efforts[-1][1]
-        send([1.0, 2.0, 3.0], 0.1)  # wrong length: refused
-        kept2 = efforts[-1][1]
+    with BridgeProbe(command_timeout=0.3) as rig:
+        rig.send([1000.0, -1000.0], 0.5)  # beyond the limits: clamped
+        clamped = rig.efforts[-1]
+        rig.send([float("nan"), 1.0], 0.1)  # refused: last good command kept
+        kept = rig.efforts[-1]
+        rig.send([1.0, 2.0, 3.0], 0.1)  # wrong length: refused
+        kept2 = rig.efforts[-1]
         time.sleep(0.8)  # silence: watchdog
-        silent = efforts[-1][1]
-    finally:
-        stop.set()
-        spinner.join(5)
-        bridge.close()
-        bridge.destroy_node()
-        probe.destroy_node()
+        silent = rig.efforts[-1]
     lim = [TORQUE_LIMITS[0], TORQUE_LIMITS[3]]
     np.testing.assert_allclose(clamped, [lim[0], -lim[1]])
     np.testing.assert_allclose(kept, clamped)
     np.testing.assert_allclose(kept2, clamped)
     np.testing.assert_allclose(silent, [0.0, 0.0])
-    assert bridge.stats["refused"] >= 2 and bridge.stats["watchdog"] >= 1
+    assert rig.bridge.stats["refused"] >= 2 and rig.bridge.stats["watchdog"] >= 1
 
 
 def test_planar2_locked_joints_and_limits_from_the_model():
@@ -139,59 +156,23 @@ def test_planar2_locked_joints_and_limits_from_the_model():
 def test_bridge_command_max_hold_is_applied_and_tuned_live(ros):
     """A command every 10 ms: with command_max_hold 5 ms each one acts 5 steps, then zero
     torque until the next (counted, not the watchdog); set to 0 live, every step gets one."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
 
-    from sim_bridge.wam_bridge_node import WamBridgeNode
-
-    bridge = WamBridgeNode(
-        parameter_overrides=[
-            Parameter("command_timeout", value=1.0),
-            Parameter("command_max_hold", value=0.005),
-        ]
-    )
-    probe = Node("probe_hold")
-    pub = probe.create_publisher(Float64MultiArray, "effort_commands", 10)
-    efforts: list[list[float]] = []
-    probe.create_subscription(
-        JointState, "joint_states", lambda m: efforts.append(list(m.effort)), 10
-    )
-    ex = SingleThreadedExecutor()
-    ex.add_node(bridge)
-    ex.add_node(probe)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [ex.spin_once(0.05) for _ in iter(stop.is_set, True)])
-    spinner.start()
-
-    def send(values, hold_s):
-        t_end = time.monotonic() + hold_s
-        while time.monotonic() < t_end:
-            pub.publish(Float64MultiArray(data=values))
-            time.sleep(0.01)
-
-    try:
-        send([10.0, -10.0], 0.5)
-        first = efforts.index([10.0, -10.0])  # before it: the safe command of the start
-        limited = list(efforts[first:])
-        counted = bridge.stats["hold_limited"]
-        assert bridge.set_parameters([Parameter("command_max_hold", value=0.0)])[0].successful
-        send([10.0, -10.0], 0.2)
-        mark = len(efforts)
-        send([10.0, -10.0], 0.5)
-        unlimited = list(efforts[mark:])
-    finally:
-        stop.set()
-        spinner.join(5)
-        bridge.close()
-        bridge.destroy_node()
-        probe.destroy_node()
+    with BridgeProbe(command_timeout=1.0, command_max_hold=0.005) as rig:
+        rig.send([10.0, -10.0], 0.5)
+        first = rig.efforts.index([10.0, -10.0])  # before it: the safe command of the start
+        limited = list(rig.efforts[first:])
+        counted = rig.bridge.stats["hold_limited"]
+        change = rig.bridge.set_parameters([Parameter("command_max_hold", value=0.0)])
+        assert change[0].successful
+        rig.send([10.0, -10.0], 0.2)
+        mark = len(rig.efforts)
+        rig.send([10.0, -10.0], 0.5)
+        unlimited = list(rig.efforts[mark:])
     assert [10.0, -10.0] in limited and [0.0, 0.0] in limited
     assert counted >= limited.count([0.0, 0.0]) > 0
     assert unlimited and all(e == [10.0, -10.0] for e in unlimited)
-    assert bridge.stats["watchdog"] == 0
+    assert rig.bridge.stats["watchdog"] == 0
 
 
 @pytest.mark.timeout(60)
