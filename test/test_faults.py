@@ -278,26 +278,42 @@ def test_full_disk_keeps_control_running_and_keeps_what_was_written(tmp_path):
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
 
 
+def _recording_realtime_graph(out: Path):
+    """The planar graph in real time, running until stopped, once commands flow and the
+    recorder records."""
+    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph.start()
+    try:
+        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
+        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
+    except BaseException:
+        graph.stop(5.0)
+        raise
+    return graph
+
+
+def _pause(pid: int, seconds: float) -> None:
+    """SIGSTOP a process for `seconds` (SIGCONT whatever happens)."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
 def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
     """A real-time recorder paused for 3.5 s (SIGSTOP; a starved one is paused too): on Fast
     DDS shared memory both loops then stopped for 2.0 s in 19 of 44 runs (the bridge's watchdog
     took over in 9) and the recorder went deaf for good in 7. On UDP over the loopback
     (experiments.RECORDER_DDS_PROFILE) the loops run on and the recording resumes."""
     out = tmp_path / "paused_recorder"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
-    graph.start()
+    graph = _recording_realtime_graph(out)
     try:
-        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
-        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
         time.sleep(2.0)
         recorder = graph.procs["bag_recorder"].pid
         tasks = Path(f"/proc/{recorder}/task")
         threads = [(tasks / t / "comm").read_text().strip() for t in os.listdir(tasks)]
-        os.kill(recorder, signal.SIGSTOP)
-        try:
-            time.sleep(3.5)
-        finally:
-            os.kill(recorder, signal.SIGCONT)
+        _pause(recorder, 3.5)
         t_cont = time.time()
         time.sleep(4.0)
     finally:
@@ -321,19 +337,11 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     The stamps of the recorded joint states show a hole of that length; the bridge's own
     re-anchoring (20 ms behind) makes shorter ones."""
     out = tmp_path / "stopped_recorder"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
-    graph.start()
+    graph = _recording_realtime_graph(out)
     try:
-        _wait_for(out / "logs" / "wam_bridge.log", "commands arriving")
-        _wait_for(out / "logs" / "bag_recorder.log", "recording /joint_states")
         time.sleep(1.0)
-        recorder = graph.procs["bag_recorder"].pid
         t_stop = time.time()
-        os.kill(recorder, signal.SIGSTOP)
-        try:
-            time.sleep(0.6)
-        finally:
-            os.kill(recorder, signal.SIGCONT)
+        _pause(graph.procs["bag_recorder"].pid, 0.6)
         time.sleep(2.0)
     finally:
         graph.stop(5.0)
