@@ -72,8 +72,16 @@ def _alive(pids: list[int]) -> list[int]:
 
 
 def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
+    """The watchdog's case: command_max_hold off (chapter 2 sets 5 ms), so that every zero
+    effort after the kill is the watchdog's and every one before it a missing command."""
     out = tmp_path / "kill_ctrl"
-    graph = build_graph(CHAPTER2, out, timing_mode="realtime", duration=0.0)
+    graph = build_graph(
+        CHAPTER2,
+        out,
+        timing_mode="realtime",
+        duration=0.0,
+        overrides={"wam_bridge": {"command_max_hold": 0.0}},
+    )
     graph.start()
     bridge_log = out / "logs" / "wam_bridge.log"
     try:
