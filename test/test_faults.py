@@ -300,6 +300,19 @@ def _recording_realtime_graph(out: Path):
     return graph
 
 
+def _watchdog_episodes(bridge_log: str) -> list[tuple[float, float | None]]:
+    """(time the watchdog took over, time commands came back or None), from the bridge's log."""
+    stamp = r"\[(?:WARN|INFO)\] \[(\d+\.\d+)\] \[wam_bridge\]: "
+    episodes: list[tuple[float, float | None]] = []
+    for m in re.finditer(stamp + r"(no valid command|commands arriving)", bridge_log):
+        t = float(m.group(1))
+        if m.group(2) == "no valid command":
+            episodes.append((t, None))
+        elif episodes and episodes[-1][1] is None:
+            episodes[-1] = (episodes[-1][0], t)
+    return episodes
+
+
 def _pause(pid: int, seconds: float) -> None:
     """SIGSTOP a process for `seconds` (SIGCONT whatever happens)."""
     os.kill(pid, signal.SIGSTOP)
@@ -325,12 +338,21 @@ def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
         t_cont = time.time()
         time.sleep(4.0)
     finally:
+        t_end = time.time()
         graph.stop(5.0)
     assert not any(t.startswith("dds.shm") for t in threads), threads  # no shared memory
     bridge = (out / "logs" / "wam_bridge.log").read_text()
     longest = float(re.search(r"period_max_ms=([0-9.]+)", bridge).group(1))
     assert longest < 1000.0, f"the bridge's loop stopped for {longest:.0f} ms"
-    assert "no valid command" not in bridge
+    ctrl = (out / "logs" / "task_space_controller.log").read_text()
+    longest = float(re.search(r"period_max_ms=([0-9.]+)", ctrl).group(1))
+    assert longest < 1000.0, f"the controller's loop stopped for {longest:.0f} ms"
+    # Commands kept coming: the watchdog may take over for a moment when the host starves the
+    # controller (3 times for 5-26 ms after its 100 ms, in a fresh-clone run of 2026-12-21 at
+    # 10 % steal), never for the seconds that a stop coupled to the paused recorder lasted.
+    for took_over, resumed in _watchdog_episodes(bridge):
+        if took_over < t_end:  # not the graph's own stop
+            assert resumed is not None and resumed - took_over < 0.5, (took_over, resumed)
     t, _ = _joint_states(out / "recording")
     after = np.count_nonzero(t > t_cont + 1.0)
     assert after > 1000, f"{after} joint states recorded in the 3 s after the recorder ran again"
