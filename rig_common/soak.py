@@ -123,11 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rig_common.bag.reader import read_messages, read_metadata
     from rig_common.stamp_gaps import leading_stamp_ns
 
+    logs = {node.name: logs_text(out, node.name) for node in exp.nodes}
     for node in exp.nodes:
         if not node.log_in_process:
             continue
-        text = logs_text(out, node.name)
-        m = re.search(r"stopped: \{'cycles': (\d+)", text)
+        m = re.search(r"stopped: \{'cycles': (\d+)", logs[node.name])
         computed = int(m.group(1)) if m else None
         for topic, logged in sorted(log_records(out / node.name).items()):  # one per cycle each
             print(
@@ -135,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{logged}{'' if computed in (None, logged) else '  MISSING'}"
             )
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
-    bridge_log = logs_text(out, bridge)
+    bridge_log = logs[bridge]
     steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)
     stamps = np.array(
         [leading_stamp_ns(d) for *_, d in read_messages(out / "recording", ["/joint_states"])]
@@ -165,10 +165,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"stamp jumps {custom.get('stamp_jumps', '?')}, silences {custom.get('stalls', '?')}, "
         f"udp datagrams dropped {custom.get('udp_drops', '?')}"
     )
-    for node in exp.nodes:  # the close lines' counts: restarts, refused, watchdog, hold_limited
-        closed = re.search(r"stopped: (\{[^}]*\})", logs_text(out, node.name))
+    for name, text in logs.items():  # the close lines' counts: restarts, refused, watchdog, ...
+        closed = re.search(r"stopped: (\{[^}]*\})", text)
         if closed:
-            print(f"  {node.name:<24} at its close: {closed.group(1)}")
+            print(f"  {name:<24} at its close: {closed.group(1)}")
     for name, v in final_diagnostics(out / "recording").items():
         print(
             f"  {name:<40} deadline misses {v.get('total.deadline_misses')} of "

@@ -26,8 +26,9 @@ def starved_run(
     the law's own torques act. (step, output)."""
     bridge = WAM_BRIDGE_PARAMS.snapshot({"configuration": "wam_planar2"})
     cycle = TaskSpaceCycle(DEFAULTS)
-    hold = CommandHold(2, [0.0, 0.0], timeout=0.1, max_abs=np.inf)
-    hold.max_hold_steps = hold_steps(max_hold, 1e-3)
+    hold = CommandHold(
+        2, [0.0, 0.0], timeout=0.1, max_abs=np.inf, max_hold_steps=hold_steps(max_hold, 1e-3)
+    )
     outs = []
     with WamSim("wam_planar2", dt=1e-3, q0=bridge["initial_positions"]) as sim:
         for k in range(steps):
