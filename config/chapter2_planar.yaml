@@ -54,6 +54,7 @@ wam_bridge:
     realtime: {hold_until_command: false}
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}
+    log: {directory: '', flush_period: 0.5, split_period: 600.0}
     camera: {rate: 0.0, noise_std: 0.0, delay: 0.0, seed: 0}
     object:
       enabled: false

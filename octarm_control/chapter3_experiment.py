@@ -39,6 +39,7 @@ CHAPTER3 = Experiment(
             "sim_bridge.octarm_bridge_params:OCTARM_BRIDGE_PARAMS",
             {"duration": 60.0},
             sim_time_in_lockstep=False,
+            log_in_process=True,  # every joint state, whatever the recorder keeps
         ),
     ),
     main_node="octarm_bridge",

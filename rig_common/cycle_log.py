@@ -38,52 +38,63 @@ def fresh_directory(directory: Path) -> Path:
     return candidate
 
 
-class NamedSignalEncoder:
-    """CDR bytes of a named-signal sensor_msgs/JointState (empty frame_id, fixed names, the
-    values as `position`, empty velocity and effort), byte for byte what rosbags' serializer
-    writes, at a fraction of its cost: everything but the stamp and the values is encoded once.
-    """
+class JointStateEncoder:
+    """CDR bytes of a sensor_msgs/JointState with an empty frame_id, fixed names and the first
+    `arrays` of position, velocity, effort filled (the rest empty), byte for byte what rosbags'
+    serializer writes, at a fraction of its cost: everything but the stamp and the values is
+    encoded once. arrays=1 is a named-signal message (rig_common/signals.py), arrays=3 a joint
+    state as a bridge publishes it."""
 
-    def __init__(self, names: Sequence[str]) -> None:
-        self.n = len(names)
-        # After the 4-byte encapsulation header; CDR aligns relative to the byte after it.
-        body = bytearray(b"\x00" * 8)  # header.stamp, filled per message
-        body += struct.pack("<I", 1) + b"\x00"  # header.frame_id = ""
-        _align(body, 4)
-        body += struct.pack("<I", self.n)
+    def __init__(self, names: Sequence[str], arrays: int = 1) -> None:
+        if not 1 <= arrays <= 3:
+            raise ValueError(f"arrays must be 1, 2 or 3, got {arrays}")
+        self.n, self.arrays = len(names), arrays
+        # Offsets count from the byte after the 4-byte encapsulation header (CDR aligns from
+        # there); the 8 bytes of header.stamp are written per message.
+        self._pieces: list[bytes] = []
+        piece, offset = bytearray(), 8
+
+        def put(data: bytes) -> None:
+            nonlocal offset
+            piece.extend(data)
+            offset += len(data)
+
+        def align(k: int) -> None:
+            put(b"\x00" * (-offset % k))
+
+        put(struct.pack("<I", 1) + b"\x00")  # header.frame_id = ""
+        align(4)
+        put(struct.pack("<I", self.n))
         for name in names:
-            _align(body, 4)
+            align(4)
             raw = name.encode()
-            body += struct.pack("<I", len(raw) + 1) + raw + b"\x00"
-        _align(body, 4)
-        body += struct.pack("<I", self.n)
-        _align(body, 8)
-        self._fixed = bytes(body[8:])
-        tail = bytearray(b"\x00" * (len(body) + 8 * self.n))
-        _align(tail, 4)
-        tail_pad = len(tail) - (len(body) + 8 * self.n)
-        self._tail = b"\x00" * tail_pad + struct.pack("<I", 0) + struct.pack("<I", 0)
+            put(struct.pack("<I", len(raw) + 1) + raw + b"\x00")
+        for k in range(3):
+            align(4)
+            put(struct.pack("<I", self.n if k < arrays else 0))
+            if k < arrays:
+                if self.n:
+                    align(8)
+                self._pieces.append(bytes(piece))
+                piece.clear()
+                offset += 8 * self.n  # the values, written per message
+        self._pieces.append(bytes(piece))
 
-    def encode(self, stamp_ns: int, values: np.ndarray) -> bytes:
-        if len(values) != self.n:
-            raise ValueError(f"expected {self.n} values, got {len(values)}")
+    def encode(self, stamp_ns: int, *values: np.ndarray) -> bytes:
+        """One message: the stamp, then `arrays` arrays of len(names) values each."""
+        if len(values) != self.arrays:
+            raise ValueError(f"expected {self.arrays} arrays of values, got {len(values)}")
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-        return b"".join(
-            (
-                _ENCAPSULATION,
-                struct.pack("<iI", sec, nsec),
-                self._fixed,
-                np.asarray(values, dtype="<f8").tobytes(),
-                self._tail,
-            )
-        )
+        parts = [_ENCAPSULATION, struct.pack("<iI", sec, nsec)]
+        for piece, array in zip(self._pieces, values, strict=False):
+            if len(array) != self.n:
+                raise ValueError(f"expected {self.n} values, got {len(array)}")
+            parts += (piece, np.asarray(array, dtype="<f8").tobytes())
+        parts.append(self._pieces[-1])
+        return b"".join(parts)
 
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
-
-
-def _align(buf: bytearray, n: int) -> None:
-    buf += b"\x00" * (-len(buf) % n)
 
 
 class CycleLog:
@@ -115,18 +126,35 @@ class CycleLog:
         self._Event = t[PARAM_EVENT_TYPE]
         self._Param = t["rcl_interfaces/msg/Parameter"]
         self._Value = t["rcl_interfaces/msg/ParameterValue"]
-        self._encoders: dict[tuple[str, tuple[str, ...]], NamedSignalEncoder] = {}
+        self._encoders: dict[tuple[str, tuple[str, ...], int], JointStateEncoder] = {}
 
     def _stamp(self, ns: int):
         return self._Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def signals(self, topic: str, stamp_ns: int, names: list[str], values: np.ndarray) -> None:
         """Log one cycle's named signals (encoded at once: the values may be reused)."""
-        key = (topic, tuple(names))
+        self._write(topic, stamp_ns, names, (values,))
+
+    def joint_state(
+        self,
+        topic: str,
+        stamp_ns: int,
+        names: list[str],
+        position: np.ndarray,
+        velocity: np.ndarray,
+        effort: np.ndarray,
+    ) -> None:
+        """Log one sensor_msgs/JointState with all three arrays (a bridge's measurement)."""
+        self._write(topic, stamp_ns, names, (position, velocity, effort))
+
+    def _write(
+        self, topic: str, stamp_ns: int, names: list[str], arrays: tuple[np.ndarray, ...]
+    ) -> None:
+        key = (topic, tuple(names), len(arrays))
         encoder = self._encoders.get(key)
         if encoder is None:
-            encoder = self._encoders[key] = NamedSignalEncoder(names)
-        self.writer.write(topic, encoder.encode(stamp_ns, values), stamp_ns)
+            encoder = self._encoders[key] = JointStateEncoder(names, arrays=len(arrays))
+        self.writer.write(topic, encoder.encode(stamp_ns, *arrays), stamp_ns)
 
     def parameters(self, stamp_ns: int, values: Mapping[str, Any], *, initial: bool) -> None:
         """Log parameters in force at start (initial=True: new_parameters) or a change."""

@@ -242,7 +242,8 @@ def state_rate_param() -> Param:
 
 
 def log_params() -> list[Param]:
-    """The in-process log's parameters, the same for every controller (rig_common.cycle_log)."""
+    """The in-process log's parameters, the same for every controller and bridge
+    (rig_common.cycle_log)."""
     return [
         Param(
             "log.directory",

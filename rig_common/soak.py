@@ -127,11 +127,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     for node in exp.nodes:
         if not node.log_in_process:
             continue
-        m = re.search(r"stopped: \{'cycles': (\d+)", logs[node.name])
+        # A controller logs each cycle it computes; a bridge, each joint state it publishes.
+        what, m = "cycles computed", re.search(r"stopped: \{'cycles': (\d+)", logs[node.name])
+        if m is None:
+            what = "joint states published"
+            m = re.search(r"stopped: \{[^}]*'published': (\d+)", logs[node.name])
         computed = int(m.group(1)) if m else None
         for topic, logged in sorted(log_records(out / node.name).items()):  # one per cycle each
             print(
-                f"  {node.name:<24} cycles computed {computed}, records of {topic} in its log "
+                f"  {node.name:<24} {what} {computed}, records of {topic} in its log "
                 f"{logged}{'' if computed in (None, logged) else '  MISSING'}"
             )
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
@@ -146,6 +150,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run starts)"
     )
     started = re.search(r"\[INFO\] \[(\d+\.\d+)\] \[[^]]+\]: subscribers present", bridge_log)
+    t_start: int | None = None  # lockstep: every state is the run's
     if args.mode == "realtime" and started and len(stamps) > 1:
         # Real-time stamps are sim time anchored to the clock that stamps the log lines; they
         # may trail it by up to the bridge's re-anchoring bound (20 ms), so a few states from
@@ -158,6 +163,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"  bag_recorder             joint states of the run (stamped from its start on, "
             f"+-20 ms): "
             f"{len(run)} of {expected}; recorded before the start: {len(stamps) - len(run)}"
+        )
+    if (out / bridge / "metadata.yaml").is_file():  # the bridge's own log: every state it sent
+        sent = np.array(
+            [leading_stamp_ns(d) for *_, d in read_messages(out / bridge, ["/joint_states"])]
+        )
+        missed = ~np.isin(sent, stamps)
+        in_run = sent >= t_start if t_start is not None else np.ones(len(sent), bool)
+        print(
+            f"  bag_recorder             joint states lost: {np.count_nonzero(missed & in_run)} "
+            f"of the {np.count_nonzero(in_run)} of the run in the bridge's own log are not in "
+            f"the recording; before the start {np.count_nonzero(missed & ~in_run)} of "
+            f"{np.count_nonzero(~in_run)} (the recorder joins during start-up)"
         )
     custom = read_metadata(out / "recording").get("custom_data") or {}
     print(

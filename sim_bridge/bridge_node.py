@@ -1,8 +1,9 @@
 """What every simulator bridge shares: timing modes, the command watchdog, diagnostics.
 
 A bridge simulates; it never controls. A subclass builds its simulator, its CommandHold and its
-topics, then calls `start_timing()`; it provides `_step_sim(command)`, `_publish_measurements(
-stamp_ns)` and `_controller_connected()`.
+topics (`pub_joints`, and `_js`, the JointState it publishes there), then calls
+`start_timing()`; it provides `_step_sim(command)`, `_publish_measurements(stamp_ns)` and
+`_controller_connected()`.
 
 Timing      realtime: a loop thread at physics_rate against absolute deadlines (not an executor
             timer) applies the newest command (zero-order hold), steps, publishes; stamps are
@@ -16,6 +17,10 @@ Start       the run starts once the graph is connected (start.wait_for_subscribe
 Watchdog    with no valid command for command_timeout, the safe command (and before the first);
             with command_max_hold, the safe command too once one command has acted that much
             simulated time (counted as hold_limited, not logged: it is a per-step decision).
+Log         with log.directory set, every joint state it publishes goes into its own bag
+            (rig_common.cycle_log, /joint_states) with its parameters and their changes, in
+            process: complete even when the graph's recorder, a DDS subscriber, is starved
+            and loses (docs/reliability.md, "Load").
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
 """
@@ -25,7 +30,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rclpy.node import Node
@@ -42,6 +47,9 @@ from rig_common.ros_node import clock_ns, set_stamp
 from rig_common.ros_parameters import NodeParameters
 from rig_common.rt_loop import PeriodicThread
 from sim_bridge.command_hold import CommandHold, hold_steps
+
+if TYPE_CHECKING:
+    from rig_common.cycle_log import CycleLog
 
 # Real time: if the simulation falls behind the clock by more than this, re-anchor its stamps.
 REANCHOR_S = 0.02
@@ -61,7 +69,14 @@ class SimBridgeNode(Node):
         self.done = Future()
         self.say = LogLimit(self.get_logger())  # not rclpy's throttle: ~0.4 ms per call
         self.stats = dict(
-            steps=0, commands=0, refused=0, step_timeouts=0, watchdog=0, hold_limited=0, overruns=0
+            steps=0,
+            published=0,
+            commands=0,
+            refused=0,
+            step_timeouts=0,
+            watchdog=0,
+            hold_limited=0,
+            overruns=0,
         )
         self.timing = StepTiming(self.dt, periodic=not self.lockstep)
         self.qos = stream_qos(self.lockstep)  # subscriptions (commands)
@@ -69,12 +84,14 @@ class SimBridgeNode(Node):
         self.hold: CommandHold
         self.sim: Any
         self.loop: PeriodicThread | None = None
+        self.log_: CycleLog | None = None
         self._watchdog_active = True
         self._anchor_ns: int | None = None
 
     def start_timing(self) -> None:
         """Call at the end of the subclass's __init__ (simulator, hold and topics exist)."""
         self.hold.max_hold_steps = hold_steps(self.params.snapshot["command_max_hold"], self.dt)
+        self._open_log(self.params.snapshot)
         self._started = False
         self._start_wall = time.monotonic()
         self._start_step = 0
@@ -88,6 +105,23 @@ class SimBridgeNode(Node):
         if not self.lockstep:
             self.loop = PeriodicThread(self.dt, self._realtime_step, name="physics")
             self.loop.start()
+
+    def _open_log(self, snap: Mapping[str, Any]) -> None:
+        if not snap["log.directory"]:
+            return
+        from rig_common.cycle_log import CycleLog  # the bag writer: only when logging
+
+        self._js_topic = self.pub_joints.topic_name
+        self.log_ = CycleLog(
+            snap["log.directory"],
+            self.get_fully_qualified_name(),
+            [self._js_topic],
+            metadata={"node": self.get_name()},
+            flush_period_s=snap["log.flush_period"],
+            split_period_s=snap["log.split_period"],
+        )
+        self.log_.parameters(self._log_ns(), snap, initial=True)
+        self.get_logger().info(f"logging every joint state it publishes to {self.log_.path}")
 
     # --- subclass hooks ------------------------------------------------------------------
     def _step_sim(self, command: np.ndarray) -> None:
@@ -105,10 +139,16 @@ class SimBridgeNode(Node):
     def _on_params(self, changes: Mapping[str, Any], snap: Mapping[str, Any]) -> None:
         self.hold.timeout = snap["command_timeout"]
         self.hold.max_hold_steps = hold_steps(snap["command_max_hold"], self.dt)
+        if self.log_ is not None:
+            self.log_.parameters(self._log_ns(), changes, initial=False)
 
     # --- time ----------------------------------------------------------------------------
     def sim_ns(self) -> int:
         return self.sim.step_count * self.dt_ns
+
+    def _log_ns(self) -> int:
+        """The time base of the stamps (sim time in lockstep), for what else the log holds."""
+        return self.sim_ns() if self.lockstep else clock_ns(self)
 
     def _stamp_ns(self) -> int:
         """Sim time in lockstep (it is the clock); in real time, sim time anchored to the
@@ -126,7 +166,9 @@ class SimBridgeNode(Node):
 
     # --- commands ------------------------------------------------------------------------
     def _fault_counts(self) -> dict[str, int]:
-        counts = {k: v for k, v in self.stats.items() if k not in ("steps", "commands")}
+        counts = {
+            k: v for k, v in self.stats.items() if k not in ("steps", "published", "commands")
+        }
         counts["late_commands"] = self.timing.late_commands
         return counts
 
@@ -168,6 +210,12 @@ class SimBridgeNode(Node):
             self.pub_clock.publish(self._clock_msg)
         self._publish_measurements(stamp_ns)
         self.timing.published(time.monotonic_ns())
+        self.stats["published"] += 1
+        if self.log_ is not None:
+            js = self._js
+            self.log_.joint_state(
+                self._js_topic, stamp_ns, js.name, js.position, js.velocity, js.effort
+            )
 
     def _advance(self, command: np.ndarray) -> None:
         """Apply `command` for one physics step, then publish the new state (or finish)."""
@@ -268,3 +316,6 @@ class SimBridgeNode(Node):
         self.sim.close()
         totals = self.timing.totals()
         print(f"[{self.get_name()}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
+        if self.log_ is not None:
+            log, self.log_ = self.log_, None
+            log.close()  # after a disk error it raises: run_node says so, and the exit code is 1

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 from sim_bridge.bridge_params import graph_start_params
 
 OCTARM_BRIDGE_PARAMS = ParamTable(
@@ -96,5 +96,6 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
             unit="Pa",
         ),
         *graph_start_params(),
+        *log_params(),
     ]
 )

@@ -6,7 +6,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable
+from rig_common.parameters import Param, ParamTable, log_params
 from sim_bridge.bridge_params import graph_start_params
 
 CONFIGURATION_JOINTS = {"wam7": 7, "wam_planar2": 2, "wam_planar3": 3}
@@ -102,6 +102,7 @@ WAM_BRIDGE_PARAMS = ParamTable(
             read_only=True,
         ),
         *graph_start_params(),
+        *log_params(),
         Param(
             "camera.rate",
             float,

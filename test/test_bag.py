@@ -797,19 +797,22 @@ def test_writer_usage_errors(tmp_path: Path, multi_bag: dict[str, Any]) -> None:
         w.write("/a", b"", T0)
 
 
-def test_named_signal_encoder_writes_what_rosbags_writes():
-    """The controllers' fast per-cycle encoding is byte for byte rosbags' CDR."""
+@pytest.mark.parametrize("arrays", [1, 2, 3])
+def test_joint_state_encoder_writes_what_rosbags_writes(arrays: int):
+    """The logs' fast per-cycle encoding (named signals: arrays=1; a bridge's joint states:
+    arrays=3) is byte for byte rosbags' CDR, for any number of names (also none)."""
     import numpy as np
 
     from rig_common.bag.msgdefs import typestore
-    from rig_common.cycle_log import NamedSignalEncoder
+    from rig_common.cycle_log import JointStateEncoder
 
     ts = typestore()
     t = ts.types
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(arrays)
     long_names = [f"s{i}" * (i % 4 + 1) for i in range(31)]
-    for names in (["a"], ["theta.1", "theta.2", "e_p.x"], long_names):
-        values = rng.normal(size=len(names))
+    for names in ([], ["a"], ["theta.1", "theta.2", "e_p.x"], long_names):
+        values = [rng.normal(size=len(names)) for _ in range(arrays)]
+        filled = values + [np.zeros(0)] * (3 - arrays)
         stamp = int(rng.integers(0, 2**40))
         msg = t["sensor_msgs/msg/JointState"](
             header=t["std_msgs/msg/Header"](
@@ -819,9 +822,23 @@ def test_named_signal_encoder_writes_what_rosbags_writes():
                 frame_id="",
             ),
             name=names,
-            position=values,
-            velocity=np.zeros(0),
-            effort=np.zeros(0),
+            position=filled[0],
+            velocity=filled[1],
+            effort=filled[2],
         )
         expected = bytes(ts.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
-        assert NamedSignalEncoder(names).encode(stamp, values) == expected
+        assert JointStateEncoder(names, arrays).encode(stamp, *values) == expected
+
+
+def test_joint_state_encoder_refuses_wrong_lengths():
+    import numpy as np
+
+    from rig_common.cycle_log import JointStateEncoder
+
+    enc = JointStateEncoder(["a", "b"], arrays=3)
+    with pytest.raises(ValueError, match="expected 3 arrays"):
+        enc.encode(0, np.zeros(2))
+    with pytest.raises(ValueError, match="expected 2 values, got 3"):
+        enc.encode(0, np.zeros(2), np.zeros(3), np.zeros(2))
+    with pytest.raises(ValueError, match="arrays must be"):
+        JointStateEncoder(["a"], arrays=0)

@@ -221,7 +221,14 @@ def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
     assert "joint states recorded" in text, text[-3000:]
     closed = re.search(r"wam_bridge +at its close: \{'steps': \d+.*'hold_limited': 0", text)
     assert closed, text[-3000:]  # lockstep applies each command on arrival: never limited
-    for bag in (out / "recording", out / "task_space_controller"):
+    # The bridge's own log has each joint state it published, the last ones too.
+    logged = re.search(r"wam_bridge +joint states published (\d+), records of /joint_states "
+                       r"in its log (\d+)\n", text)  # fmt: skip
+    assert logged and logged.group(1) == logged.group(2) != "0", text[-3000:]
+    lost = re.search(r"joint states lost: (\d+) of the (\d+) of the run in the bridge's", text)
+    assert lost and lost.group(2) == logged.group(1), text[-3000:]  # lockstep: none lost
+    assert lost.group(1) == "0", text[-3000:]
+    for bag in (out / "recording", out / "task_space_controller", out / "wam_bridge"):
         assert (bag / "metadata.yaml").is_file(), f"{bag} not finished"
 
 
@@ -364,8 +371,9 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     (208 KiB: 166 datagrams, 50 ms) the kernel dropped the rest whenever the loops kept the
     recorder off the CPU for longer: here 0.55 s of the joint states (1703 datagrams, `ss
     -uampn`), and most likely the 0.28 % a 30-minute planar soak did not record.
-    The stamps of the recorded joint states show a hole of that length; the bridge's own
-    re-anchoring (20 ms behind) makes shorter ones."""
+    Checked against the bridge's own log, which has every state it published: its stamps also
+    skip where the bridge re-anchored (20 ms behind), so a hole in the recorded stamps alone
+    is not a loss."""
     out = tmp_path / "stopped_recorder"
     graph = _recording_realtime_graph(out)
     try:
@@ -376,10 +384,18 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     finally:
         graph.stop(5.0)
     t, _ = _joint_states(out / "recording")
-    around = t[(t > t_stop - 0.5) & (t < t_stop + 1.6)]
-    assert len(around) > 1000, f"{len(around)} joint states around the pause"
-    hole = float(np.max(np.diff(around)))
-    assert hole < 0.2, f"a hole of {hole:.3f} s in the recorded joint states"
+    sent, _ = _joint_states(out / "wam_bridge")  # the bridge's own log: every state it published
+    window = (sent > t_stop - 0.5) & (sent < t_stop + 1.6)
+    assert np.count_nonzero(window) > 1000, f"{np.count_nonzero(window)} states around the pause"
+    lost = sent[window & ~np.isin(sent, t)]
+    holes = [
+        np.diff(x[(x > t_stop - 0.5) & (x < t_stop + 1.6)]).max(initial=0.0) for x in (t, sent)
+    ]
+    assert len(lost) == 0, (
+        f"{len(lost)} of the bridge's states around the pause not recorded, "
+        f"{lost[0] - t_stop:+.3f} to {lost[-1] - t_stop:+.3f} s from it; longest step between "
+        f"stamps: recorded {holes[0]:.3f} s, published {holes[1]:.3f} s"
+    )
     from rig_common.bag.reader import read_metadata
 
     assert read_metadata(out / "recording")["custom_data"]["udp_drops"] == "0"

@@ -37,6 +37,7 @@ CHAPTER2 = Experiment(
             # runs restarted 9 times without it and none with it (docs/reliability.md).
             {"configuration": "wam_planar2", "duration": 40.0, "command_max_hold": 0.005},
             sim_time_in_lockstep=False,
+            log_in_process=True,  # every joint state, whatever the recorder keeps
         ),
     ),
     main_node="wam_bridge",

@@ -55,6 +55,7 @@ CHAPTER2_SPATIAL = Experiment(
                 "realtime.hold_until_command": True,  # wam7 under gravity: no fall at start
             },
             sim_time_in_lockstep=False,
+            log_in_process=True,  # every joint state, whatever the recorder keeps
         ),
     ),
     main_node="wam_bridge",

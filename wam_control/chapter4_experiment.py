@@ -100,6 +100,7 @@ BRIDGE = NodeEntry(
     "sim_bridge.wam_bridge_params:WAM_BRIDGE_PARAMS",
     {**CHAPTER4_BRIDGE, "duration": DURATION_S},
     sim_time_in_lockstep=False,
+    log_in_process=True,  # every joint state, whatever the recorder keeps
 )
 
 CHAPTER4 = Experiment(
