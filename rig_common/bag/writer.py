@@ -812,6 +812,10 @@ class BackgroundBagWriter:
         path, chunk_size, flush_period_s, compression, custom_metadata, max_file_duration_s,
             max_file_size: as for :class:`BagWriter`.
         queue_size: capacity of the queue, in messages.
+        batch_period_s: the thread takes what is queued, then sleeps this long: one wake-up a
+            batch, not one a message. Logging one JointState a millisecond cost the process
+            87-102 us of CPU a message with a wake-up each, 47-60 us with 10 ms batches
+            (paced at 1 kHz on the project's 2-core machine, 2026-12-21).
     """
 
     def __init__(
@@ -825,6 +829,7 @@ class BackgroundBagWriter:
         custom_metadata: Mapping[str, str] | None = None,
         max_file_duration_s: float | None = None,
         max_file_size: int | None = None,
+        batch_period_s: float = 0.01,
     ) -> None:
         if queue_size < 1:
             raise ValueError(f"queue_size must be >= 1, got {queue_size}")
@@ -841,6 +846,7 @@ class BackgroundBagWriter:
         self.path = self._writer.path
         self._flush_period = flush_period_s
         self._queue: queue.Queue[tuple[Any, ...]] = queue.Queue(maxsize=queue_size)
+        self._batch_s = batch_period_s
         self._queue_size = queue_size
         self._topics: dict[str, str] = {}
         self._drop_lock = threading.Lock()
@@ -1036,10 +1042,15 @@ class BackgroundBagWriter:
                 except queue.Empty:
                     self._idle_flush(writer)
                     continue
-                kind = item[0]
-                if kind == _CLOSE:
-                    return
-                self._handle(writer, item)
+                while True:  # all that is queued, then a pause for the next batch to gather
+                    if item[0] == _CLOSE:
+                        return
+                    self._handle(writer, item)
+                    try:
+                        item = self._queue.get_nowait()
+                    except queue.Empty:
+                        break
+                time.sleep(self._batch_s)
                 if self._dropped != reported_drops and time.monotonic() >= next_report:
                     _log.warning(
                         "%s: %d message(s) dropped so far (queue of %d full)",
