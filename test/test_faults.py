@@ -363,6 +363,14 @@ def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
     t, _ = _joint_states(out / "recording")
     after = np.count_nonzero(t > t_cont + 1.0)
     assert after > 1000, f"{after} joint states recorded in the 3 s after the recorder ran again"
+    # The recording lacks what did not fit the paused recorder's socket (about 2 s of streams);
+    # the bridge's own log has every state it published, one step apart but where it
+    # re-anchored its stamps (each counted as an overrun).
+    sent, _ = _joint_states(out / "wam_bridge")
+    counts = {k: int(v) for k, v in re.findall(r"'(published|overruns)': (\d+)", bridge)}
+    assert len(sent) == counts["published"], (len(sent), counts)
+    skips = np.count_nonzero(np.diff(sent) > 1.5e-3)
+    assert skips <= counts["overruns"], (skips, counts)
 
 
 def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
