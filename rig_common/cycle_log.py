@@ -1,4 +1,5 @@
-"""In-process log of every control cycle, written as a rosbag2 bag by a background thread.
+"""In-process log of every control cycle (a controller's) or of every joint state published
+(a bridge's), written as a rosbag2 bag by a background thread.
 
 The control loop only builds a small message object and enqueues it; serialization, writing
 and the periodic flush + fsync happen on the writer's thread (rig_common.bag). Parameter values
@@ -98,7 +99,8 @@ _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 
 
 class CycleLog:
-    """One node's in-process bag: named-signal topics plus its parameter events."""
+    """One node's in-process bag: named-signal topics (a bridge: its joint states) plus its
+    parameter events."""
 
     def __init__(
         self,
