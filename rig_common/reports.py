@@ -116,10 +116,11 @@ def report_run(run_dir: Path, wall_time: float | None = None) -> str:
         (run_dir / "summary.json").write_text(json.dumps(rep.summary, indent=2) + "\n")
         run = open_run(run_dir)
         params = run.parameters()
+        text = rep.text + _recording_line(run_dir, run.experiment)
         progress.update()
         page = html_page(
             f"{run.experiment or 'run'}: {run_dir.name}",
-            rep.text,
+            text,
             rep.summary,
             list(rep.figures),
             dict(run.info),
@@ -129,7 +130,22 @@ def report_run(run_dir: Path, wall_time: float | None = None) -> str:
         progress.update()
     finally:
         progress.close()
-    print(rep.text)
+    print(text)
     print(f"  figures                    {', '.join(str(f) for f in rep.figures)}")
     print(f"  report                     {run_dir / REPORT_HTML}")
-    return rep.text
+    return text
+
+
+def _recording_line(run_dir: Path, experiment: str | None) -> str:
+    """ "\n  recording ..." (the joint states the recording lacks, against the bridge's own
+    log), or "" where the run has no such pair of bags."""
+    from rig_common.analysis.recording_loss import run_recording_loss
+    from rig_common.experiments import get_experiment
+
+    try:
+        nodes = get_experiment(experiment or "").nodes
+    except KeyError:
+        return ""
+    bridge = next((n.name for n in nodes if n.module.startswith("sim_bridge.")), None)
+    loss = run_recording_loss(run_dir, bridge) if bridge else None
+    return "" if loss is None else f"\n  recording                  {loss.describe()}"

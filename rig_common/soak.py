@@ -120,8 +120,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"  {n:<24} RSS after warm-up {after[0] / 1024:7.1f} MiB, at the end "
             f"{k[-1] / 1024:7.1f} MiB, growth {growth_mib_per_hour(t, k):+6.2f} MiB/h"
         )
-    from rig_common.bag.reader import read_messages, read_metadata
-    from rig_common.stamp_gaps import leading_stamp_ns
+    from rig_common.analysis.recording_loss import joint_state_stamps
+    from rig_common.bag.reader import read_metadata
 
     logs = {node.name: logs_text(out, node.name) for node in exp.nodes}
     for node in exp.nodes:
@@ -141,9 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
     bridge_log = logs[bridge]
     steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)
-    stamps = np.array(
-        [leading_stamp_ns(d) for *_, d in read_messages(out / "recording", ["/joint_states"])]
-    )
+    stamps = joint_state_stamps(out / "recording")
     print(
         f"  bag_recorder             joint states recorded {len(stamps)} of "
         f"{steps.group(1) if steps else '?'} published (one per bridge step, also before the "
@@ -165,9 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{len(run)} of {expected}; recorded before the start: {len(stamps) - len(run)}"
         )
     if (out / bridge / "metadata.yaml").is_file():  # the bridge's own log: every state it sent
-        sent = np.array(
-            [leading_stamp_ns(d) for *_, d in read_messages(out / bridge, ["/joint_states"])]
-        )
+        sent = joint_state_stamps(out / bridge)
         missed = ~np.isin(sent, stamps)
         in_run = sent >= t_start if t_start is not None else np.ones(len(sent), bool)
         print(

@@ -65,6 +65,10 @@ def test_report_from_the_bags_equals_the_summary_the_run_printed(runs):
     assert _summary_lines(res.stdout) == _summary_lines(printed)
     assert json.loads((run / "summary.json").read_text()) == first
     assert "report" in res.stderr and "stage" in res.stderr  # the progress bar
+    # Lockstep: the recording has every joint state the bridge's own log has.
+    loss = re.search(r"recording +joint states recorded (\d+), the bridge's own log (\d+); "
+                     r"lost 0 of the (\d+) ", res.stdout)  # fmt: skip
+    assert loss and loss.group(1) == loss.group(2) == loss.group(3) != "0", res.stdout
     page = (run / "report.html").read_text()
     figures = sorted((run / "figures").glob("*.png"))
     assert figures and page.count('src="data:image/png;base64,') == len(figures)
