@@ -5,7 +5,7 @@ bag_recorder:
   ros__parameters:
     topics: [/joint_states, /pressure_commands, /nn_rise_controller/state, /parameter_events, /diagnostics]
     output: bag
-    depth: 1000
+    depth: 5000
     flush_period: 0.5
     max_bag_duration: 600.0
     stall_timeout: 3.0

@@ -6,7 +6,7 @@ bag_recorder:
     topics: [/joint_states, /end_effector_pose, /effort_commands, /desired_joint_trajectory, /contact_truth,
       /grasp_planner/state, /rise_joint_controller/state, /parameter_events, /diagnostics]
     output: bag
-    depth: 1000
+    depth: 5000
     flush_period: 0.5
     max_bag_duration: 600.0
     stall_timeout: 3.0

@@ -70,8 +70,10 @@ RECORDER_PARAMS = ParamTable(
         Param(
             "depth",
             int,
-            1000,
-            "subscription queue depth (reliable topics)",
+            5000,
+            "each subscription's history depth (keep last); it holds what arrived while the "
+            "recorder could not take it, so it must hold what its UDP socket buffer does (about "
+            "2 s of a 1 kHz stream; 1000 held 1 s)",
             (1, 100000),
             read_only=True,
         ),
