@@ -243,15 +243,13 @@ class ControllerShell:
             return
         from rig_common.cycle_log import CycleLog
 
-        self.log_ = CycleLog(
-            snap["log.directory"],
+        self.log_ = CycleLog.from_params(
+            snap,
             self.get_fully_qualified_name(),
             list(topics or [self.state_topic]),
-            metadata={"experiment": experiment, "node": self.get_name()},
-            flush_period_s=snap["log.flush_period"],
-            split_period_s=snap["log.split_period"],
+            {"experiment": experiment, "node": self.get_name()},
+            self.get_clock().now().nanoseconds,
         )
-        self.log_.parameters(self.get_clock().now().nanoseconds, snap, initial=True)
         self.get_logger().info(f"logging every cycle to {self.log_.path}")
 
     def start_diagnostics(self, snap: Mapping[str, Any]) -> None:

@@ -130,6 +130,28 @@ class CycleLog:
         self._Value = t["rcl_interfaces/msg/ParameterValue"]
         self._encoders: dict[tuple[str, tuple[str, ...], int], JointStateEncoder] = {}
 
+    @classmethod
+    def from_params(
+        cls,
+        snap: Mapping[str, Any],
+        node_name: str,
+        signal_topics: Sequence[str],
+        metadata: Mapping[str, str],
+        stamp_ns: int,
+    ) -> CycleLog:
+        """The log the node's log.* parameters (parameters.log_params) ask for, starting with
+        the parameters in force (`snap`) at `stamp_ns`."""
+        log = cls(
+            snap["log.directory"],
+            node_name,
+            signal_topics,
+            metadata=metadata,
+            flush_period_s=snap["log.flush_period"],
+            split_period_s=snap["log.split_period"],
+        )
+        log.parameters(stamp_ns, snap, initial=True)
+        return log
+
     def _stamp(self, ns: int):
         return self._Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 

@@ -112,15 +112,13 @@ class SimBridgeNode(Node):
         from rig_common.cycle_log import CycleLog  # the bag writer: only when logging
 
         self._js_topic = self.pub_joints.topic_name
-        self.log_ = CycleLog(
-            snap["log.directory"],
+        self.log_ = CycleLog.from_params(
+            snap,
             self.get_fully_qualified_name(),
             [self._js_topic],
-            metadata={"node": self.get_name()},
-            flush_period_s=snap["log.flush_period"],
-            split_period_s=snap["log.split_period"],
+            {"node": self.get_name()},
+            self._log_ns(),
         )
-        self.log_.parameters(self._log_ns(), snap, initial=True)
         self.get_logger().info(f"logging every joint state it publishes to {self.log_.path}")
 
     # --- subclass hooks ------------------------------------------------------------------
