@@ -1,5 +1,6 @@
-"""In-process log of every control cycle (a controller's) or of every joint state published
-(a bridge's), written as a rosbag2 bag by a background thread.
+"""In-process log of every control cycle (a controller's) or of every message a bridge
+publishes (its joint states, camera poses, contact signals), written as a rosbag2 bag by a
+background thread.
 
 The control loop only builds a small message object and enqueues it; serialization, writing
 and the periodic flush + fsync happen on the writer's thread (rig_common.bag). Parameter values
@@ -20,6 +21,7 @@ from rig_common.bag.msgdefs import typestore
 from rig_common.bag.writer import BackgroundBagWriter
 
 SIGNALS_TYPE = "sensor_msgs/msg/JointState"
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 PARAM_EVENTS_TOPIC = "/parameter_events"
 PARAM_EVENT_TYPE = "rcl_interfaces/msg/ParameterEvent"
 
@@ -95,12 +97,36 @@ class JointStateEncoder:
         return b"".join(parts)
 
 
+class PoseStampedEncoder:
+    """CDR bytes of a geometry_msgs/PoseStamped with a fixed frame_id, byte for byte what
+    rosbags' serializer writes: the stamp, then the frame_id (encoded once), then position
+    x, y, z and orientation x, y, z, w as seven float64."""
+
+    def __init__(self, frame_id: str) -> None:
+        raw = frame_id.encode()
+        piece = struct.pack("<I", len(raw) + 1) + raw + b"\x00"
+        # CDR aligns from the byte after the encapsulation header; the stamp takes 0..8.
+        self._frame = piece + b"\x00" * (-(8 + len(piece)) % 8)
+
+    def encode(self, stamp_ns: int, position: Sequence[float], orientation: Sequence[float]):
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        return b"".join(
+            (
+                _ENCAPSULATION,
+                struct.pack("<iI", sec, nsec),
+                self._frame,
+                struct.pack("<7d", *position, *orientation),
+            )
+        )
+
+
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 
 
 class CycleLog:
-    """One node's in-process bag: named-signal topics (a bridge: its joint states) plus its
-    parameter events."""
+    """One node's in-process bag: sensor_msgs/JointState topics (a controller's named signals;
+    a bridge's joint states and contact signals), PoseStamped topics (a bridge's camera) and
+    its parameter events."""
 
     def __init__(
         self,
@@ -110,6 +136,7 @@ class CycleLog:
         metadata: Mapping[str, str] | None = None,
         flush_period_s: float = 0.5,
         split_period_s: float = 0.0,
+        pose_topics: Sequence[str] = (),
     ) -> None:
         self.ts = typestore()
         self.node_name = node_name
@@ -122,6 +149,8 @@ class CycleLog:
         )
         for topic in signal_topics:
             self.writer.add_topic(topic, SIGNALS_TYPE)
+        for topic in pose_topics:
+            self.writer.add_topic(topic, POSE_TYPE)
         self.writer.add_topic(PARAM_EVENTS_TOPIC, PARAM_EVENT_TYPE)
         t = self.ts.types
         self._Time, self._Header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
@@ -129,6 +158,7 @@ class CycleLog:
         self._Param = t["rcl_interfaces/msg/Parameter"]
         self._Value = t["rcl_interfaces/msg/ParameterValue"]
         self._encoders: dict[tuple[str, tuple[str, ...], int], JointStateEncoder] = {}
+        self._pose_encoders: dict[tuple[str, str], PoseStampedEncoder] = {}
 
     @classmethod
     def from_params(
@@ -138,6 +168,7 @@ class CycleLog:
         signal_topics: Sequence[str],
         metadata: Mapping[str, str],
         stamp_ns: int,
+        pose_topics: Sequence[str] = (),
     ) -> CycleLog:
         """The log the node's log.* parameters (parameters.log_params) ask for, starting with
         the parameters in force (`snap`) at `stamp_ns`."""
@@ -148,6 +179,7 @@ class CycleLog:
             metadata=metadata,
             flush_period_s=snap["log.flush_period"],
             split_period_s=snap["log.split_period"],
+            pose_topics=pose_topics,
         )
         log.parameters(stamp_ns, snap, initial=True)
         return log
@@ -170,6 +202,20 @@ class CycleLog:
     ) -> None:
         """Log one sensor_msgs/JointState with all three arrays (a bridge's measurement)."""
         self._write(topic, stamp_ns, names, (position, velocity, effort))
+
+    def pose(
+        self,
+        topic: str,
+        stamp_ns: int,
+        frame_id: str,
+        position: Sequence[float],
+        orientation: Sequence[float],
+    ) -> None:
+        """Log one geometry_msgs/PoseStamped (orientation x, y, z, w; a bridge's camera)."""
+        encoder = self._pose_encoders.get((topic, frame_id))
+        if encoder is None:
+            encoder = self._pose_encoders[topic, frame_id] = PoseStampedEncoder(frame_id)
+        self.writer.write(topic, encoder.encode(stamp_ns, position, orientation), stamp_ns)
 
     def _write(
         self, topic: str, stamp_ns: int, names: list[str], arrays: tuple[np.ndarray, ...]

@@ -116,7 +116,7 @@ def report_run(run_dir: Path, wall_time: float | None = None) -> str:
         (run_dir / "summary.json").write_text(json.dumps(rep.summary, indent=2) + "\n")
         run = open_run(run_dir)
         params = run.parameters()
-        text = rep.text + _recording_line(run_dir, run.experiment)
+        text = rep.text + _recording_lines(run_dir, run.experiment)
         progress.update()
         page = html_page(
             f"{run.experiment or 'run'}: {run_dir.name}",
@@ -136,10 +136,10 @@ def report_run(run_dir: Path, wall_time: float | None = None) -> str:
     return text
 
 
-def _recording_line(run_dir: Path, experiment: str | None) -> str:
-    """ "\n  recording ..." (the joint states the recording lacks, against the bridge's own
-    log), or "" where the run has no such pair of bags."""
-    from rig_common.analysis.recording_loss import run_recording_loss
+def _recording_lines(run_dir: Path, experiment: str | None) -> str:
+    """ "\n  recording ..." for each topic of the bridge's own log that the recording has too
+    (what the recording lacks of it), or "" where the run has no such pair of bags."""
+    from rig_common.analysis.recording_loss import run_recording_losses
     from rig_common.experiments import get_experiment
 
     try:
@@ -147,5 +147,5 @@ def _recording_line(run_dir: Path, experiment: str | None) -> str:
     except KeyError:
         return ""
     bridge = next((n.name for n in nodes if n.module.startswith("sim_bridge.")), None)
-    loss = run_recording_loss(run_dir, bridge) if bridge else None
-    return "" if loss is None else f"\n  recording                  {loss.describe()}"
+    losses = run_recording_losses(run_dir, bridge) if bridge else []
+    return "".join(f"\n  recording                  {loss.describe()}" for loss in losses)

@@ -48,11 +48,12 @@ def growth_mib_per_hour(t_s: np.ndarray, kib: np.ndarray) -> float:
 
 
 def log_records(log_dir: Path) -> Counter:
-    """Records per topic of an in-process log (parameter events aside): a node that logs
-    several signal topics (grasp_controller) writes one record of each per cycle."""
+    """Records per (topic, type) of an in-process log (parameter events aside): a node that
+    logs several signal topics (grasp_controller) writes one record of each per cycle, a
+    bridge one JointState of each topic per step and a PoseStamped per camera sample."""
     from rig_common.bag.reader import read_messages
 
-    return Counter(t for t, *_ in read_messages(log_dir) if t != "/parameter_events")
+    return Counter((t, m) for t, m, *_ in read_messages(log_dir) if t != "/parameter_events")
 
 
 def logs_text(out: Path, node: str) -> str:
@@ -122,6 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     from rig_common.analysis.recording_loss import joint_state_stamps
     from rig_common.bag.reader import read_metadata
+    from rig_common.cycle_log import SIGNALS_TYPE
 
     logs = {node.name: logs_text(out, node.name) for node in exp.nodes}
     for node in exp.nodes:
@@ -133,8 +135,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             what = "joint states published"
             m = re.search(r"stopped: \{[^}]*'published': (\d+)", logs[node.name])
         computed = int(m.group(1)) if m else None
-        for topic, logged in sorted(log_records(out / node.name).items()):  # one per cycle each
-            print(
+        for (topic, msgtype), logged in sorted(log_records(out / node.name).items()):
+            if msgtype != SIGNALS_TYPE:  # a camera's poses come at its own rate
+                print(f"  {node.name:<24} records of {topic} in its log {logged}")
+                continue
+            print(  # one per cycle (or step) each
                 f"  {node.name:<24} {what} {computed}, records of {topic} in its log "
                 f"{logged}{'' if computed in (None, logged) else '  MISSING'}"
             )

@@ -3,7 +3,8 @@
 A bridge simulates; it never controls. A subclass builds its simulator, its CommandHold and its
 topics (`pub_joints`, and `_js`, the JointState it publishes there), then calls
 `start_timing()`; it provides `_step_sim(command)`, `_publish_measurements(stamp_ns)` and
-`_controller_connected()`.
+`_controller_connected()`, and names its other topics in `_logged_topics()` (and logs what it
+publishes there).
 
 Timing      realtime: a loop thread at physics_rate against absolute deadlines (not an executor
             timer) applies the newest command (zero-order hold), steps, publishes; stamps are
@@ -17,10 +18,10 @@ Start       the run starts once the graph is connected (start.wait_for_subscribe
 Watchdog    with no valid command for command_timeout, the safe command (and before the first);
             with command_max_hold, the safe command too once one command has acted that much
             simulated time (counted as hold_limited, not logged: it is a per-step decision).
-Log         with log.directory set, every joint state it publishes goes into its own bag
-            (rig_common.cycle_log, /joint_states) with its parameters and their changes, in
-            process: complete even when the graph's recorder, a DDS subscriber, is starved
-            and loses (docs/reliability.md, "Load").
+Log         with log.directory set, every message it publishes (but /clock, which the
+            stamps repeat) goes into its own bag (rig_common.cycle_log) with its parameters
+            and their changes, in process: complete even when the graph's recorder, a DDS
+            subscriber, is starved and loses (docs/reliability.md, "Load").
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
 """
@@ -112,14 +113,16 @@ class SimBridgeNode(Node):
         from rig_common.cycle_log import CycleLog  # the bag writer: only when logging
 
         self._js_topic = self.pub_joints.topic_name
+        signal_topics, pose_topics = self._logged_topics()
         self.log_ = CycleLog.from_params(
             snap,
             self.get_fully_qualified_name(),
-            [self._js_topic],
+            [self._js_topic, *signal_topics],
             {"node": self.get_name()},
             self._log_ns(),
+            pose_topics=pose_topics,
         )
-        self.get_logger().info(f"logging every joint state it publishes to {self.log_.path}")
+        self.get_logger().info(f"logging every message it publishes to {self.log_.path}")
 
     # --- subclass hooks ------------------------------------------------------------------
     def _step_sim(self, command: np.ndarray) -> None:
@@ -130,6 +133,11 @@ class SimBridgeNode(Node):
 
     def _controller_connected(self) -> bool:
         raise NotImplementedError
+
+    def _logged_topics(self) -> tuple[list[str], list[str]]:
+        """The topics it publishes besides joint_states and /clock, for its log: JointState
+        ones (named signals), PoseStamped ones. `_publish_measurements` logs them."""
+        return [], []
 
     def _before_realtime_step(self) -> None:
         """Real time only, before each step (e.g. hold the arm until a controller is up)."""

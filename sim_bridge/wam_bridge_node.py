@@ -2,7 +2,8 @@
 
 It simulates; it never controls. Timing modes, watchdog and diagnostics: sim_bridge/bridge_node.
 
-Publishes   joint_states (sensor_msgs/JointState: positions, velocities, applied efforts),
+Publishes   (each also into its log, with log.directory set: sim_bridge/bridge_node.py)
+            joint_states (sensor_msgs/JointState: positions, velocities, applied efforts),
             end_effector_pose (geometry_msgs/PoseStamped: the virtual camera, base frame),
             /clock (rosgraph_msgs/Clock, lockstep only), /diagnostics,
             contact_truth (sensor_msgs/JointState as named signals, see rig_common/signals.py:
@@ -66,6 +67,7 @@ class WamBridgeNode(SimBridgeNode):
         )
         self.pub_joints = self.create_publisher(JointState, "joint_states", self.pub_qos)
         self.pub_pose = self.create_publisher(PoseStamped, "end_effector_pose", self.pub_qos)
+        self._pose_topic = self.pub_pose.topic_name
         self.sub_cmd = self.create_subscription(
             Float64MultiArray, "effort_commands", self._on_command, self.qos
         )
@@ -76,6 +78,7 @@ class WamBridgeNode(SimBridgeNode):
         self.pub_contacts = None
         if cylinder is not None:
             self.pub_contacts = self.create_publisher(JointState, "contact_truth", self.pub_qos)
+            self._contacts_topic = self.pub_contacts.topic_name
             self._contacts = JointState()
             self._contacts.name = list(CONTACT_SIGNALS.names)
         self.start_timing()
@@ -99,21 +102,31 @@ class WamBridgeNode(SimBridgeNode):
             self.pub_pose.get_subscription_count() >= 1 and self.sub_cmd.get_publisher_count() >= 1
         )
 
+    def _logged_topics(self) -> tuple[list[str], list[str]]:
+        contacts = [] if self.pub_contacts is None else [self._contacts_topic]
+        return contacts, [self._pose_topic]
+
     def _publish_measurements(self, stamp_ns: int) -> None:
+        log = self.log_
         p, quat = self.sim.end_effector_pose()
         sample = self.camera.sample(self.sim_ns(), p, quat)
         if sample is not None:
             t_ns, cam_p, cam_q = sample
-            delay_ns = self.sim_ns() - t_ns
-            set_stamp(self._pose.header.stamp, stamp_ns - delay_ns)
+            pose_ns = stamp_ns - (self.sim_ns() - t_ns)  # its capture time (camera.delay)
+            set_stamp(self._pose.header.stamp, pose_ns)
             pos, ori = self._pose.pose.position, self._pose.pose.orientation
             pos.x, pos.y, pos.z = (float(v) for v in cam_p)
             ori.x, ori.y, ori.z, ori.w = (float(v) for v in cam_q)
             self.pub_pose.publish(self._pose)
+            if log is not None:  # orientation x, y, z, w, as in the message
+                log.pose(self._pose_topic, pose_ns, BASE_FRAME, cam_p, cam_q)
         if self.pub_contacts is not None:
             set_stamp(self._contacts.header.stamp, stamp_ns)
-            self._contacts.position = contact_signals(self.sim.contacts()).tolist()
+            signals = contact_signals(self.sim.contacts())
+            self._contacts.position = signals.tolist()
             self.pub_contacts.publish(self._contacts)
+            if log is not None:
+                log.signals(self._contacts_topic, stamp_ns, self._contacts.name, signals)
         q, qd, tau = self.sim.joint_state()
         set_stamp(self._js.header.stamp, stamp_ns)
         self._js.position = q.tolist()

@@ -75,6 +75,29 @@ def test_report_from_the_bags_equals_the_summary_the_run_printed(runs):
     assert "max_abs_torque_nm[0]" in page and "k1" in page and "<script" not in page
 
 
+def test_the_bridges_log_has_each_pose_it_published_as_the_recording_has_it(runs):
+    """The bridge logs in process every message it publishes (not only joint states): read
+    back by rosbags, its camera poses are the recording's, and the report compares them."""
+    run, printed = runs["a"]
+    recorded = rosbags_topic(run / "recording", "/end_effector_pose")
+    logged = rosbags_topic(run / "wam_bridge", "/end_effector_pose")
+    assert len(logged) == len(recorded) == 1000
+    for r, g in zip(recorded, logged, strict=True):
+        assert (g.header.stamp.sec, g.header.stamp.nanosec, g.header.frame_id) == (
+            r.header.stamp.sec,
+            r.header.stamp.nanosec,
+            r.header.frame_id,
+        )
+        p, q = g.pose.position, g.pose.orientation
+        assert (p.x, p.y, p.z, q.x, q.y, q.z, q.w) == (
+            r.pose.position.x, r.pose.position.y, r.pose.position.z,
+            r.pose.orientation.x, r.pose.orientation.y, r.pose.orientation.z,
+            r.pose.orientation.w,
+        )  # fmt: skip
+    assert re.search(r"recording +/end_effector_pose recorded 1000, the bridge's own log 1000; "
+                     r"lost 0 of the 1000 ", printed), printed  # fmt: skip
+
+
 def test_bag_info_lists_topics_parameters_experiment_and_software(runs):
     run, _ = runs["a"]
     res = cli("bag", "info", str(run / "recording"))

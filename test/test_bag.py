@@ -830,6 +830,36 @@ def test_joint_state_encoder_writes_what_rosbags_writes(arrays: int):
         assert JointStateEncoder(names, arrays).encode(stamp, *values) == expected
 
 
+@pytest.mark.parametrize("frame_id", ["f" * k for k in range(8)] + ["wam_base"])
+def test_pose_stamped_encoder_writes_what_rosbags_writes(frame_id: str):
+    """A bridge's camera poses in its log: byte for byte rosbags' CDR, for frame_ids that
+    leave every padding before the doubles (0 to 7 bytes)."""
+    import numpy as np
+
+    from rig_common.bag.msgdefs import typestore
+    from rig_common.cycle_log import PoseStampedEncoder
+
+    ts = typestore()
+    t = ts.types
+    rng = np.random.default_rng(len(frame_id))
+    p, q = rng.normal(size=3), rng.normal(size=4)
+    stamp = int(rng.integers(0, 2**40))
+    msg = t["geometry_msgs/msg/PoseStamped"](
+        header=t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](
+                sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000
+            ),
+            frame_id=frame_id,
+        ),
+        pose=t["geometry_msgs/msg/Pose"](
+            position=t["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]),
+            orientation=t["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+        ),
+    )
+    expected = bytes(ts.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+    assert PoseStampedEncoder(frame_id).encode(stamp, p, q) == expected
+
+
 def test_joint_state_encoder_refuses_wrong_lengths():
     import numpy as np
 

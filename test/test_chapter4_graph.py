@@ -23,6 +23,7 @@ from wam_control.chapter4_report import (
     ONE_NODE,
     PLANNER_TOPIC,
     TWO_NODES,
+    contact_source,
 )
 
 pytestmark = pytest.mark.timeout(240)
@@ -68,6 +69,12 @@ def test_lockstep_graph_equals_headless_bit_for_bit(lockstep_run):
     np.testing.assert_array_equal(
         contacts.values[:steps], headless.contacts.values[: len(contacts.t)]
     )
+    # The report reads the contacts from the bridge's own log: the same, every step.
+    assert contact_source(lockstep_run) == lockstep_run / "wam_bridge"
+    logged = load_signals(contact_source(lockstep_run), CONTACT_TOPIC)
+    np.testing.assert_array_equal(logged.stamps_ns, contacts.stamps_ns)
+    np.testing.assert_array_equal(logged.values, contacts.values)
+    assert logged.names == contacts.names
 
 
 def test_closed_loop_tracks_from_q0_without_contact(lockstep_run):

@@ -225,6 +225,9 @@ def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
     logged = re.search(r"wam_bridge +joint states published (\d+), records of /joint_states "
                        r"in its log (\d+)\n", text)  # fmt: skip
     assert logged and logged.group(1) == logged.group(2) != "0", text[-3000:]
+    poses = re.search(r"wam_bridge +records of /end_effector_pose in its log (\d+)\n", text)
+    assert poses and poses.group(1) == logged.group(1), text[-3000:]  # chapter 2: every step
+    assert "MISSING" not in text, text[-3000:]
     lost = re.search(r"joint states lost: (\d+) of the (\d+) of the run in the bridge's", text)
     assert lost and lost.group(2) == logged.group(1), text[-3000:]  # lockstep: none lost
     assert lost.group(1) == "0", text[-3000:]

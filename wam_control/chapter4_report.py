@@ -1,7 +1,9 @@
 """Chapter 4 results from a run's bags: the grasp summary and Figs. 4.3-4.6 as PNGs.
 
 The planner's and the joint controller's in-process logs (one record per cycle) and the
-recorder's contact ground truth (/contact_truth). Angles in the report are the dissertation's
+contact ground truth (/contact_truth) from the bridge's own log, which has every message it
+published (the recording's, a DDS subscriber's, can lack some; runs older than that log's
+contacts use the recording). Angles in the report are the dissertation's
 (degrees; q1 = 90 deg - J2, q2 = J4, q3 = J6), everything else SI.
 """
 
@@ -20,6 +22,7 @@ CONTROLLER_TOPIC = "/rise_joint_controller/state"
 CONTACT_TOPIC = "/contact_truth"
 TWO_NODES = ("grasp_planner", "rise_joint_controller")  # the nodes that log those topics
 ONE_NODE = "grasp_controller"  # or this one, both (wam_control/grasp_controller_node.py)
+BRIDGE_NODE = "wam_bridge"  # its log has every /contact_truth it published
 SETTLE_S = 2.0  # the "arm settles" window after the stop rule, for the final contact state
 CONTACT_FORCE_N = 0.5  # a link counts as touching at the end above this mean normal force
 
@@ -194,6 +197,19 @@ def figures(
     return paths
 
 
+def contact_source(run_dir: Path) -> Path:
+    """The bag to read /contact_truth from: the bridge's own log where it has the topic,
+    else the recording."""
+    from rig_common.bag.info import bag_info
+
+    log = run_dir / BRIDGE_NODE
+    if (log / "metadata.yaml").is_file() and any(
+        t["name"] == CONTACT_TOPIC for t in bag_info(log)["topics"]
+    ):
+        return log
+    return run_dir / "recording"
+
+
 def report(run_dir: Path, wall_time: float | None = None):
     """The experiment's report function (see rig_common.experiments.Experiment.report)."""
     import yaml
@@ -206,7 +222,7 @@ def report(run_dir: Path, wall_time: float | None = None):
     planner_node, controller_node = (ONE_NODE, ONE_NODE) if one_node else TWO_NODES
     planner = load_signals(run_dir / planner_node, PLANNER_TOPIC)
     controller = load_signals(run_dir / controller_node, CONTROLLER_TOPIC)
-    contacts = load_signals(run_dir / "recording", CONTACT_TOPIC)
+    contacts = load_signals(contact_source(run_dir), CONTACT_TOPIC)
     info = yaml.safe_load((run_dir / "run.yaml").read_text())
     overrides = info.get("overrides", {}).get(controller_node, {})
     network = bool(overrides.get("network.enabled", False))

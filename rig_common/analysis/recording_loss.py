@@ -1,61 +1,93 @@
-"""Which joint states a run's recording lacks, counted against the bridge's own log (no ROS).
+"""What a run's recording lacks of what the bridge published, counted against the bridge's
+own log (no ROS).
 
 The graph's recorder is a DDS subscriber: starved of CPU, or with its socket full, it loses
-messages. The bridge logs every joint state it publishes in process (sim_bridge/bridge_node.py,
-`<run>/<bridge>/`), so the states missing from the recording are known exactly, by stamp. A
-real-time recorder joins after the bridge has started publishing and stops with the graph, so
-only the states stamped between the recording's first and last count as lost.
+messages. The bridge logs every message it publishes in process (joint states, camera poses,
+contact signals; sim_bridge/bridge_node.py, `<run>/<bridge>/`), so what the recording lacks is
+known exactly, topic by topic, by stamp. A real-time recorder joins after the bridge has
+started publishing and stops with the graph, so only the messages stamped between the
+recording's first and last count as lost.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 JOINT_STATES = "/joint_states"
+PARAM_EVENTS = "/parameter_events"  # the log's own record of its parameters, not published
+
+
+def topic_stamps(bag: Path, topics: Iterable[str]) -> dict[str, np.ndarray]:
+    """The header stamps (ns, int64) of each of `topics` in a bag, in the bag's order (one
+    pass over the bag; a topic it lacks maps to no stamps)."""
+    from rig_common.bag.reader import read_messages
+    from rig_common.stamp_gaps import leading_stamp_ns
+
+    topics = list(topics)
+    stamps: dict[str, list[int]] = {t: [] for t in topics}
+    for topic, _, _, _, data in read_messages(bag, topics):
+        stamps[topic].append(leading_stamp_ns(data))
+    return {t: np.array(s, dtype=np.int64) for t, s in stamps.items()}
 
 
 def joint_state_stamps(bag: Path) -> np.ndarray:
     """The stamps (ns, int64) of a bag's /joint_states, in the bag's order."""
-    from rig_common.bag.reader import read_messages
-    from rig_common.stamp_gaps import leading_stamp_ns
-
-    return np.array(
-        [leading_stamp_ns(d) for *_, d in read_messages(bag, [JOINT_STATES])], dtype=np.int64
-    )
+    return topic_stamps(bag, [JOINT_STATES])[JOINT_STATES]
 
 
 @dataclass(frozen=True)
 class RecordingLoss:
-    recorded: int  # joint states in the recording
-    published: int  # joint states in the bridge's log
+    topic: str
+    recorded: int  # messages in the recording
+    published: int  # messages in the bridge's log
     spanned: int  # of those, stamped within the recording's first and last
     lost: int  # of those, not in the recording
 
     def describe(self) -> str:
+        what = "joint states" if self.topic == JOINT_STATES else self.topic
         return (
-            f"joint states recorded {self.recorded}, the bridge's own log {self.published}; "
+            f"{what} recorded {self.recorded}, the bridge's own log {self.published}; "
             f"lost {self.lost} of the {self.spanned} stamped between the recording's first "
             "and last"
         )
 
 
-def recording_loss(recorded: np.ndarray, published: np.ndarray) -> RecordingLoss:
+def recording_loss(
+    recorded: np.ndarray, published: np.ndarray, topic: str = JOINT_STATES
+) -> RecordingLoss:
     """Compare stamps (any order) of the recording and of the bridge's log."""
     if len(recorded) == 0:
-        return RecordingLoss(0, len(published), 0, 0)
+        return RecordingLoss(topic, 0, len(published), 0, 0)
     spanned = (published >= recorded.min()) & (published <= recorded.max())
     lost = spanned & ~np.isin(published, recorded)
     return RecordingLoss(
-        len(recorded), len(published), int(np.count_nonzero(spanned)), int(np.count_nonzero(lost))
+        topic,
+        len(recorded),
+        len(published),
+        int(np.count_nonzero(spanned)),
+        int(np.count_nonzero(lost)),
     )
 
 
-def run_recording_loss(run_dir: Path, bridge: str) -> RecordingLoss | None:
-    """For a run directory whose recording and bridge log both exist, else None."""
+def run_recording_losses(run_dir: Path, bridge: str) -> list[RecordingLoss]:
+    """For each topic of the bridge's log that the recording has too (joint states first),
+    in a run directory where both bags exist; else none."""
+    from rig_common.bag.info import bag_info
+
     recording, log = Path(run_dir) / "recording", Path(run_dir) / bridge
     if not (recording / "metadata.yaml").is_file() or not (log / "metadata.yaml").is_file():
-        return None
-    return recording_loss(joint_state_stamps(recording), joint_state_stamps(log))
+        return []
+    recorded_topics = {t["name"] for t in bag_info(recording)["topics"]}
+    topics = sorted(
+        (t["name"] for t in bag_info(log)["topics"] if t["name"] != PARAM_EVENTS),
+        key=lambda name: (name != JOINT_STATES, name),
+    )
+    topics = [t for t in topics if t in recorded_topics]
+    if not topics:
+        return []
+    recorded, published = topic_stamps(recording, topics), topic_stamps(log, topics)
+    return [recording_loss(recorded[t], published[t], t) for t in topics]
