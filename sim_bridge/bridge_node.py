@@ -18,9 +18,10 @@ Start       the run starts once the graph is connected (start.wait_for_subscribe
 Watchdog    with no valid command for command_timeout, the safe command (and before the first);
             with command_max_hold, the safe command too once one command has acted that much
             simulated time (counted as hold_limited, not logged: it is a per-step decision).
-Log         with log.directory set, every message it publishes (but /clock, which the
-            stamps repeat) goes into its own bag (rig_common.cycle_log) with its parameters
-            and their changes, in process: complete even when the graph's recorder, a DDS
+Log         with log.directory set, every measurement it publishes (joint states, and a
+            subclass's others: camera poses, contact signals; not /clock, which the stamps
+            repeat, nor /diagnostics) goes into its own bag (rig_common.cycle_log) with its
+            parameters and their changes, in process: complete even when the graph's recorder, a DDS
             subscriber, is starved and loses (docs/reliability.md, "Load").
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
@@ -122,7 +123,7 @@ class SimBridgeNode(Node):
             self._log_ns(),
             pose_topics=pose_topics,
         )
-        self.get_logger().info(f"logging every message it publishes to {self.log_.path}")
+        self.get_logger().info(f"logging every measurement it publishes to {self.log_.path}")
 
     # --- subclass hooks ------------------------------------------------------------------
     def _step_sim(self, command: np.ndarray) -> None:

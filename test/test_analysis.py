@@ -76,7 +76,7 @@ def test_report_from_the_bags_equals_the_summary_the_run_printed(runs):
 
 
 def test_the_bridges_log_has_each_pose_it_published_as_the_recording_has_it(runs):
-    """The bridge logs in process every message it publishes (not only joint states): read
+    """The bridge logs in process every measurement it publishes (not only joint states): read
     back by rosbags, its camera poses are the recording's, and the report compares them."""
     run, printed = runs["a"]
     recorded = rosbags_topic(run / "recording", "/end_effector_pose")

@@ -2,7 +2,7 @@
 own log (no ROS).
 
 The graph's recorder is a DDS subscriber: starved of CPU, or with its socket full, it loses
-messages. The bridge logs every message it publishes in process (joint states, camera poses,
+messages. The bridge logs every measurement it publishes in process (joint states, camera poses,
 contact signals; sim_bridge/bridge_node.py, `<run>/<bridge>/`), so what the recording lacks is
 known exactly, topic by topic, by stamp. A real-time recorder joins after the bridge has
 started publishing and stops with the graph, so only the messages stamped between the
