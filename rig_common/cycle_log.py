@@ -1,4 +1,4 @@
-"""In-process log of every control cycle (a controller's) or of every message a bridge
+"""In-process log of every control cycle (a controller's) or of every measurement a bridge
 publishes (its joint states, camera poses, contact signals), written as a rosbag2 bag by a
 background thread.
 
@@ -108,7 +108,9 @@ class PoseStampedEncoder:
         # CDR aligns from the byte after the encapsulation header; the stamp takes 0..8.
         self._frame = piece + b"\x00" * (-(8 + len(piece)) % 8)
 
-    def encode(self, stamp_ns: int, position: Sequence[float], orientation: Sequence[float]):
+    def encode(
+        self, stamp_ns: int, position: Sequence[float], orientation: Sequence[float]
+    ) -> bytes:
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
         return b"".join(
             (

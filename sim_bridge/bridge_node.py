@@ -21,8 +21,8 @@ Watchdog    with no valid command for command_timeout, the safe command (and bef
 Log         with log.directory set, every measurement it publishes (joint states, and a
             subclass's others: camera poses, contact signals; not /clock, which the stamps
             repeat, nor /diagnostics) goes into its own bag (rig_common.cycle_log) with its
-            parameters and their changes, in process: complete even when the graph's recorder, a DDS
-            subscriber, is starved and loses (docs/reliability.md, "Load").
+            parameters and their changes, in process: complete even when the graph's
+            recorder, a DDS subscriber, is starved and loses (docs/reliability.md, "Load").
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
 """

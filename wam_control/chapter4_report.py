@@ -200,12 +200,10 @@ def figures(
 def contact_source(run_dir: Path) -> Path:
     """The bag to read /contact_truth from: the bridge's own log where it has the topic,
     else the recording."""
-    from rig_common.bag.info import bag_info
+    from rig_common.analysis.runs import has_topic
 
     log = run_dir / BRIDGE_NODE
-    if (log / "metadata.yaml").is_file() and any(
-        t["name"] == CONTACT_TOPIC for t in bag_info(log)["topics"]
-    ):
+    if (log / "metadata.yaml").is_file() and has_topic(log, CONTACT_TOPIC):
         return log
     return run_dir / "recording"
 
