@@ -79,6 +79,7 @@ setup(
         "foxglove-sdk>=0.30",  # rig live: the Foxglove WebSocket bridge
         "pandas",  # rig export: topics as DataFrames / CSV
         "tqdm",  # progress bars of the offline jobs
+        "numba",  # compiled hot paths of the controller cores (numpy stays the reference)
     ],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],

@@ -46,4 +46,5 @@ octarm_bridge:
     safe_pressure: 0.0
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}
+    publish_every: {joint_states: 1, commands: 1}
     log: {directory: '', flush_period: 0.5, split_period: 600.0}

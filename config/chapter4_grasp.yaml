@@ -63,6 +63,7 @@ wam_bridge:
     realtime: {hold_until_command: true}
     lockstep: {step_timeout: 1.0}
     start: {wait_for_subscribers: 1, timeout: 60.0}
+    publish_every: {joint_states: 1, end_effector_pose: 1, contact_truth: 1, commands: 1}
     log: {directory: '', flush_period: 0.5, split_period: 600.0}
     camera: {rate: 100.0, noise_std: 0.0, delay: 0.0, seed: 0}
     object:

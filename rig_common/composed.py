@@ -51,6 +51,21 @@ def rcl_arguments(ros_args: Sequence[str], params_file: str) -> list[str]:
     return ["composed", *ros_args, "--ros-args", "--params-file", str(params_file)]
 
 
+def ros_arguments(argv: Sequence[str]) -> list[str]:
+    """The ROS arguments of a one-process graph's command line, without the launcher's
+    `__node:=<process>` remap (it must not rename every node)."""
+    argv = list(argv)
+    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
+    return [
+        a
+        for i, a in enumerate(ros_args)
+        if not a.startswith("__node:=")
+        and not (a in ("-r", "--remap") and (ros_args[i + 1 : i + 2] or [""])[0].startswith(
+            "__node:="
+        ))
+    ]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -62,14 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rig_common.ros_node import delivers_message_info, make_executor
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
-    # The launcher names its process "composed": that remap must not rename every node.
-    ros_args = [
-        a
-        for i, a in enumerate(ros_args)
-        if not a.startswith("__node:=")
-        and not (a in ("-r", "--remap") and ros_args[i + 1 : i + 2] == [f"__node:={_NAME}"])
-    ]
+    ros_args = ros_arguments(argv)
     spec_path = Path(argv[0])
     spec = yaml.safe_load(spec_path.read_text())
     experiment = get_experiment(spec["experiment"])

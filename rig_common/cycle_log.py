@@ -219,6 +219,10 @@ class CycleLog:
             encoder = self._pose_encoders[topic, frame_id] = PoseStampedEncoder(frame_id)
         self.writer.write(topic, encoder.encode(stamp_ns, position, orientation), stamp_ns)
 
+    def raw(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """Log a message already encoded (in-loop: the bytes the recording gets)."""
+        self.writer.write(topic, data, stamp_ns)
+
     def _write(
         self, topic: str, stamp_ns: int, names: list[str], arrays: tuple[np.ndarray, ...]
     ) -> None:
@@ -277,3 +281,20 @@ class CycleLog:
 
     def close(self) -> None:
         self.writer.close()
+
+
+class Float64MultiArrayEncoder:
+    """CDR bytes of a std_msgs/Float64MultiArray with one fixed layout dimension (label, size,
+    stride = size, data_offset 0) and `size` values: a controller's command."""
+
+    def __init__(self, label: str, size: int) -> None:
+        raw = label.encode()
+        head = struct.pack("<I", 1) + struct.pack("<I", len(raw) + 1) + raw + b"\x00"
+        head += b"\x00" * (-len(head) % 4)
+        head += struct.pack("<III", size, size, 0) + struct.pack("<I", size)
+        self._head = _ENCAPSULATION + head + b"\x00" * (-len(head) % 8 if size else 0)
+        self.n = size
+        self._pack = struct.Struct(f"<{size}d").pack
+
+    def encode(self, values: Sequence[float]) -> bytes:
+        return self._head + self._pack(*values)

@@ -112,6 +112,9 @@ def _set_nested(tree: dict, flat: Mapping[str, Any]) -> None:
 
 
 RECORDER = "rig_common.recorder_node"
+# How the nodes are hosted (build_graph): one process each, all in one process on one executor,
+# or the controllers inside the bridge's loop.
+HOSTINGS = ("in-loop", "per-process", "composed")
 
 # Every experiment, as "module:ATTRIBUTE" of its Experiment: each chapter defines its own next to
 # its nodes, so adding one touches only this list.
@@ -240,11 +243,15 @@ def build_graph(
     composed: bool = False,
     discovery: str | None = None,
     rt_priority: int = 40,
+    hosting: str = "per-process",
 ) -> ProcessGraph:
     """The experiment's processes, writing bags and logs under `output`.
 
-    composed=False: one process per node (like a launch file); composed=True: all nodes in one
-    process on one executor (like ROS 2 component composition), see rig_common/composed.py.
+    hosting (HOSTINGS): 'per-process', one process per node (like a launch file); 'composed',
+    all nodes in one process on one executor (like ROS 2 component composition,
+    rig_common/composed.py; composed=True says the same); 'in-loop', the bridge's loop calls the
+    controllers, as ros2_control does, and the recorder takes the loop's topics in process
+    (rig_common/loop_host.py).
     discovery: ROS_AUTOMATIC_DISCOVERY_RANGE for the graph (LOCALHOST, SUBNET, OFF,
     SYSTEM_DEFAULT); by default the environment's, else LOCALHOST: a graph never talks to
     other hosts unless asked to.
@@ -253,6 +260,10 @@ def build_graph(
     them, still above every normal process, so that other load cannot starve the recording.
     """
     output = Path(output)
+    if composed:
+        hosting = "composed"
+    if hosting not in HOSTINGS:
+        raise ValueError(f"hosting {hosting!r} not in {HOSTINGS}")
     params_file = Path(params_file) if params_file else config_path(experiment)
     if not params_file.is_file():
         raise FileNotFoundError(f"no parameters file {params_file}")
@@ -260,6 +271,11 @@ def build_graph(
     per_node = node_overrides(
         experiment, output, timing_mode=timing_mode, duration=duration, overrides=overrides
     )
+    if hosting == "in-loop":  # the bridge waits for no subscriber: it calls its controllers
+        main = per_node[experiment.main_node]
+        main["start.wait_for_subscribers"] = overrides.get(experiment.main_node, {}).get(
+            "start.wait_for_subscribers", 0
+        )
     output.mkdir(parents=True, exist_ok=True)
     env = graph_environment(discovery)
     rt_env: dict[str, str] = {}
@@ -275,7 +291,7 @@ def build_graph(
     info = {
         "experiment": experiment.name,
         "timing_mode": timing_mode,
-        "composed": composed,
+        "hosting": hosting,
         "rt_priority": int(rt_priority) if timing_mode == "realtime" else 0,
         "ros_domain_id": env.get("ROS_DOMAIN_ID", "0"),
         "discovery_range": env["ROS_AUTOMATIC_DISCOVERY_RANGE"],
@@ -286,8 +302,12 @@ def build_graph(
         "software": software(),
     }
     (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
-    if composed:
-        spec = output / "composed.yaml"
+    if hosting != "per-process":
+        name, module = {
+            "composed": ("composed", "rig_common.composed"),
+            "in-loop": ("host", "rig_common.loop_host"),
+        }[hosting]
+        spec = output / f"{name}.yaml"
         spec.write_text(
             yaml.safe_dump(
                 {
@@ -301,8 +321,8 @@ def build_graph(
                 sort_keys=False,
             )
         )
-        proc = NodeProcess("composed", "rig_common.composed", args=(str(spec),), env=rt_env)
-        return ProcessGraph([proc], output / "logs", main="composed", echo=echo, env=env)
+        proc = NodeProcess(name, module, args=(str(spec),), env=rt_env)
+        return ProcessGraph([proc], output / "logs", main=name, echo=echo, env=env)
     procs = [
         NodeProcess(
             node.name,

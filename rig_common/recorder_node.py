@@ -244,6 +244,24 @@ class RecorderNode(Node):
             )
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
+    def feed(self, topic: str, publisher: Any):
+        """In process (rig_common/loop_host.py): record `topic` from its publisher in this
+        process, not over DDS; returns what the publisher calls with each message's bytes and
+        log time (its stamp). The topic's QoS in the bag is the publisher's."""
+        msg_type = publisher.msg_type
+        msgtype = f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+        self.writer.add_topic(topic, msgtype, qos_profiles=[qos_dict(publisher.qos_profile)])
+        self.counts[topic] = 0
+        self.subscribed[topic] = None  # never subscribed over DDS
+        writer, counts = self.writer, self.counts
+
+        def record(data: bytes, log_ns: int) -> None:
+            writer.write(topic, data, log_ns, log_ns)
+            counts[topic] += 1
+
+        self.get_logger().info(f"recording {topic} [{msgtype}] in process")
+        return record
+
     def _callback(self, topic: str):
         # rclpy passes the MessageInfo only to a callback whose second argument has no default.
         def on_message(data: bytes, info: dict[str, Any]) -> None:

@@ -23,6 +23,13 @@ Log         with log.directory set, every measurement it publishes (joint states
             repeat, nor /diagnostics) goes into its own bag (rig_common.cycle_log) with its
             parameters and their changes, in process: complete even when the graph's
             recorder, a DDS subscriber, is starved and loses (docs/reliability.md, "Load").
+In-loop     hosted by rig_common/loop_host.py (in_loop=True), the bridge calls its controllers
+            itself each step, as ros2_control's controller manager does: read (publish step
+            k, and hand its sample to the controllers), update (each controller's cycle, in
+            order, on the same thread), write (apply the last one's command), step. Lockstep
+            steps as fast as that loop goes; real time at physics_rate. The topics still carry
+            every measurement and command (each `publish_every.<topic>`-th one, while they
+            have subscribers) and the recording gets each one in process (the host's taps).
 Diagnostics /diagnostics about 1 Hz: step period, execution time, end-to-end latency (state
             published -> first command after it), late commands, refusals, watchdog, overruns.
 """
@@ -31,7 +38,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -47,7 +54,7 @@ from rig_common.parameters import ParamTable
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import clock_ns, set_stamp
 from rig_common.ros_parameters import NodeParameters
-from rig_common.rt_loop import PeriodicThread
+from rig_common.rt_loop import FreeRunningThread, PeriodicThread
 from sim_bridge.command_hold import CommandHold, hold_steps
 
 if TYPE_CHECKING:
@@ -55,13 +62,22 @@ if TYPE_CHECKING:
 
 # Real time: if the simulation falls behind the clock by more than this, re-anchor its stamps.
 REANCHOR_S = 0.02
+# In-loop lockstep: /clock for observers every this much sim time (the hosted nodes take their
+# time from the stamps the loop hands them, not from /clock).
+IN_LOOP_CLOCK_PERIOD_NS = 10_000_000
 
 
 class SimBridgeNode(Node):
     SAFE_COMMAND = "the safe command"  # how the log names what the watchdog applies
 
-    def __init__(self, node_name: str, table: ParamTable, **kwargs: Any) -> None:
+    def __init__(
+        self, node_name: str, table: ParamTable, *, in_loop: bool = False, **kwargs: Any
+    ) -> None:
         super().__init__(node_name, **kwargs)
+        self.in_loop = in_loop
+        self.controllers: list[Any] = []  # in-loop: the hosted controller nodes, in order
+        self.taps: dict[str, Any] = {}  # in-loop: topic -> the host's tap (loop_host.Tap)
+        self.sample: dict[str, Any] = {}  # in-loop: this step's measurements, by topic
         self.params = NodeParameters(self, table, on_change=self._on_params)
         snap = self.params.snapshot
         self.dt = 1.0 / snap["physics_rate"]
@@ -93,6 +109,8 @@ class SimBridgeNode(Node):
     def start_timing(self) -> None:
         """Call at the end of the subclass's __init__ (simulator, hold and topics exist)."""
         self.hold.max_hold_steps = hold_steps(self.params.snapshot["command_max_hold"], self.dt)
+        self._js_topic = self.pub_joints.topic_name
+        self._joint_names = tuple(self._js.name)
         self._open_log(self.params.snapshot)
         self._started = False
         self._start_wall = time.monotonic()
@@ -101,9 +119,13 @@ class SimBridgeNode(Node):
         if self.lockstep:
             self.pub_clock = self.create_publisher(Clock, "/clock", 10)
             self._clock_msg = Clock()
+            self._clock_ns = -(2**62)
             self._awaiting_since: float | None = None
-            self.create_timer(0.01, self._lockstep_supervise)
+            if not self.in_loop:
+                self.create_timer(0.01, self._lockstep_supervise)
         self.diagnostics = NodeDiagnostics(self, self.timing, self._fault_counts)
+        if self.in_loop:
+            return  # the loop starts once the host hands over the controllers (host())
         if not self.lockstep:
             self.loop = PeriodicThread(self.dt, self._realtime_step, name="physics")
             self.loop.start()
@@ -212,12 +234,18 @@ class SimBridgeNode(Node):
     # --- stepping ------------------------------------------------------------------------
     def _publish_state(self) -> None:
         stamp_ns = self._stamp_ns()
-        if self.lockstep:
+        if self.lockstep and (
+            not self.in_loop or stamp_ns - self._clock_ns >= IN_LOOP_CLOCK_PERIOD_NS
+        ):
+            self._clock_ns = stamp_ns
             set_stamp(self._clock_msg.clock, stamp_ns)
             self.pub_clock.publish(self._clock_msg)
+        self._sample_ns = stamp_ns
         self._publish_measurements(stamp_ns)
         self.timing.published(time.monotonic_ns())
         self.stats["published"] += 1
+        if self.in_loop:
+            return  # logged by emit_joint_state, with the recording's bytes
         if self.log_ is not None:
             js = self._js
             self.log_.joint_state(
@@ -311,6 +339,97 @@ class SimBridgeNode(Node):
         if self._ready_since is None:
             self._ready_since = now
         return now - self._ready_since >= 0.3
+
+    # --- in-loop hosting (rig_common/loop_host.py) -------------------------------------------
+    def host(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
+        """Take the controllers to call each step (in order) and the taps of the loop's topics,
+        and start the loop: free-running in lockstep, at physics_rate in real time."""
+        self.controllers = list(controllers)
+        self.taps = dict(taps)
+        if self.lockstep:
+            self.loop = FreeRunningThread(self._in_loop_tick, name="physics")
+        else:
+            self.loop = PeriodicThread(self.dt, self._in_loop_tick, name="physics")
+        self.loop.start()
+
+    def loop_publishers(self) -> list[Any]:
+        """The publishers of the loop's measurements (for the host's taps)."""
+        return [self.pub_joints, *self._measurement_publishers()]
+
+    def _measurement_publishers(self) -> list[Any]:
+        return []
+
+    def publish_every(self, controllers: Sequence[Any]) -> dict[str, int]:
+        """Topic name -> publish_every.<topic>; `commands` for every controller's command and
+        outputs."""
+        snap = self.params.snapshot
+        prefix = "publish_every."
+        every = {k[len(prefix) :]: v for k, v in snap.items() if k.startswith(prefix)}
+        commands = every.pop("commands", 1)
+        for controller in controllers:
+            for pub in controller.command_publishers():
+                every.setdefault(pub.topic_name.rsplit("/", 1)[-1], commands)
+        return every
+
+    def emit_joint_state(
+        self, stamp_ns: int, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
+    ) -> None:
+        """In-loop: joint_states k to the controllers (as arrays), to the recording and the log
+        (one encoding for both), and on the topic for its subscribers."""
+        from rig_common.controller_spec import JointSample
+
+        self.sample["joint_states"] = JointSample(self._joint_names, q, qd, tau)
+        tap = self.taps[self._js_topic]
+        data = tap.joint_state(stamp_ns, self._joint_names, q, qd, tau, self.log_ is not None)
+        if self.log_ is not None:
+            self.log_.raw(self._js_topic, data, stamp_ns)
+
+    def _in_loop_tick(self) -> None:
+        """Read, update, write, step (one physics step; lockstep back to back)."""
+        if self.done.done():
+            self.loop.stop()
+            return
+        try:
+            if self.stats["published"] == 0:
+                self._publish_state()
+            if not self._started:
+                if not self._try_start(controller=False):
+                    if not self.lockstep:
+                        self._before_realtime_step()
+                        self._advance(self.hold.safe)
+                    else:
+                        time.sleep(0.01)
+                    return
+                self.get_logger().info("controllers in the loop: the run starts")
+            if not self.lockstep:
+                self._before_realtime_step()
+            self._advance(self._in_loop_command())
+        except Exception as exc:  # the loop thread must not die silently
+            print(f"[{self.get_name()}] physics loop failed: {exc!r}", file=sys.stderr)
+            self._finish(code=1)
+
+    def _in_loop_command(self) -> np.ndarray:
+        """Each controller's cycle on this step's sample (and the outputs before it); the last
+        command given, validated as a command from the topic would be."""
+        stamp_ns = self._sample_ns
+        values = self.sample
+        command = None
+        for controller in self.controllers:
+            out = controller.step_in_loop(stamp_ns, values)
+            if out is not None:
+                command = out
+            if controller.loop_outputs:
+                values = {**values, **controller.loop_outputs}
+        if command is None:
+            return self.hold.safe
+        self.timing.command(time.monotonic_ns())
+        try:
+            self.hold.accept(command, time.monotonic())
+            self.stats["commands"] += 1
+        except InvalidMessage as exc:
+            self.stats["refused"] += 1
+            self.say.warn("refused", f"refused command ({exc}); keeping the last good one")
+        return self.hold.command
 
     def _finish(self, code: int = 0) -> None:
         if not self.done.done():

@@ -35,3 +35,21 @@ def graph_start_params() -> list[Param]:
             unit="s",
         ),
     ]
+
+
+def publish_every_params(topics: tuple[str, ...]) -> list[Param]:
+    """In-loop hosting (rig_common/loop_host.py): how often each of the loop's topics goes out on
+    DDS. `commands` covers the controllers' commands and outputs; their signal topics have their
+    own state_rate. The recording and the logs get every message whatever these say."""
+    return [
+        Param(
+            f"publish_every.{topic}",
+            int,
+            1,
+            f"in-loop hosting: publish every n-th {topic} message on its topic (1: every one); "
+            "the recording and the in-process logs keep every one",
+            (1, 1_000_000),
+            read_only=True,
+        )
+        for topic in (*topics, "commands")
+    ]

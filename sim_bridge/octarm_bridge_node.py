@@ -51,9 +51,11 @@ class OctarmBridgeNode(SimBridgeNode):
             max_abs=MAX_COMMAND_PA,
         )
         self.pub_joints = self.create_publisher(JointState, "joint_states", self.pub_qos)
-        self.sub_cmd = self.create_subscription(
-            Float64MultiArray, "pressure_commands", self._on_command, self.qos
-        )
+        self.sub_cmd = None  # in-loop: the commands come from the loop, not the topic
+        if not self.in_loop:
+            self.sub_cmd = self.create_subscription(
+                Float64MultiArray, "pressure_commands", self._on_command, self.qos
+            )
         self._js = JointState()
         self._js.name = list(self.sim.actuator_names)
         self.start_timing()
@@ -70,6 +72,9 @@ class OctarmBridgeNode(SimBridgeNode):
 
     def _publish_measurements(self, stamp_ns: int) -> None:
         _, rates = self.sim.true_lengths()
+        if self.in_loop:
+            self.emit_joint_state(stamp_ns, self.sim.measured_lengths(), rates, self.sim.force)
+            return
         set_stamp(self._js.header.stamp, stamp_ns)
         self._js.position = self.sim.measured_lengths().tolist()
         self._js.velocity = rates.tolist()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from rig_common.parameters import Param, ParamTable, log_params
-from sim_bridge.bridge_params import graph_start_params
+from sim_bridge.bridge_params import graph_start_params, publish_every_params
 
 OCTARM_BRIDGE_PARAMS = ParamTable(
     [
@@ -96,6 +96,7 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
             unit="Pa",
         ),
         *graph_start_params(),
+        *publish_every_params(("joint_states",)),
         *log_params(),
     ]
 )

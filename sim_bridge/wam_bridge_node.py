@@ -68,9 +68,11 @@ class WamBridgeNode(SimBridgeNode):
         self.pub_joints = self.create_publisher(JointState, "joint_states", self.pub_qos)
         self.pub_pose = self.create_publisher(PoseStamped, "end_effector_pose", self.pub_qos)
         self._pose_topic = self.pub_pose.topic_name
-        self.sub_cmd = self.create_subscription(
-            Float64MultiArray, "effort_commands", self._on_command, self.qos
-        )
+        self.sub_cmd = None  # in-loop: the commands come from the loop, not the topic
+        if not self.in_loop:
+            self.sub_cmd = self.create_subscription(
+                Float64MultiArray, "effort_commands", self._on_command, self.qos
+            )
         self._js = JointState()
         self._js.name = list(self.sim.joint_names)
         self._pose = PoseStamped()
@@ -106,7 +108,37 @@ class WamBridgeNode(SimBridgeNode):
         contacts = [] if self.pub_contacts is None else [self._contacts_topic]
         return contacts, [self._pose_topic]
 
+    def _measurement_publishers(self) -> list[Any]:
+        return [self.pub_pose, *([] if self.pub_contacts is None else [self.pub_contacts])]
+
+    def _emit_measurements(self, stamp_ns: int) -> None:
+        """In-loop: the same measurements as arrays for the controllers, encoded once for the
+        recording, the log and the topics (sim_bridge/bridge_node.py, In-loop)."""
+        log = self.log_
+        p, quat = self.sim.end_effector_pose()
+        sample = self.camera.sample(self.sim_ns(), p, quat)
+        if sample is not None:
+            t_ns, cam_p, cam_q = sample
+            pose_ns = stamp_ns - (self.sim_ns() - t_ns)  # its capture time (camera.delay)
+            self.sample["end_effector_pose"] = (cam_p, cam_q)
+            tap = self.taps[self._pose_topic]
+            data = tap.pose(pose_ns, BASE_FRAME, cam_p, cam_q, log is not None)
+            if log is not None:
+                log.raw(self._pose_topic, data, pose_ns)
+        if self.pub_contacts is not None:
+            signals = contact_signals(self.sim.contacts())
+            self.sample["contact_truth"] = signals
+            tap = self.taps[self._contacts_topic]
+            data = tap.signals(stamp_ns, self._contacts.name, signals, log is not None)
+            if log is not None:
+                log.raw(self._contacts_topic, data, stamp_ns)
+        q, qd, tau = self.sim.joint_state()
+        self.emit_joint_state(stamp_ns, q, qd, tau)
+
     def _publish_measurements(self, stamp_ns: int) -> None:
+        if self.in_loop:
+            self._emit_measurements(stamp_ns)
+            return
         log = self.log_
         p, quat = self.sim.end_effector_pose()
         sample = self.camera.sample(self.sim_ns(), p, quat)

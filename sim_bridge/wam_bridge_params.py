@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rig_common.parameters import Param, ParamTable, log_params
-from sim_bridge.bridge_params import graph_start_params
+from sim_bridge.bridge_params import graph_start_params, publish_every_params
 
 CONFIGURATION_JOINTS = {"wam7": 7, "wam_planar2": 2, "wam_planar3": 3}
 # Chapter 2 experiment: theta(0) = (3.3, 45.1) deg.
@@ -102,6 +102,7 @@ WAM_BRIDGE_PARAMS = ParamTable(
             read_only=True,
         ),
         *graph_start_params(),
+        *publish_every_params(("joint_states", "end_effector_pose", "contact_truth")),
         *log_params(),
         Param(
             "camera.rate",

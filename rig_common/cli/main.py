@@ -83,7 +83,7 @@ def _build(args: argparse.Namespace, experiment, output: Path):
         overrides=_parse_overrides(args.param or []),
         echo=args.echo,
         params_file=Path(args.params_file) if args.params_file else None,
-        composed=args.composed,
+        hosting="composed" if args.composed else args.hosting,
         discovery=args.discovery,
         rt_priority=args.rt_priority,
     )
@@ -105,7 +105,8 @@ def _launch(args: argparse.Namespace):
     except FileNotFoundError as exc:
         raise SystemExit(f"error: {exc}") from None
     duration = args.duration if args.duration is not None else experiment.duration
-    print(f"{experiment.name}: {args.mode}, {duration:g} s of sim time -> {output}")
+    hosting = "composed" if args.composed else args.hosting
+    print(f"{experiment.name}: {args.mode}, {hosting}, {duration:g} s of sim time -> {output}")
     graph.start()
     # Real time: the graph cannot outlast its duration by much; lockstep: generous bound.
     limit = duration * (1.5 if args.mode == "realtime" else 20.0) + 60.0
@@ -331,8 +332,14 @@ def _add_launch_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--echo", action="store_true", help="show the nodes' output here too")
     p.add_argument(
-        "--composed", action="store_true", help="all nodes in one process on one executor"
+        "--hosting",
+        choices=("in-loop", "per-process", "composed"),
+        default="in-loop",
+        help="in-loop (default): the bridge's loop calls the controllers, as ros2_control "
+        "does; per-process: one process per node; composed: all nodes in one process on one "
+        "executor",
     )
+    p.add_argument("--composed", action="store_true", help="the same as --hosting composed")
     p.add_argument(
         "--discovery",
         choices=("localhost", "subnet", "off", "system_default"),

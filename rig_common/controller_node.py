@@ -1,0 +1,331 @@
+"""The one controller node: runs any ControllerSpec (rig_common/controller_spec.py).
+
+Two hostings of the same node (same name, parameters, ~/state, /diagnostics and in-process log):
+
+per-process  inputs come as topics. Lockstep: a cycle per bridge step, once the trigger (joint
+             state k) and every paired input are in (Input.pairing), in sim time. Real time:
+             each trigger starts a cycle with the newest other inputs (realtime.trigger
+             'measurement'), or a timer at control_rate computes from the newest ('timer');
+             inputs older than stale_timeout stop the commands (the bridge's watchdog takes
+             over). Messages are checked by ControllerShell.read_input.
+in-loop      a bridge's loop calls `step_in_loop(stamp_ns, values)` with its own sample (and the
+             outputs of the controllers before this one) and applies the command it returns:
+             no middleware in the loop, as a ros2_control controller's update(). The inputs are
+             the simulator's own arrays (checked at the bridge's boundary), so no stamp, rate or
+             staleness checks; outputs go to the host's taps (rig_common/loop_host.py): the
+             recording gets every message, the topics get them for observers.
+
+Both run `_compute_cycle`, so the numbers are identical. Parameter changes arrive on the executor
+thread and take effect at the next cycle (in-loop the cycle runs on the bridge's thread).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from rig_common.controller_shell import ControllerShell
+from rig_common.controller_spec import ControllerSpec
+from rig_common.qos import stream_qos, with_history
+from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
+from rig_common.ros_parameters import NodeParameters
+
+
+def command_message(label: str, n: int) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=n, stride=n)]
+    msg.data = [0.0] * n
+    return msg
+
+
+class ControllerNode(ControllerShell, Node):
+    """A subclass names its spec (`SPEC`), so that each node module defines one Node class."""
+
+    SPEC: ControllerSpec
+
+    def __init__(self, spec: ControllerSpec | None = None, *, in_loop: bool = False, **kw: Any):
+        spec = spec or self.SPEC
+        super().__init__(spec.node_name, **kw)
+        self.spec = spec
+        self.in_loop = in_loop
+        self.params = NodeParameters(self, spec.params, on_change=self._on_params)
+        snap = self.params.snapshot
+        self.cycle = spec.make_cycle(snap)
+        self.homing = spec.homing(snap) if spec.homing is not None else None
+        self.lockstep = snap["timing_mode"] == "lockstep"
+        if in_loop:
+            self._armed = True if self.lockstep else None
+        self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
+        self.stats.update({k: 0 for k in spec.extra_stats})
+        self._trigger = spec.inputs[0].topic
+        self._latest: dict[str, tuple[int, Any]] = {}
+        # Lockstep pairing: per-stamp values of the trigger and of inputs paired by stamp.
+        by_stamp = [i.topic for i in spec.inputs if i.pairing == "stamp"]
+        self._by_stamp: dict[str, dict[int, Any]] = {
+            t: {} for t in ([self._trigger, *by_stamp] if by_stamp else [])
+        }
+        self._fresh: set[str] = set()
+        self._last_computed_ns: int | None = None
+        self._pending_params: Mapping[str, Any] | None = None
+        self._now_ns = 0  # in-loop: the newest cycle's stamp, the time base of the log
+        self.taps: dict[str, Any] = {}  # in-loop: topic -> the host's tap
+
+        qos = stream_qos(self.lockstep)
+        self._cmd = None
+        self.pub_cmd = None
+        if spec.command is not None:
+            self._cmd = command_message(spec.command.label, spec.command.size)
+            self.pub_cmd = self.create_publisher(
+                Float64MultiArray, spec.command.topic, with_history(qos)
+            )
+        self._outputs = [
+            (o, o.make(), self.create_publisher(o.msg_type, o.topic, with_history(qos)))
+            for o in spec.outputs
+        ]
+        self._states = []
+        for s in spec.signals:
+            msg = JointState()
+            msg.name = list(s.layout.names)
+            pub = self.create_publisher(JointState, s.topic, 10)
+            self._states.append((s, msg, pub, pub.topic_name))
+        self.signal_topics = [topic for *_, topic in self._states]
+        if not in_loop:
+            for inp in spec.inputs:
+                self.create_subscription(
+                    inp.msg_type,
+                    inp.topic,
+                    lambda msg, inp=inp: self._on_input(inp, msg),
+                    with_history(qos) if inp.history else qos,
+                )
+        self.open_log(snap, spec.experiment, topics=self.signal_topics)
+        self.start_diagnostics(snap)
+        if not in_loop:
+            self.start_cycle_timer(snap, self._on_timer)
+        hosting = "in the bridge's loop" if in_loop else f"{snap['control_rate']:.0f} Hz"
+        extra = spec.describe(snap)
+        self.get_logger().info(
+            f"{spec.node_name} ready ({snap['timing_mode']}, {hosting}{', ' if extra else ''}"
+            f"{extra})"
+        )
+
+    @property
+    def state_topic(self) -> str:
+        return self.signal_topics[0]
+
+    # --- parameters ----------------------------------------------------------------------
+    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+        """On the executor thread: the cycle takes the snapshot at its next update."""
+        self._pending_params = snapshot
+        if self.log_ is not None:
+            stamp = self._now_ns if self.in_loop else self.get_clock().now().nanoseconds
+            self.log_.parameters(stamp, changes, initial=False)
+        self.get_logger().info(f"parameters changed: {dict(changes)}")
+
+    def _apply_params(self) -> None:
+        snapshot, self._pending_params = self._pending_params, None
+        if snapshot is None:
+            return
+        self.cycle.set_params(snapshot)
+        if self.homing is not None:
+            self.homing.set_params(snapshot)
+
+    # --- per-process inputs ----------------------------------------------------------------
+    def _on_input(self, inp: Any, msg: Any) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        last = self._latest.get(inp.topic)
+        value = self.read_input(
+            inp.topic,
+            stamp,
+            None if last is None else last[0],
+            lambda: inp.read(msg),
+            check_rate=inp.check_rate,
+        )
+        if value is None:
+            return
+        self._latest[inp.topic] = (stamp, value)
+        if inp.pairing == "trigger":
+            self._on_trigger(stamp, value)
+        if self.lockstep:
+            pending = self._by_stamp.get(inp.topic)
+            if pending is not None:
+                pending[stamp] = value
+            if inp.pairing == "fresh":
+                self._fresh.add(inp.topic)
+            self._try_lockstep()
+        elif (
+            inp.pairing == "trigger"
+            and self.on_measurement
+            and self._complete()
+            and not self._stale()
+        ):
+            self._compute(stamp, self._values(stamp))
+
+    def _on_trigger(self, stamp: int, value: Any) -> None:
+        """The start gate (real time): the experiment starts once the bridge applies commands
+        (a nonzero effort in the trigger's (q, efforts)) with the arm at the start."""
+        if not self.spec.start_gate:
+            return
+        q, efforts = value
+        if self.homing is not None and not self.started:
+            self.homing.observe(stamp, q)
+        at_start = True if self.homing is None else self.homing.arrived
+        applied = () if efforts is None else efforts
+        self.start_when_applied(applied, self.spec.make_cycle, at_start)
+
+    def _complete(self) -> bool:
+        return all(i.topic in self._latest for i in self.spec.inputs)
+
+    def _stale(self) -> bool:
+        return self.stale(min(stamp for stamp, _ in self._latest.values()))
+
+    def _values(self, stamp: int, paired: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        values = {topic: v for topic, (_, v) in self._latest.items()}
+        if paired:
+            values.update(paired)
+        return values
+
+    def _try_lockstep(self) -> None:
+        if not self._complete() or any(
+            i.topic not in self._fresh for i in self.spec.inputs if i.pairing == "fresh"
+        ):
+            return
+        paired: dict[str, Any] = {}
+        if self._by_stamp:
+            common = set.intersection(*(set(p) for p in self._by_stamp.values()))
+            if not common:
+                return
+            stamp = max(common)
+            for topic, pending in self._by_stamp.items():  # older ones are never computed
+                paired[topic] = pending[stamp]
+                for old in [s for s in pending if s <= stamp]:
+                    del pending[old]
+        else:
+            stamp = self._latest[self._trigger][0]
+        if self._last_computed_ns is not None and stamp <= self._last_computed_ns:
+            return
+        self._compute(stamp, self._values(stamp, paired))
+
+    def _on_timer(self) -> None:
+        if not self._complete() or self._stale() or self.on_measurement:
+            return  # on measurement, the timer only watches for staleness
+        self._timed(self._timer_cycle)
+
+    def _timer_cycle(self) -> None:
+        stamp = self._latest[self._trigger][0]
+        if self._last_computed_ns is not None and stamp <= self._last_computed_ns:
+            if self.pub_cmd is not None:
+                self.stats["repeated"] += 1  # no new sample this period: hold the last command
+                self.pub_cmd.publish(self._cmd)
+            return
+        self._compute_cycle(stamp, self._values(stamp))
+
+    # --- in the bridge's loop --------------------------------------------------------------
+    def step_in_loop(self, stamp_ns: int, values: Mapping[str, Any]) -> Any:
+        """One cycle on the bridge's thread, on its sample and the outputs of the controllers
+        before this one (topic -> in-loop value, Input.take); returns the command (None if
+        none) and leaves the outputs in `self.loop_outputs` for the controllers after it."""
+        self._now_ns = stamp_ns
+        values = {i.topic: i.take(values[i.topic]) for i in self.spec.inputs}
+        self._latest[self._trigger] = (stamp_ns, values[self._trigger])
+        self._on_trigger(stamp_ns, values[self._trigger])
+        self.loop_command = None
+        self.loop_outputs: Mapping[str, Any] = {}
+        self._timed(self._compute_cycle, stamp_ns, values)
+        return self.loop_command
+
+    # --- the cycle -------------------------------------------------------------------------
+    def _compute_cycle(self, stamp_ns: int, values: Mapping[str, Any]) -> None:
+        self._apply_params()
+        cycle = self.cycle
+        result = cycle.update(stamp_ns, values)
+        if result is None:
+            return
+        spec = self.spec
+        if "adaptation_held" in self.stats:
+            self.report_hold(cycle.hold)
+        if spec.divergence is not None and self.started:
+            reason = spec.divergence(result, self.params.snapshot)
+            if reason is not None:
+                self.restart_experiment(reason)
+                self.homing.observe(stamp_ns, values[self._trigger][0])
+        if self._cmd is not None:
+            command = cycle.command(result)
+            if self.homing is not None:
+                command = self.pre_start_command(command)
+            self._send_command(stamp_ns, command)
+        if self._outputs:
+            outputs = cycle.outputs(result)
+            self.loop_outputs = outputs
+            for out, msg, pub in self._outputs:
+                out.fill(msg, stamp_ns, outputs[out.topic])
+                tap = self.taps.get(pub.topic_name)
+                if tap is None:
+                    pub.publish(msg)
+                else:
+                    tap.message(stamp_ns, msg)
+        self._last_computed_ns = stamp_ns
+        self._fresh.clear()
+        if spec.start_gate and not self.started:
+            return  # the bridge has not applied a command yet: not part of the experiment
+        signals = cycle.signals(result)
+        log = self.log_
+        rate = self.params.snapshot.get("state_rate", 0.0)  # 0, or none: every cycle
+        due = rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate
+        if due:
+            self._last_state_ns = stamp_ns
+        for (s, msg, pub, topic), values_ in zip(self._states, signals, strict=True):
+            tap = self.taps.get(topic)
+            data = None
+            if tap is not None:  # in-loop: one encoding for the topic, recording and log
+                if due:
+                    data = tap.signals(stamp_ns, s.layout.names, values_, log is not None)
+            elif due:
+                set_stamp(msg.header.stamp, stamp_ns)
+                msg.position = values_.tolist()
+                pub.publish(msg)
+            if log is not None:
+                if data is not None:
+                    log.raw(topic, data, stamp_ns)
+                else:
+                    log.signals(topic, stamp_ns, s.layout.names, values_)
+        self.stats["cycles"] += 1
+
+    _last_state_ns: int = -(2**62)
+
+    def command_publishers(self) -> list[Any]:
+        """The command's publisher and the outputs' (bridge.publish_every: `commands`)."""
+        pubs = [] if self.pub_cmd is None else [self.pub_cmd]
+        return pubs + [pub for *_, pub in self._outputs]
+
+    def loop_publishers(self) -> list[Any]:
+        """In-loop: the publishers whose messages the loop makes (taps: loop_host.make_taps)."""
+        return self.command_publishers() + [pub for _, _, pub, _ in self._states]
+
+    def _send_command(self, stamp_ns: int, command: Any) -> None:
+        data = command.tolist() if isinstance(command, np.ndarray) else list(command)
+        if self.in_loop:
+            self.loop_command = data
+            tap = self.taps.get(self.pub_cmd.topic_name)
+            if tap is not None:
+                tap.command(stamp_ns, self.spec.command.label, data)
+                return
+        self._cmd.data = data
+        self.pub_cmd.publish(self._cmd)
+
+    def close(self) -> None:
+        try:
+            super().close()
+        except Exception as exc:  # a log that could not be finished (disk full)
+            print(f"[{self.get_name()}] {exc}", file=sys.stderr)
+            raise
+
+
+def main_for(cls: type[ControllerNode], args: list[str] | None = None) -> int:
+    """A node module's main(): `ros2 run` / `rig run` of one controller as its own process."""
+    return run_node(cls, args)
