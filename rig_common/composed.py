@@ -1,8 +1,9 @@
 """All nodes of an experiment in one process on one executor (ROS 2 component composition).
 
 `python -m rig_common.composed <run>/composed.yaml` (written by experiments.build_graph with
-composed=True): the same node classes, parameters file and per-node overrides as the
-one-process-per-node graph, so both modes write the same recordings in lockstep. The messages
+hosting='composed'), or `composed EXPERIMENT [--mode ...] [--output DIR] [--duration S]`: the
+same node classes, parameters file and per-node overrides as the one-process-per-node graph, so
+both modes write the same recordings in lockstep. The messages
 still go through the middleware (rclpy has no intra-process transport), but there is no
 inter-process hop and one executor wakes for every callback.
 
@@ -19,6 +20,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -51,6 +53,44 @@ def rcl_arguments(ros_args: Sequence[str], params_file: str) -> list[str]:
     return ["composed", *ros_args, "--ros-args", "--params-file", str(params_file)]
 
 
+def one_process_spec_from(argv: Sequence[str], hosting: str) -> dict[str, Any]:
+    """A one-process graph's spec (experiments.one_process_spec): its yaml file, or an
+    experiment's name with its options (`ros2 run`, the launch files; the run's directory then
+    gets its run.yaml, as from `rig launch`)."""
+    import argparse
+    import os
+
+    from rig_common import experiments as ex
+
+    own = list(argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv)
+    if own and own[0].endswith((".yaml", ".yml")):
+        return yaml.safe_load(Path(own[0]).read_text())
+    ap = argparse.ArgumentParser(prog=hosting, description=f"{hosting} hosting of an experiment")
+    ap.add_argument("experiment")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--output", default="runs/loop_host")
+    ap.add_argument("--duration", type=float)
+    args = ap.parse_args(own)
+    experiment = ex.get_experiment(args.experiment)
+    output = Path(args.output)
+    output.mkdir(parents=True, exist_ok=True)
+    params_file = ex.config_path(experiment)
+    per_node = ex.hosted_overrides(
+        experiment, output, hosting, timing_mode=args.mode, duration=args.duration
+    )
+    ex.write_run_info(
+        output,
+        experiment,
+        timing_mode=args.mode,
+        hosting=hosting,
+        duration=args.duration,
+        params_file=params_file,
+        overrides={},
+        env=os.environ,
+    )
+    return ex.one_process_spec(experiment, params_file, per_node)
+
+
 def ros_arguments(argv: Sequence[str]) -> list[str]:
     """The ROS arguments of a one-process graph's command line, without the launcher's
     `__node:=<process>` remap (it must not rename every node)."""
@@ -78,8 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = ros_arguments(argv)
-    spec_path = Path(argv[0])
-    spec = yaml.safe_load(spec_path.read_text())
+    spec = one_process_spec_from(argv, "composed")
     experiment = get_experiment(spec["experiment"])
     from rig_common.launcher import RT_PRIORITY_ENV
     from rig_common.ros_node import (

@@ -268,14 +268,9 @@ def build_graph(
     if not params_file.is_file():
         raise FileNotFoundError(f"no parameters file {params_file}")
     overrides = overrides or {}
-    per_node = node_overrides(
-        experiment, output, timing_mode=timing_mode, duration=duration, overrides=overrides
+    per_node = hosted_overrides(
+        experiment, output, hosting, timing_mode=timing_mode, duration=duration, overrides=overrides
     )
-    if hosting == "in-loop":  # the bridge waits for no subscriber: it calls its controllers
-        main = per_node[experiment.main_node]
-        main["start.wait_for_subscribers"] = overrides.get(experiment.main_node, {}).get(
-            "start.wait_for_subscribers", 0
-        )
     output.mkdir(parents=True, exist_ok=True)
     env = graph_environment(discovery)
     rt_env: dict[str, str] = {}
@@ -288,20 +283,17 @@ def build_graph(
         warning = realtime_cpu_warning(experiment, len(os.sched_getaffinity(0)))
         if warning:
             print(warning, file=sys.stderr)
-    info = {
-        "experiment": experiment.name,
-        "timing_mode": timing_mode,
-        "hosting": hosting,
-        "rt_priority": int(rt_priority) if timing_mode == "realtime" else 0,
-        "ros_domain_id": env.get("ROS_DOMAIN_ID", "0"),
-        "discovery_range": env["ROS_AUTOMATIC_DISCOVERY_RANGE"],
-        "duration": float(duration if duration is not None else experiment.duration),
-        "params_file": str(params_file),
-        "overrides": {k: dict(v) for k, v in overrides.items()},
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "software": software(),
-    }
-    (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
+    write_run_info(
+        output,
+        experiment,
+        timing_mode=timing_mode,
+        hosting=hosting,
+        duration=duration,
+        params_file=params_file,
+        overrides=overrides,
+        env=env,
+        rt_priority=int(rt_priority) if timing_mode == "realtime" else 0,
+    )
     if hosting != "per-process":
         name, module = {
             "composed": ("composed", "rig_common.composed"),
@@ -309,17 +301,7 @@ def build_graph(
         }[hosting]
         spec = output / f"{name}.yaml"
         spec.write_text(
-            yaml.safe_dump(
-                {
-                    "experiment": experiment.name,
-                    "params_file": str(params_file),
-                    "nodes": {
-                        name: {k: list(v) if isinstance(v, tuple) else v for k, v in o.items()}
-                        for name, o in per_node.items()
-                    },
-                },
-                sort_keys=False,
-            )
+            yaml.safe_dump(one_process_spec(experiment, params_file, per_node), sort_keys=False)
         )
         proc = NodeProcess(name, module, args=(str(spec),), env=rt_env)
         return ProcessGraph([proc], output / "logs", main=name, echo=echo, env=env)
@@ -334,6 +316,64 @@ def build_graph(
         for node in experiment.nodes
     ]
     return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo, env=env)
+
+
+def hosted_overrides(
+    experiment: Experiment, output: Path, hosting: str, **kwargs: Any
+) -> dict[str, dict[str, Any]]:
+    """node_overrides for a hosting: in the loop, the bridge waits for no subscriber (it calls
+    its controllers itself) unless the overrides say otherwise."""
+    per_node = node_overrides(experiment, output, **kwargs)
+    if hosting == "in-loop":
+        given = (kwargs.get("overrides") or {}).get(experiment.main_node, {})
+        per_node[experiment.main_node]["start.wait_for_subscribers"] = given.get(
+            "start.wait_for_subscribers", 0
+        )
+    return per_node
+
+
+def one_process_spec(
+    experiment: Experiment, params_file: Path, per_node: Mapping[str, Mapping[str, Any]]
+) -> dict[str, Any]:
+    """What rig_common/composed.py and rig_common/loop_host.py read: the experiment, its
+    parameters file, each node's overrides."""
+    return {
+        "experiment": experiment.name,
+        "params_file": str(params_file),
+        "nodes": {
+            name: {k: list(v) if isinstance(v, tuple) else v for k, v in o.items()}
+            for name, o in per_node.items()
+        },
+    }
+
+
+def write_run_info(
+    output: Path,
+    experiment: Experiment,
+    *,
+    timing_mode: str,
+    hosting: str,
+    duration: float | None,
+    params_file: Path,
+    overrides: Mapping[str, Mapping[str, Any]],
+    env: Mapping[str, str],
+    rt_priority: int = 0,
+) -> None:
+    """<output>/run.yaml: what ran (rig report, rig compare, rig rerun read it)."""
+    info = {
+        "experiment": experiment.name,
+        "timing_mode": timing_mode,
+        "hosting": hosting,
+        "rt_priority": rt_priority,
+        "ros_domain_id": env.get("ROS_DOMAIN_ID", "0"),
+        "discovery_range": env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+        "duration": float(duration if duration is not None else experiment.duration),
+        "params_file": str(params_file),
+        "overrides": {k: dict(v) for k, v in overrides.items()},
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "software": software(),
+    }
+    (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
 
 
 def recorder_transport_env(env: Mapping[str, str]) -> dict[str, str]:

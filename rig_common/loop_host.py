@@ -2,8 +2,10 @@
 does (read the hardware, update each controller, write the commands, in one thread).
 
 `python -m rig_common.loop_host <run>/host.yaml` (written by experiments.build_graph with
-hosting='in-loop'): the experiment's bridge, controllers and recorder in one process, built from
-the same node classes, parameters file and per-node overrides as the other hostings. The
+hosting='in-loop'), or `loop_host EXPERIMENT [--mode lockstep|realtime] [--output DIR]
+[--duration S]` (`ros2 run manipulator_rig loop_host chapter2`, the launch files): the
+experiment's bridge, controllers and recorder in one process, built from the same node classes,
+parameters file and per-node overrides as the other hostings. The
 controllers are the same ControllerNode (rig_common/controller_node.py) with the same names,
 parameters (live `ros2 param set`), ~/state, /diagnostics and in-process logs; only the loop's
 data no longer crosses the middleware: the bridge hands each controller its sample and applies
@@ -24,11 +26,9 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 TAP_CHECK_S = 0.1  # how often a tap asks whether its topic has subscribers
 DRAIN_S = 0.3
@@ -141,7 +141,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
-    from rig_common.composed import node_class, rcl_arguments, ros_arguments
+    from rig_common.composed import (
+        node_class,
+        one_process_spec_from,
+        rcl_arguments,
+        ros_arguments,
+    )
     from rig_common.experiments import RECORDER, get_experiment
     from rig_common.launcher import RT_PRIORITY_ENV
     from rig_common.parameters import ParameterError
@@ -154,7 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    spec = yaml.safe_load(Path(argv[0]).read_text())
+    spec = one_process_spec_from(argv, "in-loop")
     experiment = get_experiment(spec["experiment"])
     print(f"[loop_host] {apply_realtime_priority()}", file=sys.stderr)
     stop = init_with_stop_request(rcl_arguments(ros_arguments(argv), spec["params_file"]))

@@ -127,7 +127,8 @@ def test_recording_reads_back_with_rosbags_and_rclpy(lockstep_runs):
         assert params and params[0].msgcount >= 1  # the parameters in force at start
 
 
-def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
+@pytest.mark.parametrize("hosting", ["per-process", "in-loop"])
+def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path, hosting):
     """k1 lowered live to [2, 1.5] (from [2.5, 2]). Raising it shrinks the loop's delay margin:
     [6, 5] diverged in a slow spell of the machine in real time, and [4, 3], used here until
     2026-12-20, diverged within 1-2 s of every start on the host of 2026-12-19 evening on.
@@ -144,13 +145,15 @@ def test_realtime_param_set_takes_effect_and_bad_values_are_refused(tmp_path):
         timing_mode="realtime",
         duration=0.0,
         overrides={"task_space_controller": DIVERGENCE_GUARD_OFF},
+        hosting=hosting,
     )
     graph.start()
     try:
         node = "/task_space_controller"
         # Cycles at the old gain first: the run starts once the recorder listens too
         # (start.wait_for_subscribers), seconds after the launch on a loaded machine.
-        ctrl_log = out / "logs" / "task_space_controller.log"
+        name = "host" if hosting == "in-loop" else "task_space_controller"
+        ctrl_log = out / "logs" / f"{name}.log"
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and "experiment time starts" not in ctrl_log.read_text():
             time.sleep(0.1)
