@@ -3,6 +3,10 @@
 The piece that both the ROS node and the headless runner call, so that the two give identical
 numbers for identical inputs (time from measurement stamps, integer ns). Converts the SI
 measurement (m) into the rig's units (cm) for the core, and the core's psi into the command.
+
+Two paths: the compiled cycle (octarm_control/nn_rise_compiled.py, the default; one call per
+cycle) and the numpy reference through FilteredDifference, OctarmTrajectory, NnRiseController
+and TwoLayerNetwork (RIG_NUMPY_REFERENCE=1). They agree to rounding (test_nn_rise_compiled.py).
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from octarm_control import nn_rise_compiled as nc
 from octarm_control.neural_network import NetworkGains
 from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.trajectory import OctarmTrajectory
@@ -41,6 +46,13 @@ SIGNALS = SignalLayout(
         ("M_u", ("",)),  # (3.20) so far, psi^2 s
     ]
 )
+# The compiled cycle writes its row in this order.
+if [v.start for v in SIGNALS.slices.values()] != [
+    nc.R_Q, nc.R_QD, nc.R_QDOT, nc.R_E1, nc.R_E2, nc.R_U, nc.R_PCMD, nc.R_F,
+    nc.R_NW, nc.R_NV, nc.R_ME, nc.R_MU,
+] or len(SIGNALS.names) != nc.R_SIZE:  # fmt: skip
+    raise ImportError("nn_rise_compiled's row layout differs from SIGNALS")
+assert CM_PER_M == 100.0 and nc.PA_PER_PSI == PA_PER_PSI  # the compiled cycle's constants
 
 # A gap between measurements longer than this many control periods is not integrated over.
 MAX_DT_PERIODS = 10.0
@@ -81,18 +93,33 @@ class NnRiseCycle:
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.params = params
         self.gains = gains_from(params)
-        self.core = NnRiseController(params["network.hidden"], self.gains)
         self.trajectory = trajectory_from(params)
-        self.velocity = FilteredDifference(9, params["velocity_filter.cutoff_hz"])
+        cutoff = params["velocity_filter.cutoff_hz"]
+        self.compiled = nc.use_compiled()
+        if self.compiled:
+            core = nc.CompiledNnRise(params["network.hidden"], self.gains)
+            self.core: NnRiseController = core
+            self.velocity: FilteredDifference = nc.BufferedDifference(core.buffer, cutoff)
+        else:
+            self.core = NnRiseController(params["network.hidden"], self.gains)
+            self.velocity = FilteredDifference(9, cutoff)
         self.max_dt = MAX_DT_PERIODS / params["control_rate"]
         self.p_max = params["pressure_max"]
         self.t0_ns: int | None = None
         self.last_ns: int | None = None
         self._qd = self.core.qd_input  # the trajectory goes straight into the network input
-        self._q_cm = [0.0] * 9
+        self._q_cm: Sequence[float] = [0.0] * 9
         self.command_psi = [0.0] * 9  # floats, like the core's signals
         self.command_pa = [0.0] * 9
         self._computed = False
+        if self.compiled:
+            b = self._buffer = core.buffer
+            self._q_cm = b[nc.S_QCM : nc.S_QCM + 9]
+            self._psi, self._pa = b[nc.S_PSI : nc.S_PSI + 9], b[nc.S_PA : nc.S_PA + 9]
+            self._row = np.zeros(nc.R_SIZE)  # this cycle's signals
+            self._g = nc.gain_vector(self.gains, self.trajectory, self.p_max, cutoff)
+            net = self.core.net
+            self._net = (net._Z, net.x, net.omega, net._L, net.f_hat)
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         """Take a new (validated) snapshot; effective from the next update()."""
@@ -100,6 +127,9 @@ class NnRiseCycle:
         self.gains = gains_from(params)
         self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
         self.p_max = params["pressure_max"]
+        if self.compiled:
+            cutoff = self.velocity.cutoff_hz
+            self._g = nc.gain_vector(self.gains, self.trajectory, self.p_max, cutoff)
 
     def time(self, stamp_ns: int) -> float:
         """Experiment time (s) of a stamp: zero at the first measurement."""
@@ -110,6 +140,8 @@ class NnRiseCycle:
         not newer than the last one."""
         if self.last_ns is not None and stamp_ns <= self.last_ns:
             return None
+        if self.compiled:
+            return self._update_compiled(stamp_ns, lengths_m)
         if self.t0_ns is None:
             self.t0_ns = stamp_ns
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
@@ -126,8 +158,35 @@ class NnRiseCycle:
         self.command_pa = [PA_PER_PSI * v for v in self.command_psi]
         return self.command_psi
 
+    def _update_compiled(self, stamp_ns: int, lengths_m: Sequence[float]) -> list[float]:
+        """update() in one compiled call (nn_rise_compiled.cycle_step): the same steps."""
+        q = lengths_m
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, dtype=float)
+        if q.shape != (9,):
+            raise ValueError(f"expected 9 values, got {q.size}")
+        if self.t0_ns is None:
+            self.t0_ns = stamp_ns
+        dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
+        self.last_ns = stamp_ns
+        core = self.core
+        integrate = self._computed and 0.0 < dt <= self.max_dt
+        if integrate and core._enabled:
+            core.net.gains = self.gains.network
+        t = (stamp_ns - self.t0_ns) * 1e-9
+        z, x, omega, lh, f_hat = self._net
+        nc.cycle_step(self._buffer, self._g, z, x, omega, lh, f_hat, q, t, dt, integrate, self._row)
+        self._computed = True
+        core.f_hat = core.net.f_hat if self.gains.network_enabled else core._no_f_hat
+        self.command_psi = self._psi.tolist()
+        self.command_pa = self._pa.tolist()
+        return self.command_psi
+
     def signals(self) -> np.ndarray:
         """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
+        if self.compiled:
+            np.copyto(SIGNALS.values, self._row)
+            return SIGNALS.values
         c = self.core
         nw, nv = c.net.weight_norms()
         return SIGNALS.pack_ordered(

@@ -2,6 +2,10 @@
 
 This is the piece that both the ROS node and the headless runner call, so that the two give
 identical numbers for identical inputs. Time comes from measurement stamps (integer ns).
+
+Two paths, the same numbers to the bit: the compiled cycle (wam_control/planar2_compiled.py,
+the default) and the Python one through FilteredBackwardDifference, CircleTrajectory and
+TaskSpaceAdaptiveController (RIG_NUMPY_REFERENCE=1, or a structure without its float law).
 """
 
 from __future__ import annotations
@@ -13,12 +17,14 @@ import numpy as np
 
 from rig_common.applied_delay import AdaptationHold
 from rig_common.signals import SignalLayout
+from wam_control import planar2_compiled as pc
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.planar2_structure import phi_y_names
 from wam_control.task_space_adaptive import (
     TaskSpaceAdaptiveController,
     TaskSpaceGains,
     TaskSpaceOutput,
+    TaskSpaceState,
     planar2_structure,
 )
 from wam_control.trajectories import CircleTrajectory
@@ -38,6 +44,14 @@ SIGNALS = SignalLayout(
         ("applied_delay", ("cycles",)),  # rig_common/applied_delay.py (NOT_FOUND, ...)
     ]
 )
+# The compiled cycle's row begins with the signals in this order.
+_ROW = {
+    "theta": pc.R_THETA, "theta_dot": pc.R_THETA_DOT, "p": pc.R_P, "p_d": pc.R_P_D,
+    "e_p": pc.R_E_P, "eta": pc.R_ETA, "phi_j_hat": pc.R_PHI_J, "phi_y_hat": pc.R_PHI_Y,
+    "tau": pc.R_TAU, "applied_delay": pc.R_DELAY,
+}  # fmt: skip
+if {k: v.start for k, v in SIGNALS.slices.items()} != _ROW or len(SIGNALS.names) != pc.R_SIGNALS:
+    raise ImportError("planar2_compiled's row layout differs from SIGNALS")
 
 # A gap between measurements longer than this many control periods is not integrated over.
 MAX_DT_PERIODS = 10.0
@@ -74,7 +88,25 @@ class TaskSpaceCycle:
             params["trajectory.radius"],
             params["trajectory.omega"],
         )
-        self.velocity = FilteredBackwardDifference(2, params["velocity_filter.cutoff_hz"])
+        cutoff = params["velocity_filter.cutoff_hz"]
+        # The compiled cycle computes the float law (planar2_law.py); a structure without it
+        # (the numpy reference) runs through the core.
+        self.compiled = pc.use_compiled() and self.core.s.float_law is not None
+        if self.compiled:
+            # The state lives in one buffer; the core's estimates and the filter are views of it.
+            self._x = np.zeros(pc.X_SIZE)
+            st = self.core.state
+            phi_j = self._x[pc.X_PHI_J : pc.X_PHI_J + 2]
+            phi_y = self._x[pc.X_PHI_Y : pc.X_PHI_Y + 14]
+            phi_j[:], phi_y[:] = st.phi_j_hat, st.phi_y_hat
+            self.core.state = TaskSpaceState(phi_j, phi_y)
+            self.velocity: FilteredBackwardDifference = pc.BufferedBackwardDifference(
+                self._x, cutoff
+            )
+            self._g = pc.gain_vector(self.gains, self.trajectory, cutoff)
+        else:
+            self.velocity = FilteredBackwardDifference(2, cutoff)
+        self._row: np.ndarray | None = None  # the compiled cycle's last row
         self.max_dt = MAX_DT_PERIODS / params["control_rate"]
         self.t0_ns: int | None = None
         self.last_ns: int | None = None
@@ -87,6 +119,8 @@ class TaskSpaceCycle:
         self.params = params
         self.gains = gains_from(params)
         self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
+        if self.compiled:
+            self._g = pc.gain_vector(self.gains, self.trajectory, self.velocity.cutoff_hz)
 
     def time(self, stamp_ns: int) -> float:
         """Experiment time (s) of a stamp: zero at the first measurement."""
@@ -108,6 +142,8 @@ class TaskSpaceCycle:
             self.t0_ns = stamp_ns
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
+        if self.compiled:
+            return self._update_compiled(stamp_ns, theta, p, applied, dt)
         theta_dot = self.velocity.update(theta, dt)
         # (2.40) pauses while the applied command is older than adaptation_hold.max_age (real
         # time only: in lockstep and headless it is one step old). At the experiment's gains,
@@ -121,8 +157,39 @@ class TaskSpaceCycle:
         self.hold.sent(out.tau, stamp_ns)
         return out
 
+    def _update_compiled(
+        self,
+        stamp_ns: int,
+        theta: np.ndarray,
+        p: np.ndarray,
+        applied: np.ndarray | None,
+        dt: float,
+    ) -> TaskSpaceOutput:
+        """update() in one compiled call (planar2_compiled.cycle_step): the same steps."""
+        hold = self.hold.judge(applied, stamp_ns, self.params["adaptation_hold.max_age"])
+        integrate = self._x[pc.X_COMPUTED] != 0.0 and 0.0 < dt <= self.max_dt
+        row = np.empty(pc.R_SIZE)  # the output's arrays are views of it: safe to keep
+        t = (stamp_ns - self.t0_ns) * 1e-9
+        pc.cycle_step(self._x, self._g, theta, p, t, dt, integrate, hold, self.hold.logged(), row)
+        self._row = row
+        out = TaskSpaceOutput(
+            row[pc.R_TAU : pc.R_TAU + 2],
+            row[pc.R_P_D : pc.R_P_D + 2],
+            row[pc.R_E_P : pc.R_E_P + 2],
+            row[pc.R_ETA : pc.R_ETA + 2],
+            row[pc.R_PHI_J : pc.R_PHI_J + 2],
+            row[pc.R_PHI_Y : pc.R_PHI_Y + 14],
+            row[pc.R_PHI_J_DOT : pc.R_PHI_J_DOT + 2],
+        )
+        self.hold.sent(out.tau, stamp_ns)
+        return out
+
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
         """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
+        row = self._row
+        if row is not None and out.tau.base is row:  # the last compiled cycle's output
+            pc.pack_signals(SIGNALS.values, row, theta, p)
+            return SIGNALS.values
         return SIGNALS.pack(
             theta=theta,
             theta_dot=self.theta_dot,
