@@ -43,6 +43,7 @@ CHAPTER3 = Experiment(
         ),
     ),
     main_node="octarm_bridge",
+    physics="octarm",
     duration=60.0,
     report="octarm_control.chapter3_report:report",
     aliases=("chapter3",),

@@ -1,14 +1,19 @@
 """`rig benchmark`: the rig's timing figures, printed (a measurement, not a pass/fail test).
 
-Each figure comes from one run on this machine, so ratios hold on a noisy machine:
-  1. real time, full graph with recording: per control node the achieved rate, period
-     p50/p99/max, deadline misses, latency p50/p99 (from its /diagnostics totals in the bag),
-     and the graph's CPU use;
-  2. lockstep: sim seconds per wall second, one process per node and composed;
+Each figure comes from one run on this machine, and each experiment's section starts with the
+floor measured in the same run, PyBullet's own cost of its steps (sim_bridge/physics_floor.py),
+so that every figure reads as a ratio to the physics on the same host:
+  0. the floor: stepSimulation alone, and with the raw reads a step needs, per control step;
+  1. real time, the controllers in the bridge's loop, with recording: per control node the
+     achieved rate, period p50/p99/max, deadline misses, latency p50/p99 (from its /diagnostics
+     totals in the bag), and the graph's CPU use;
+  2. lockstep with recording: sim seconds per wall second in the loop (every experiment), one
+     process per node and composed (`--hostings`, default chapter 2 planar only);
   3. headless (cores + simulator, no ROS): sim seconds per wall second;
   4. per-cycle compute time of each controller core;
   5. the recorder's sustained message rate with zero loss.
-Experiments take part through Experiment.headless and Experiment.core_benchmark.
+Experiments take part through Experiment.headless, Experiment.core_benchmark and
+Experiment.physics.
 """
 
 from __future__ import annotations
@@ -46,8 +51,8 @@ def final_diagnostics(bag: Path) -> dict[str, dict[str, str]]:
     return out
 
 
-def _graph(exp: Experiment, out: Path, mode: str, duration: float, composed: bool = False):
-    graph = build_graph(exp, out, timing_mode=mode, duration=duration, composed=composed)
+def _graph(exp: Experiment, out: Path, mode: str, duration: float, hosting: str = "in-loop"):
+    graph = build_graph(exp, out, timing_mode=mode, duration=duration, hosting=hosting)
     graph.start()
     limit = duration * (1.5 if mode == "realtime" else 30.0) + 60.0
     result = graph.run(timeout_s=limit)
@@ -82,12 +87,13 @@ def bench_realtime(exp: Experiment, duration: float, work: Path) -> list[str]:
     return lines
 
 
-def bench_lockstep(exp: Experiment, duration: float, work: Path) -> list[str]:
+def bench_lockstep(
+    exp: Experiment, duration: float, work: Path, hostings: Sequence[str] = ("in-loop",)
+) -> list[str]:
     lines = []
-    for composed in (False, True):
-        label = "composed" if composed else "per process"
-        out = work / f"{exp.name}_lockstep_{'composed' if composed else 'processes'}"
-        result = _graph(exp, out, "lockstep", duration, composed)
+    for hosting in hostings:
+        out = work / f"{exp.name}_lockstep_{hosting}"
+        result = _graph(exp, out, "lockstep", duration, hosting)
         steady = [
             float(v["total.period_mean_ms"])
             for v in final_diagnostics(out / "recording").values()
@@ -97,11 +103,23 @@ def bench_lockstep(exp: Experiment, duration: float, work: Path) -> list[str]:
         period = float(exp.control_period * 1e3)
         speed = period / max(steady) if steady else float("nan")
         lines.append(
-            f"  {label:<12} {speed:6.2f}x real time in steady state; "
+            f"  {hosting:<12} {speed:6.2f}x real time in steady state; "
             f"{duration / result.wall_time:5.2f}x including start-up "
-            f"({duration:g} s sim in {result.wall_time:.1f} s wall)"
+            f"({duration:g} s sim in {result.wall_time:.1f} s wall, "
+            f"{result.cpu_time / result.wall_time:.2f} cores)"
         )
     return lines
+
+
+def bench_floor(exp: Experiment) -> list[str]:
+    from sim_bridge.physics_floor import physics_floor
+
+    f = physics_floor(exp.physics)
+    return [
+        f"  PyBullet {exp.physics}: stepSimulation {f['physics_step_us']:.1f} us, with the raw "
+        f"reads {f['physics_io_us']:.1f} us per control step; the simulator's step and reads "
+        f"{f['sim_us']:.1f} us ({f['sim_us'] / f['physics_io_us']:.2f}x the floor)"
+    ]
 
 
 def bench_headless(exp: Experiment, duration: float) -> list[str]:
@@ -172,7 +190,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--headless-s", type=float, default=20.0, help="headless run length")
     ap.add_argument("--only", nargs="*", help="experiments (default: all with a benchmark)")
     ap.add_argument(
-        "--sections", default="12345", help="which of the five sections to run, e.g. 34"
+        "--sections", default="012345", help="which of the six sections to run, e.g. 034"
+    )
+    ap.add_argument(
+        "--hostings",
+        default="chapter2_planar",
+        help="experiments whose lockstep section also runs per process and composed "
+        "(comma-separated names; 'all'; '' for none)",
     )
     ap.add_argument("--output", help="keep the runs here (default: a temporary directory)")
     args = ap.parse_args(argv)
@@ -187,11 +211,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         failed = 0
         for exp in exps:
+            every = args.hostings == "all" or exp.name in args.hostings.split(",") or bool(
+                set(exp.aliases) & set(args.hostings.split(","))
+            )
+            hostings = ("in-loop", "per-process", "composed") if every else ("in-loop",)
             sections = [
-                ("1", f"real time, {args.realtime_s:g} s with recording",
+                ("0", "the floor: PyBullet's own step", lambda e=exp: bench_floor(e)),
+                ("1", f"real time, {args.realtime_s:g} s in the loop, with recording",
                  lambda e=exp: bench_realtime(e, args.realtime_s, work)),
-                ("2", f"lockstep, {args.lockstep_s:g} s",
-                 lambda e=exp: bench_lockstep(e, args.lockstep_s, work)),
+                ("2", f"lockstep, {args.lockstep_s:g} s with recording",
+                 lambda e=exp, h=hostings: bench_lockstep(e, args.lockstep_s, work, h)),
                 ("3", f"headless, {args.headless_s:g} s",
                  lambda e=exp: bench_headless(e, args.headless_s)),
                 ("4", "controller core, per cycle", lambda e=exp: bench_core(e)),

@@ -249,6 +249,7 @@ class ControllerShell:
             list(topics or [self.state_topic]),
             {"experiment": experiment, "node": self.get_name()},
             self.get_clock().now().nanoseconds,
+            in_child=bool(getattr(self, "in_loop", False)),
         )
         self.get_logger().info(f"logging every cycle to {self.log_.path}")
 

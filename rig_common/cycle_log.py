@@ -139,11 +139,17 @@ class CycleLog:
         flush_period_s: float = 0.5,
         split_period_s: float = 0.0,
         pose_topics: Sequence[str] = (),
+        in_child: bool = False,
     ) -> None:
+        """in_child: write in a child process (rig_common/bag/process_writer.py: an in-loop host,
+        whose one thread must not spend its time writing), else on a thread."""
         self.ts = typestore()
         self.node_name = node_name
         self.path = fresh_directory(Path(directory))
-        self.writer = BackgroundBagWriter(
+        writer_type = BackgroundBagWriter
+        if in_child:
+            from rig_common.bag.process_writer import ProcessBagWriter as writer_type
+        self.writer = writer_type(
             self.path,
             flush_period_s=flush_period_s,
             custom_metadata=dict(metadata or {}),
@@ -171,6 +177,7 @@ class CycleLog:
         metadata: Mapping[str, str],
         stamp_ns: int,
         pose_topics: Sequence[str] = (),
+        in_child: bool = False,
     ) -> CycleLog:
         """The log the node's log.* parameters (parameters.log_params) ask for, starting with
         the parameters in force (`snap`) at `stamp_ns`."""
@@ -182,6 +189,7 @@ class CycleLog:
             flush_period_s=snap["log.flush_period"],
             split_period_s=snap["log.split_period"],
             pose_topics=pose_topics,
+            in_child=in_child,
         )
         log.parameters(stamp_ns, snap, initial=True)
         return log

@@ -65,6 +65,7 @@ class Experiment:
     # (cores, the highest of the runs in docs/performance.md); 0: not measured
     realtime_cores: float = 0.0
     lighter_layout: str = ""  # an experiment that does the same job on less CPU, if any
+    physics: str = ""  # sim_bridge.physics_floor's configuration: PyBullet's own cost per step
 
     @property
     def control_period(self) -> float:

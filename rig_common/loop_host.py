@@ -174,7 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             cls = node_class(entry.module)
             if entry.module == RECORDER:
                 node = cls(
-                    parameter_overrides=overrides, message_info=delivers_message_info(executor)
+                    parameter_overrides=overrides,
+                    message_info=delivers_message_info(executor),
+                    in_child=True,
                 )
                 recorder = node
             else:

@@ -40,18 +40,20 @@ class TimingSummary:
 
 
 class _Ring:
-    """Fixed-size sample buffer; overwrites the oldest when full."""
+    """Fixed-size sample buffer; overwrites the oldest when full. A list, not an array: a step
+    of an in-loop host adds five samples, and a list's item costs a fifth of numpy's."""
 
     def __init__(self, size: int) -> None:
-        self.buf = np.zeros(size)
+        self.buf = [0.0] * size
+        self.size = size
         self.n = 0  # samples written since the last drain (capped at size on read)
 
     def add(self, value: float) -> None:
-        self.buf[self.n % len(self.buf)] = value
+        self.buf[self.n % self.size] = value
         self.n += 1
 
     def drain(self) -> np.ndarray:
-        out = self.buf[: min(self.n, len(self.buf))].copy()
+        out = np.array(self.buf[: min(self.n, self.size)])
         self.n = 0
         return out
 
@@ -87,9 +89,10 @@ class LoopTiming:
         self._window_cycles = 0
         # Whole-run histograms (0.01 ms bins up to 50 ms) for run-level percentiles.
         self._edges_ms = np.arange(0.0, 50.01, 0.01)
-        self._hist = {k: np.zeros(len(self._edges_ms) + 1, dtype=np.int64) for k in "pel"}
+        self._hist = {k: [0] * (len(self._edges_ms) + 1) for k in "pel"}  # lists: see _Ring
         self._centres_ms = np.append(self._edges_ms, self._edges_ms[-1])  # of each bin, for means
         self._edges = self._edges_ms.tolist()
+        self._last_bin = len(self._edges_ms)
         self._max = {k: 0.0 for k in "pel"}
 
     def set_period(self, period_s: float) -> None:
@@ -120,7 +123,7 @@ class LoopTiming:
 
     def _bin(self, key: str, ms: float) -> None:
         # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
-        i = min(max(math.ceil(ms * 100.0 - 1e-9), 0), len(self._edges_ms))
+        i = min(max(math.ceil(ms * 100.0 - 1e-9), 0), self._last_bin)
         self._hist[key][i] += 1
         if ms > self._max[key]:
             self._max[key] = ms
@@ -141,7 +144,8 @@ class LoopTiming:
     def totals(self) -> TimingSummary:
         """Whole-run statistics (percentiles to 0.01 ms from histograms; exact maxima)."""
         stats = {}
-        for key, h in self._hist.items():
+        for key, counts in self._hist.items():
+            h = np.array(counts, dtype=np.int64)
             cum = np.cumsum(h)
             total = int(cum[-1])
             if total == 0:

@@ -143,12 +143,15 @@ def qos_dict(qos) -> dict[str, Any]:
 
 
 class RecorderNode(Node):
-    def __init__(self, message_info: bool | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self, message_info: bool | None = None, in_child: bool = False, **kwargs: Any
+    ) -> None:
         """message_info: take each message's MessageInfo (source timestamp as publish time,
         losses counted from sequence numbers). It needs the single-threaded executor
         (RIG_EXECUTOR=single), which keeps up with a few hundred messages a second on this
         machine, against thousands for the events executor; None: as the executor run_node
-        builds allows (ros_node.delivers_message_info)."""
+        builds allows (ros_node.delivers_message_info). in_child: write in a child process
+        (an in-loop host: rig_common/bag/process_writer.py)."""
         super().__init__(NODE_NAME, **kwargs)
         self.say = LogLimit(self.get_logger())  # not rclpy's throttle: ~0.4 ms per call
         if message_info is None:
@@ -158,7 +161,10 @@ class RecorderNode(Node):
         snap = self.params.snapshot
         meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
         meta["software"] = software()
-        self.writer = BackgroundBagWriter(
+        writer_type = BackgroundBagWriter
+        if in_child:
+            from rig_common.bag.process_writer import ProcessBagWriter as writer_type
+        self.writer = writer_type(
             snap["output"],
             flush_period_s=snap["flush_period"],
             custom_metadata=meta,

@@ -62,6 +62,7 @@ if TYPE_CHECKING:
 
 # Real time: if the simulation falls behind the clock by more than this, re-anchor its stamps.
 REANCHOR_S = 0.02
+PROGRESS_PARTS = 10  # a run with a duration says how far it is this many times
 # In-loop lockstep: /clock for observers every this much sim time (the hosted nodes take their
 # time from the stamps the loop hands them, not from /clock).
 IN_LOOP_CLOCK_PERIOD_NS = 10_000_000
@@ -84,6 +85,7 @@ class SimBridgeNode(Node):
         self.dt_ns = int(round(1e9 * self.dt))
         self.lockstep = snap["timing_mode"] == "lockstep"
         self.max_steps = int(round(snap["duration"] / self.dt)) if snap["duration"] > 0 else None
+        self._progress_every = max(1, (self.max_steps or 0) // PROGRESS_PARTS)  # a log line each
         self.done = Future()
         self.say = LogLimit(self.get_logger())  # not rclpy's throttle: ~0.4 ms per call
         self.stats = dict(
@@ -144,6 +146,7 @@ class SimBridgeNode(Node):
             {"node": self.get_name()},
             self._log_ns(),
             pose_topics=pose_topics,
+            in_child=self.in_loop,
         )
         self.get_logger().info(f"logging every measurement it publishes to {self.log_.path}")
 
@@ -258,9 +261,15 @@ class SimBridgeNode(Node):
         self._step_sim(command)
         self.stats["steps"] += 1
         run_steps = self.sim.step_count - self._start_step
-        if self.max_steps is not None and self._started and run_steps >= self.max_steps:
-            self._finish()
-            return
+        if self.max_steps is not None and self._started:
+            if run_steps >= self.max_steps:
+                self._finish()
+                return
+            if run_steps % self._progress_every == 0:
+                self.get_logger().info(
+                    f"progress: {run_steps * self.dt:.1f} of {self.max_steps * self.dt:.1f} s "
+                    f"of sim time ({100 * run_steps // self.max_steps} %)"
+                )
         self._publish_state()
         self.timing.end(time.monotonic_ns())
         if self.lockstep:

@@ -3,8 +3,8 @@ bridge's loop (in-loop) compute what they compute as their own processes (per-pr
 bit, and the recording holds the same messages (rig_common/loop_host.py).
 
 Each run is a real graph over DDS (isolated domain, see conftest.py); logs and recordings are
-read back with rosbags and compared message by message after deserialization (the raw bytes of
-a std_msgs/Float64MultiArray differ in a padding byte that Fast CDR leaves unset).
+read back with rosbags and compared message by message (rig_common/analysis/same_run.py, which
+the main job runs too).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import pytest
 from rig_common.experiments import build_graph, get_experiment
 
 pytestmark = pytest.mark.timeout(300)
-SKIP = ("/parameter_events", "/diagnostics")  # wall-clock side: start-up order, timing
 
 
 def _run(name: str, out: Path, hosting: str, duration: float, overrides=None) -> Path:
@@ -37,43 +36,18 @@ def _run(name: str, out: Path, hosting: str, duration: float, overrides=None) ->
 
 
 def _messages(bag: Path) -> dict[str, list[tuple]]:
-    """topic -> [(stamp, every array field's values, ...)] in order, from rosbags."""
-    from rosbags.highlevel import AnyReader
+    from rig_common.analysis.same_run import bag_messages
 
-    out: dict[str, list[tuple]] = {}
-    with AnyReader([bag]) as reader:
-        for conn, _, raw in reader.messages():
-            if conn.topic in SKIP:
-                continue
-            msg = reader.deserialize(raw, conn.msgtype)
-            out.setdefault(conn.topic, []).append(_fields(msg))
-    return out
-
-
-def _fields(msg) -> tuple:
-    parts: list = []
-    header = getattr(msg, "header", None)
-    if header is not None:
-        parts.append((header.stamp.sec, header.stamp.nanosec, header.frame_id))
-    for name in ("name", "position", "velocity", "effort", "data", "joint_names"):
-        if hasattr(msg, name):
-            value = getattr(msg, name)
-            parts.append(tuple(value) if isinstance(value, list) else np.asarray(value).tobytes())
-    if hasattr(msg, "pose"):
-        p, o = msg.pose.position, msg.pose.orientation
-        parts.append((p.x, p.y, p.z, o.x, o.y, o.z, o.w))
-    for point in getattr(msg, "points", ()):
-        parts.append(tuple(np.asarray(v).tobytes() for v in (point.positions, point.velocities)))
-    return tuple(parts)
+    return bag_messages(bag)
 
 
 def _assert_same_run(a: Path, b: Path, logs: tuple[str, ...]) -> None:
-    for sub in (*logs, "recording"):
-        msgs_a, msgs_b = _messages(a / sub), _messages(b / sub)
-        assert msgs_a.keys() == msgs_b.keys(), sub
-        for topic in msgs_a:
-            assert len(msgs_a[topic]) > 0, (sub, topic)
-            assert msgs_a[topic] == msgs_b[topic], (sub, topic, len(msgs_a[topic]))
+    from rig_common.analysis.same_run import differences, run_bags
+
+    assert set(run_bags(a)) == {*logs, "recording"}
+    same, differ = differences(a, b)
+    assert not differ, differ
+    assert len(same) >= len(logs) + 2, same
 
 
 def test_planar_in_loop_equals_per_process_bit_for_bit(tmp_path):

@@ -41,6 +41,7 @@ CHAPTER2 = Experiment(
         ),
     ),
     main_node="wam_bridge",
+    physics="wam_planar2",
     duration=40.0,
     report="wam_control.chapter2_report:report",
     aliases=("chapter2",),

@@ -59,6 +59,7 @@ CHAPTER2_SPATIAL = Experiment(
         ),
     ),
     main_node="wam_bridge",
+    physics="wam7",
     duration=DURATION_S,
     report="wam_control.chapter2_spatial_report:report",
     aliases=("chapter2_6dof",),

@@ -123,6 +123,7 @@ CHAPTER4 = Experiment(
         BRIDGE,
     ),
     main_node="wam_bridge",
+    physics="wam_planar3_object",
     duration=DURATION_S,
     report="wam_control.chapter4_report:report",
     aliases=("chapter4",),

@@ -21,10 +21,10 @@ interface but only enqueues; a daemon thread serializes and writes (for a 1 kHz 
 from __future__ import annotations
 
 import atexit
+import collections
 import errno
 import logging
 import os
-import queue
 import struct
 import threading
 import time
@@ -845,7 +845,9 @@ class BackgroundBagWriter:
         _OPEN_WRITERS.discard(self._writer)  # closed by our thread, not directly at exit
         self.path = self._writer.path
         self._flush_period = flush_period_s
-        self._queue: queue.Queue[tuple[Any, ...]] = queue.Queue(maxsize=queue_size)
+        # A deque, not a queue.Queue: an append is atomic under the GIL and costs 0.1 us, a
+        # Queue.put (lock, condition) several us, six times a step in an in-loop host.
+        self._queue: collections.deque[tuple[Any, ...]] = collections.deque()
         self._batch_s = batch_period_s
         self._queue_size = queue_size
         self._topics: dict[str, str] = {}
@@ -902,7 +904,7 @@ class BackgroundBagWriter:
     def stats(self) -> WriterStats:
         """A snapshot of the counters."""
         return WriterStats(
-            self._written, self._dropped, self._errors, self._queue.qsize(), self._last_error
+            self._written, self._dropped, self._errors, len(self._queue), self._last_error
         )
 
     # -- interface of BagWriter
@@ -926,7 +928,7 @@ class BackgroundBagWriter:
             kwargs["schema"] = msgdefs.schema_text(full)
             msgdefs.typestore(full)  # register now, not in the writer thread
         self._topics[topic] = full
-        self._queue.put((_ADD, topic, full, qos, kwargs))
+        self._queue.append((_ADD, topic, full, qos, kwargs))
 
     def write(
         self,
@@ -957,10 +959,7 @@ class BackgroundBagWriter:
             raise BagWriteError(f"{self.mcap_path}: the writer thread is not running")
         done = threading.Event()
         start = time.monotonic()
-        try:
-            self._queue.put((_FLUSH, done), timeout=timeout)
-        except queue.Full:
-            raise BagWriteError(f"{self.mcap_path}: flush not queued in {timeout} s") from None
+        self._queue.append((_FLUSH, done))
         while not done.wait(0.1):
             if not self._thread.is_alive():
                 raise BagWriteError(f"{self.mcap_path}: the writer thread stopped")
@@ -979,7 +978,7 @@ class BackgroundBagWriter:
         self._closed = True
         _OPEN_WRITERS.discard(self)
         if self._thread.is_alive():
-            self._queue.put((_CLOSE,))
+            self._queue.append((_CLOSE,))
             self._thread.join()
         if self._dropped:
             _log.warning(
@@ -1013,12 +1012,9 @@ class BackgroundBagWriter:
             raise KeyError(f"topic {item[1]!r} was not added (call add_topic first)")
         if self._closed:
             raise BagWriteError(f"{self.mcap_path}: the writer is closed")
-        if not self._failed:
-            try:
-                self._queue.put_nowait(item)
-                return True
-            except queue.Full:
-                pass
+        if not self._failed and len(self._queue) < self._queue_size:
+            self._queue.append(item)
+            return True
         with self._drop_lock:
             self._dropped += 1
         return False
@@ -1031,25 +1027,28 @@ class BackgroundBagWriter:
             ) from self._last_error
 
     def _run(self) -> None:
+        """Takes what is queued, then sleeps batch_period_s (one wake-up a batch); flushes
+        every flush_period_s when idle."""
         writer = self._writer
+        items = self._queue
         reported_drops = 0
         next_report = 0.0
+        idle_since = time.monotonic()
         try:
             while True:
-                timeout = self._flush_period if self._flush_period else None
-                try:
-                    item = self._queue.get(timeout=timeout)
-                except queue.Empty:
-                    self._idle_flush(writer)
+                if not items:
+                    time.sleep(self._batch_s)
+                    now = time.monotonic()
+                    if self._flush_period and now - idle_since >= self._flush_period:
+                        self._idle_flush(writer)
+                        idle_since = now
                     continue
-                while True:  # all that is queued, then a pause for the next batch to gather
+                while items:  # all that is queued, then a pause for the next batch to gather
+                    item = items.popleft()
                     if item[0] == _CLOSE:
                         return
                     self._handle(writer, item)
-                    try:
-                        item = self._queue.get_nowait()
-                    except queue.Empty:
-                        break
+                idle_since = time.monotonic()
                 time.sleep(self._batch_s)
                 if self._dropped != reported_drops and time.monotonic() >= next_report:
                     _log.warning(
@@ -1113,11 +1112,8 @@ class BackgroundBagWriter:
 
     def _finish(self, writer: BagWriter) -> None:
         # Anything left (after a failure) is dropped; flush waiters are released.
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                break
+        while self._queue:
+            item = self._queue.popleft()
             if item[0] == _FLUSH:
                 item[1].set()
             elif item[0] in {_RAW, _MSG}:

@@ -25,6 +25,8 @@ import argparse
 import importlib
 import os
 import sys
+import threading
+import time
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -110,7 +112,16 @@ def _launch(args: argparse.Namespace):
     graph.start()
     # Real time: the graph cannot outlast its duration by much; lockstep: generous bound.
     limit = duration * (1.5 if args.mode == "realtime" else 20.0) + 60.0
-    result = graph.run(timeout_s=limit)
+    stop = threading.Event()
+    follower = threading.Thread(
+        target=_follow_progress, args=(output / "logs" / f"{graph.main}.log", stop), daemon=True
+    )
+    follower.start()
+    try:
+        result = graph.run(timeout_s=limit)
+    finally:
+        stop.set()
+        follower.join(2.0)
     print(
         f"graph ended ({result.reason}) after {result.wall_time:.1f} s; exit codes "
         f"{result.returncodes}"
@@ -118,6 +129,25 @@ def _launch(args: argparse.Namespace):
     if args.mode == "realtime":
         print(describe(result.steal))
     return experiment, output, result
+
+
+def _follow_progress(log: Path, stop: threading.Event, poll_s: float = 1.0) -> None:
+    """Print the main node's progress lines (sim_bridge/bridge_node.py) as they come."""
+    offset = 0
+    t0 = time.monotonic()
+    while not stop.wait(poll_s):
+        try:
+            with open(log, "rb") as f:
+                f.seek(offset)
+                chunk = f.read()
+        except OSError:
+            continue
+        cut = chunk.rfind(b"\n") + 1
+        offset += cut
+        for line in chunk[:cut].decode(errors="replace").splitlines():
+            if "progress: " in line:
+                text = line.split("progress: ", 1)[1]
+                print(f"  {time.monotonic() - t0:6.1f} s wall: {text}", flush=True)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:

@@ -1,0 +1,338 @@
+""":class:`ProcessBagWriter`: BackgroundBagWriter's interface, the writing in a child process.
+
+For an in-loop host (rig_common/loop_host.py), whose one thread runs the simulator and every
+controller: writing MCAP costs 7-12 us of Python a message, six messages a step, and a writer
+thread takes that from the loop under the one interpreter lock. Here `write` appends the bytes
+to a list (well under 1 us); a sender thread hands the list over every `batch_period_s` in one
+pipe write; the child (its own interpreter, the other core) writes, flushes and fsyncs every
+`flush_period_s` as BagWriter does.
+
+Faults: an error in the child (a full disk) comes back with the next batch's answer; from then
+on messages are counted as dropped, and close() raises BagWriteError once, as
+BackgroundBagWriter does. A parent that dies (SIGKILL) closes the pipe: the child finishes the
+bag (metadata.yaml written), so the recording survives its writer being killed. A child that
+dies makes the parent count what it could not hand over as dropped, and say so.
+The child is a fresh interpreter (`python -m rig_common.bag.process_writer`), never a fork of a
+process that runs DDS threads; it ignores SIGINT and SIGTERM (a graph's stop signals its whole
+process group) and ends when its parent says so or is gone.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from . import msgdefs
+from .writer import BagWriteError, BagWriter, WriterStats, _serialize_for, qos_profiles_yaml
+
+_log = logging.getLogger(__name__)
+_ADD, _RAW, _FLUSH, _CLOSE = range(4)
+
+
+def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
+    """The child: write what comes, answer each batch with (written, errors, error or None)."""
+    flush_period = options.get("flush_period_s") or 1.0
+    writer = BagWriter(path, **options)
+    written = errors = 0
+    failed: str | None = None
+    try:
+        while True:
+            if not conn.poll(flush_period):
+                if failed is None and writer.message_count != writer.flushed_message_count:
+                    try:
+                        writer.flush()
+                    except BagWriteError as exc:
+                        failed = str(exc)
+                continue
+            try:
+                batch = conn.recv()
+            except (EOFError, OSError):  # the parent is gone: finish the bag
+                return
+            for item in batch:
+                kind = item[0]
+                if kind == _CLOSE:
+                    writer.custom_metadata.update(item[1])
+                    return
+                if failed is not None:
+                    continue
+                try:
+                    if kind == _RAW:
+                        writer.write(item[1], item[2], item[3], item[4])
+                        written += 1
+                    elif kind == _ADD:
+                        writer.add_topic(item[1], item[2], item[3], **item[4])
+                    elif kind == _FLUSH:
+                        writer.flush()
+                except BagWriteError as exc:
+                    failed = str(exc)
+                except Exception as exc:  # a bad message must not stop the recording
+                    errors += 1
+                    if errors == 1:
+                        _log.error("%s: message not written: %s", path, exc)
+            conn.send((written, errors, failed))
+    finally:
+        try:
+            writer.close()
+        except BagWriteError as exc:
+            failed = failed or str(exc)
+        with contextlib.suppress(BrokenPipeError, OSError):
+            conn.send((written, errors, failed))
+
+
+class ProcessBagWriter:
+    """BackgroundBagWriter's interface (rig_common/bag/writer.py); module docstring."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        queue_size: int = 100_000,
+        chunk_size: int = 256 * 1024,
+        flush_period_s: float | None = 0.5,
+        compression: str | None = "zstd",
+        custom_metadata: Mapping[str, str] | None = None,
+        max_file_duration_s: float | None = None,
+        max_file_size: int | None = None,
+        batch_period_s: float = 0.01,
+    ) -> None:
+        self.path = Path(path)
+        if (self.path / "metadata.yaml").exists() or any(self.path.glob("*.mcap")):
+            raise FileExistsError(f"{self.path} already holds a bag")
+        self.custom_metadata: dict[str, str] = dict(custom_metadata or {})
+        options = dict(
+            chunk_size=chunk_size,
+            flush_period_s=flush_period_s,
+            compression=compression,
+            custom_metadata=self.custom_metadata,
+            max_file_duration_s=max_file_duration_s,
+            max_file_size=max_file_size,
+        )
+        from multiprocessing.connection import Connection
+
+        from_parent, to_child = os.pipe()  # (read, write)
+        from_child, to_parent = os.pipe()
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", __name__, str(from_parent), str(to_parent), str(self.path),
+             json.dumps(options)],
+            pass_fds=(from_parent, to_parent),
+            env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)},
+        )  # fmt: skip  (the child imports this module from where the parent did)
+        os.close(from_parent)
+        os.close(to_parent)
+        self._conn = _Duplex(Connection(to_child, readable=False), Connection(from_child))
+        self._items: list[tuple[Any, ...]] = []
+        self._queue_size = queue_size
+        self._batch_s = batch_period_s
+        self._topics: dict[str, str] = {}
+        self._sent = 0
+        self._written = 0
+        self._errors = 0
+        self._dropped = 0
+        self._failed: str | None = None
+        self._reported = False
+        self._closed = False
+        self._lock = threading.Lock()  # the sender's pipe, against close()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._send_loop, name="bag-sender", daemon=True)
+        self._thread.start()
+
+    # -- BackgroundBagWriter's interface
+
+    @property
+    def mcap_path(self) -> Path:
+        files = sorted(self.path.glob("*.mcap"))
+        return files[-1] if files else self.path / f"{self.path.name}_0.mcap"
+
+    @property
+    def written(self) -> int:
+        return self._written
+
+    @property
+    def dropped(self) -> int:
+        return self._dropped
+
+    @property
+    def errors(self) -> int:
+        return self._errors
+
+    @property
+    def last_error(self) -> BaseException | None:
+        return None if self._failed is None else BagWriteError(self._failed)
+
+    @property
+    def topics(self) -> dict[str, str]:
+        return dict(self._topics)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def stats(self) -> WriterStats:
+        return WriterStats(
+            self._written, self._dropped, self._errors, len(self._items), self.last_error
+        )
+
+    def add_topic(
+        self, topic: str, msgtype: str, qos_profiles: Sequence[Any] | str | None = None, **kw: Any
+    ) -> None:
+        if self._closed:
+            raise BagWriteError(f"{self.path}: the writer is closed")
+        full = msgdefs.normalize_msgtype(msgtype)
+        if (have := self._topics.get(topic)) is not None:
+            if have != full:
+                raise ValueError(f"topic {topic!r} already has type {have}, not {full}")
+            return
+        if kw.get("schema") is None:
+            kw["schema"] = msgdefs.schema_text(full)
+        self._topics[topic] = full
+        self._items.append((_ADD, topic, full, qos_profiles_yaml(qos_profiles), kw))
+
+    def write(
+        self,
+        topic: str,
+        cdr_bytes: bytes | bytearray | memoryview,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> bool:
+        """Queue serialized bytes; False if dropped (the writer failed, or too much queued)."""
+        if topic not in self._topics:
+            raise KeyError(f"topic {topic!r} was not added (call add_topic first)")
+        if self._closed:
+            raise BagWriteError(f"{self.path}: the writer is closed")
+        items = self._items
+        if self._failed is not None or len(items) >= self._queue_size:
+            self._dropped += 1
+            return False
+        if not isinstance(cdr_bytes, bytes):
+            cdr_bytes = bytes(cdr_bytes)
+        items.append((_RAW, topic, cdr_bytes, log_time_ns, publish_time_ns))
+        return True
+
+    def write_msg(
+        self, topic: str, msg: object, log_time_ns: int, publish_time_ns: int | None = None
+    ) -> bool:
+        """Serialize a message object here (rare messages: parameter events) and queue it."""
+        if topic not in self._topics:
+            raise KeyError(f"topic {topic!r} was not added (call add_topic first)")
+        return self.write(
+            topic, _serialize_for(msg, self._topics[topic]), log_time_ns, publish_time_ns
+        )
+
+    def flush(self, timeout: float | None = None) -> None:
+        """Hand over what is queued and wait until the child has written and fsynced it."""
+        self._items.append((_FLUSH,))
+        self._send(wait=True)
+        if self._failed is not None:
+            raise BagWriteError(f"{self.path}: background writing failed: {self._failed}")
+
+    def close(self) -> None:
+        """Hand over the rest, let the child finish the bag, join it. Idempotent.
+
+        Raises:
+            BagWriteError: writing failed in the child (first report only).
+        """
+        if self._closed:
+            return
+        self._stop.set()
+        self._thread.join(5.0)
+        self._items.append((_CLOSE, dict(self.custom_metadata)))
+        self._send(wait=True)
+        self._closed = True
+        try:
+            self._proc.wait(30.0)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+        self._conn.close()
+        if self._dropped:
+            _log.warning("%s: %d message(s) dropped", self.path, self._dropped)
+        if self._failed is not None and not self._reported:
+            self._reported = True
+            raise BagWriteError(f"{self.path}: background writing failed: {self._failed}")
+
+    def __enter__(self) -> ProcessBagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- internals
+
+    def _send_loop(self) -> None:
+        while not self._stop.wait(self._batch_s):
+            self._send(wait=False)
+
+    def _send(self, wait: bool) -> None:
+        """Hand the queued items over; read the child's answers (all of them if `wait`)."""
+        with self._lock:
+            items, self._items = self._items, []
+            if items:
+                try:
+                    self._conn.send(items)
+                    self._sent += 1
+                except (BrokenPipeError, OSError) as exc:
+                    lost = sum(1 for i in items if i[0] == _RAW)
+                    self._dropped += lost
+                    if self._failed is None:
+                        self._failed = f"the writer process is gone ({exc!r})"
+                        _log.error("%s: %s", self.path, self._failed)
+                    return
+            deadline = time.monotonic() + 30.0
+            while self._sent > 0 and (self._conn.poll(0) or (wait and time.monotonic() < deadline)):
+                if not self._conn.poll(0.1):
+                    if self._proc.poll() is not None:
+                        break
+                    continue
+                try:
+                    written, errors, failed = self._conn.recv()
+                except (EOFError, OSError):
+                    break
+                self._sent -= 1
+                self._written, self._errors = written, errors
+                if failed is not None and self._failed is None:
+                    self._failed = failed
+                    _log.error("%s: %s", self.path, failed)
+
+
+class _Duplex:
+    """Two one-way connections as one: send on the first, poll and recv on the second."""
+
+    def __init__(self, out: Any, inp: Any) -> None:
+        self._out, self._in = out, inp
+
+    def send(self, obj: Any) -> None:
+        self._out.send(obj)
+
+    def poll(self, timeout: float = 0.0) -> bool:
+        return self._in.poll(timeout)
+
+    def recv(self) -> Any:
+        return self._in.recv()
+
+    def close(self) -> None:
+        self._out.close()
+        self._in.close()
+
+
+def main(argv: Sequence[str]) -> None:
+    """The child: `python -m rig_common.bag.process_writer READ_FD WRITE_FD PATH OPTIONS_JSON`."""
+    from multiprocessing.connection import Connection
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    read_fd, write_fd, path, options = int(argv[0]), int(argv[1]), argv[2], json.loads(argv[3])
+    _child(_Duplex(Connection(write_fd, readable=False), Connection(read_fd, writable=False)),
+           path, options)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
