@@ -178,6 +178,10 @@ class ControllerNode(ControllerShell, Node):
         applied = () if efforts is None else efforts
         self.start_when_applied(applied, self.spec.make_cycle, at_start)
 
+    def latest(self, topic: str) -> tuple[int, Any] | None:
+        """The newest accepted input on `topic` (relative name): (stamp_ns, value), or None."""
+        return self._latest.get(topic)
+
     def _complete(self) -> bool:
         return all(i.topic in self._latest for i in self.spec.inputs)
 

@@ -275,20 +275,31 @@ def _reverse_desired(m: JointTrajectory) -> JointTrajectory:
     return _with(m, joint_names=m.joint_names[::-1])
 
 
-def joint_input(names: tuple[str, ...], q: tuple[float, ...], held: str) -> Input:
+def joint_input(names: tuple[str, ...], q: tuple[float, ...]) -> Input:
     return Input(
         topic="joint_states",
         msg_type=JointState,
         good=joint_state(names, q),
         bad=JOINT_STATE_BAD,
-        held=lambda node: getattr(node, held),
+        held=lambda node: _latest(node, "joint_states"),
         expected=np.array(q),
         reordered=_reverse_joint_state,
     )
 
 
 def pose_input(good: Callable[[int], PoseStamped], bad: Mapping, expected: np.ndarray) -> Input:
-    return Input("end_effector_pose", PoseStamped, good, bad, lambda node: node._pose, expected)
+    held = lambda node: _latest(node, "end_effector_pose")  # noqa: E731
+    return Input("end_effector_pose", PoseStamped, good, bad, held, expected)
+
+
+def _latest(node, topic: str) -> tuple[int, np.ndarray] | None:
+    """The node's newest accepted input on `topic` (rig_common/controller_node.py) as (stamp,
+    positions): a joint state's (q, efforts) and a pose's (p, quat) by their first part."""
+    latest = node.latest(topic)
+    if latest is None:
+        return None
+    stamp, value = latest
+    return stamp, value[0] if isinstance(value, tuple) else value
 
 
 def _task_space_node() -> type:
@@ -340,7 +351,7 @@ CONTROLLERS = (
         _task_space_node,
         ("effort_commands", Float64MultiArray),
         (
-            joint_input(WAM2, (0.3, 1.2), "_joint"),
+            joint_input(WAM2, (0.3, 1.2)),
             pose_input(planar_pose, PLANAR_POSE_BAD, np.array([0.5, 0.2])),
         ),
         # the probe's arm is at the start (no homing), and its pose, held still, is 0.25 m from
@@ -352,7 +363,7 @@ CONTROLLERS = (
         _spatial_node,
         ("effort_commands", Float64MultiArray),
         (
-            joint_input(WAM7, (0.1, 0.5, 0.0, 1.3, -0.2, 0.4, 0.05), "_joint"),
+            joint_input(WAM7, (0.1, 0.5, 0.0, 1.3, -0.2, 0.4, 0.05)),
             pose_input(spatial_pose, SPATIAL_POSE_BAD, np.array([0.4, 0.1, 0.7])),
         ),
     ),
@@ -360,32 +371,32 @@ CONTROLLERS = (
         "nn_rise",
         _nn_rise_node,
         ("pressure_commands", Float64MultiArray),
-        (joint_input(OCTARM, tuple(0.28 + 0.005 * i for i in range(9)), "_joint"),),
+        (joint_input(OCTARM, tuple(0.28 + 0.005 * i for i in range(9))),),
     ),
     Controller(
         "grasp_planner",
         _planner_node,
         ("desired_joint_trajectory", JointTrajectory),
-        (joint_input(WAM3, Q_WAM3, "_joint"),),
+        (joint_input(WAM3, Q_WAM3),),
     ),
     Controller(
         "grasp_controller",
         _grasp_controller_node,
         ("effort_commands", Float64MultiArray),
-        (joint_input(WAM3, Q_WAM3, "_joint"),),
+        (joint_input(WAM3, Q_WAM3),),
     ),
     Controller(
         "rise_joint",
         _rise_joint_node,
         ("effort_commands", Float64MultiArray),
         (
-            joint_input(WAM3, (1.70, 0.81, 0.55), "_joint"),
+            joint_input(WAM3, (1.70, 0.81, 0.55)),
             Input(
                 "desired_joint_trajectory",
                 JointTrajectory,
                 desired_trajectory(WAM3, DESIRED_ROWS),
                 DESIRED_BAD,
-                lambda node: node._last_desired,
+                lambda node: _latest(node, "desired_joint_trajectory"),
                 DESIRED_ROWS,
                 reordered=_reverse_desired,
             ),
