@@ -57,8 +57,12 @@ def log_records(log_dir: Path) -> Counter:
 
 
 def logs_text(out: Path, node: str) -> str:
-    path = out / "logs" / f"{node}.log"
-    return path.read_text(errors="replace") if path.exists() else ""
+    """A node's log: its process's, or the one process's of an in-loop or composed graph."""
+    for name in (node, "host", "composed"):
+        path = out / "logs" / f"{name}.log"
+        if path.exists():
+            return path.read_text(errors="replace")
+    return ""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -71,11 +75,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     ap.add_argument("--sample-s", type=float, default=10.0)
     ap.add_argument("--output", required=True)
+    ap.add_argument(
+        "--hosting", choices=("in-loop", "per-process", "composed"), default="in-loop"
+    )
     args = ap.parse_args(argv)
     exp = get_experiment(args.experiment)
     out = Path(args.output)
     duration = args.minutes * 60.0
-    graph = build_graph(exp, out, timing_mode=args.mode, duration=duration)
+    graph = build_graph(exp, out, timing_mode=args.mode, duration=duration, hosting=args.hosting)
     # SIGINT or SIGTERM (also where SIGINT is ignored: a background job) ends the soak early,
     # with its report; graph.run() then stops the graph.
     stop = threading.Event()
@@ -107,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         w.writerow(["t_s", "process", "rss_kib"])
         w.writerows(rows)
     print(
-        f"soak {exp.name} {args.mode} {args.minutes:g} min: {result.reason}, "
+        f"soak {exp.name} {args.mode} {args.hosting} {args.minutes:g} min: {result.reason}, "
         f"exit codes {result.returncodes}"
     )
     print(f"  {describe(result.steal)}")
@@ -130,10 +137,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not node.log_in_process:
             continue
         # A controller logs each cycle it computes; a bridge, each joint state it publishes.
-        what, m = "cycles computed", re.search(r"stopped: \{'cycles': (\d+)", logs[node.name])
+        own = rf"\[{node.name}\] stopped: \{{"
+        what, m = "cycles computed", re.search(own + r"'cycles': (\d+)", logs[node.name])
         if m is None:
             what = "joint states published"
-            m = re.search(r"stopped: \{[^}]*'published': (\d+)", logs[node.name])
+            m = re.search(own + r"[^}]*'published': (\d+)", logs[node.name])
         computed = int(m.group(1)) if m else None
         for (topic, msgtype), logged in sorted(log_records(out / node.name).items()):
             if msgtype != SIGNALS_TYPE:  # a camera's poses come at its own rate
@@ -145,14 +153,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
     bridge = next(n.name for n in exp.nodes if n.name.endswith("bridge"))
     bridge_log = logs[bridge]
-    steps = re.search(r"stopped: \{'steps': (\d+)", bridge_log)
+    steps = re.search(rf"\[{bridge}\] stopped: \{{'steps': (\d+)", bridge_log)
     stamps = joint_state_stamps(out / "recording")
     print(
         f"  bag_recorder             joint states recorded {len(stamps)} of "
         f"{steps.group(1) if steps else '?'} published (one per bridge step, also before the "
         "run starts)"
     )
-    started = re.search(r"\[INFO\] \[(\d+\.\d+)\] \[[^]]+\]: subscribers present", bridge_log)
+    started = re.search(
+        r"\[INFO\] \[(\d+\.\d+)\] \[[^]]+\]: (subscribers present|controllers in the loop)",
+        bridge_log,
+    )
     t_start: int | None = None  # lockstep: every state is the run's
     if args.mode == "realtime" and started and len(stamps) > 1:
         # Real-time stamps are sim time anchored to the clock that stamps the log lines; they
@@ -184,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"udp datagrams dropped {custom.get('udp_drops', '?')}"
     )
     for name, text in logs.items():  # the close lines' counts: restarts, refused, watchdog, ...
-        closed = re.search(r"stopped: (\{[^}]*\})", text)
+        closed = re.search(rf"\[{name}\] stopped: (\{{[^}}]*\}})", text)
         if closed:
             print(f"  {name:<24} at its close: {closed.group(1)}")
     for name, v in final_diagnostics(out / "recording").items():

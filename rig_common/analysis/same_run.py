@@ -1,6 +1,8 @@
 """Whether two runs of an experiment are the same run: every bag of both (the recording and each
-node's in-process log), topic by topic, message by message, compared after deserialization
-(the raw bytes of one message can differ in a padding byte that Fast CDR leaves unset).
+node's in-process log), topic by topic, message by message, compared field by field after
+deserialization with rclpy (the ROS side's own reader): the raw bytes of one message can differ
+in padding that Fast CDR leaves unset, and rosbags refuses the trailing padding that Fast CDR
+writes after some messages (trajectory_msgs/JointTrajectory).
 /parameter_events and /diagnostics are left out: they carry the wall-clock side (start-up
 order, timing).
 
@@ -19,34 +21,32 @@ SKIP = ("/parameter_events", "/diagnostics")
 
 
 def bag_messages(bag: Path) -> dict[str, list[tuple]]:
-    """topic -> its messages in order, each as a tuple of its fields' values (rosbags)."""
-    from rosbags.highlevel import AnyReader
+    """topic -> its messages in order, each as nested tuples of its fields' values."""
+    from rclpy.serialization import deserialize_message
+
+    from rig_common.bag.reader import read_messages
+    from rig_common.recorder_node import _msg_class
 
     out: dict[str, list[tuple]] = {}
-    with AnyReader([bag]) as reader:
-        for conn, _, raw in reader.messages():
-            if conn.topic not in SKIP:
-                out.setdefault(conn.topic, []).append(
-                    _fields(reader.deserialize(raw, conn.msgtype))
-                )
+    classes: dict[str, type] = {}
+    for topic, msgtype, _log, _pub, data in read_messages(bag):
+        if topic in SKIP:
+            continue
+        cls = classes.get(msgtype) or classes.setdefault(msgtype, _msg_class(msgtype))
+        out.setdefault(topic, []).append(_plain(deserialize_message(bytes(data), cls)))
     return out
 
 
-def _fields(msg: object) -> tuple:
-    parts: list = []
-    header = getattr(msg, "header", None)
-    if header is not None:
-        parts.append((header.stamp.sec, header.stamp.nanosec, header.frame_id))
-    for name in ("name", "position", "velocity", "effort", "data", "joint_names"):
-        if hasattr(msg, name):
-            value = getattr(msg, name)
-            parts.append(tuple(value) if isinstance(value, list) else np.asarray(value).tobytes())
-    if hasattr(msg, "pose"):
-        p, o = msg.pose.position, msg.pose.orientation
-        parts.append((p.x, p.y, p.z, o.x, o.y, o.z, o.w))
-    for point in getattr(msg, "points", ()):
-        parts.append(tuple(np.asarray(v).tobytes() for v in (point.positions, point.velocities)))
-    return tuple(parts)
+def _plain(value: object) -> object:
+    """A message as nested tuples of its fields; numeric arrays as their bytes."""
+    fields = getattr(value, "get_fields_and_field_types", None)
+    if fields is not None:
+        return tuple(_plain(getattr(value, name)) for name in fields())
+    if isinstance(value, np.ndarray) or hasattr(value, "tobytes"):
+        return np.asarray(value).tobytes()
+    if isinstance(value, (list, tuple)):
+        return tuple(_plain(v) for v in value)
+    return value
 
 
 def run_bags(run: Path) -> list[str]:

@@ -37,6 +37,7 @@ from .writer import BagWriteError, BagWriter, WriterStats, _serialize_for, qos_p
 
 _log = logging.getLogger(__name__)
 _ADD, _RAW, _FLUSH, _CLOSE = range(4)
+CHILD_PRIORITY_BELOW = 10  # a SCHED_FIFO parent's child writes this far below its priority
 
 
 def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
@@ -329,6 +330,9 @@ def main(argv: Sequence[str]) -> None:
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)
+    if os.sched_getscheduler(0) == os.SCHED_FIFO:  # a real-time host's: keep below its loop
+        below = max(1, os.sched_getparam(0).sched_priority - CHILD_PRIORITY_BELOW)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(below))
     read_fd, write_fd, path, options = int(argv[0]), int(argv[1]), argv[2], json.loads(argv[3])
     _child(_Duplex(Connection(write_fd, readable=False), Connection(read_fd, writable=False)),
            path, options)  # fmt: skip
