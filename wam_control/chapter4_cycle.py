@@ -4,11 +4,20 @@ Both the ROS nodes and the headless runner call these, so that they give identic
 identical inputs. Time comes from measurement stamps (integer ns). The chain per step k: the
 planner computes the desired trajectory of step k from joint state k; the joint controller
 computes the torque of step k from joint state k and that desired trajectory.
+
+Compiled cores: by default both cycles run their step compiled (numba, wam_control/
+grasp_planner_compiled.py and rise_joint_compiled.py: the same numbers as the numpy reference
+to the last bit, see test/test_chapter4_compiled.py); RIG_NUMPY_REFERENCE=1 in the environment
+selects the reference (grasp_planner.py, rise_joint.py) for every cycle made afterwards
+(`use_compiled`, the one place that reads it). On the compiled path the desired trajectory
+and the outputs that `update` returns are views of buffers that the next update overwrites
+(every caller uses or copies them within the cycle).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -16,6 +25,7 @@ import numpy as np
 
 from octarm_control.neural_network import NetworkGains
 from rig_common.signals import SignalLayout
+from wam_control import grasp_planner_compiled, rise_joint_compiled
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.grasp_planner import (
     FieldGains,
@@ -24,7 +34,9 @@ from wam_control.grasp_planner import (
     PlannerOutput,
     RepulsionGains,
 )
+from wam_control.grasp_planner_compiled import CompiledGraspPlanner
 from wam_control.rise_joint import NetworkOptions, RiseGains, RiseJointController, RiseOutput
+from wam_control.rise_joint_compiled import CompiledRiseJoint, CompiledVelocity
 
 JOINTS = ("wam_joint_2", "wam_joint_4", "wam_joint_6")
 J = ("1", "2", "3")
@@ -68,6 +80,15 @@ RISE_SIGNALS = SignalLayout(
 )
 
 MAX_DT_PERIODS = 10.0
+_PLANNER_Q, _PLANNER_DESIRED = PLANNER_SIGNALS.slices["q"], slice(3, 18)  # q; q_d and 4 derivs
+_RISE_Q, _RISE_DESIRED = RISE_SIGNALS.slices["q"], slice(6, 12)  # q; q_d and q_d_dot
+
+
+def use_compiled() -> bool:
+    """Whether the cycles take the compiled path: yes unless RIG_NUMPY_REFERENCE is 1 (or true,
+    yes, on) in the environment. The only reader of that variable here."""
+    flag = os.environ.get("RIG_NUMPY_REFERENCE", "").strip().lower()
+    return flag not in ("1", "true", "yes", "on")
 
 
 def planner_gains(params: Mapping[str, Any]) -> PlannerGains:
@@ -102,11 +123,16 @@ class PlannerCycle:
     """The grasp planner driven by stamped joint states: one planner step (1/control_rate) per
     new stamp; q(0) is the first joint state."""
 
-    def __init__(self, params: Mapping[str, Any], every: int = 1) -> None:
+    def __init__(
+        self, params: Mapping[str, Any], every: int = 1, compiled: bool | None = None
+    ) -> None:
         self.params = params
         self.gains = planner_gains(params)
         self.every = every  # control cycles per planner step (GraspCycle's plan decimation)
-        self.planner: GraspPlanner | None = None
+        self.compiled = use_compiled() if compiled is None else compiled
+        if self.compiled:
+            grasp_planner_compiled.warm_up()
+        self.planner: GraspPlanner | CompiledGraspPlanner | None = None
         self.last_ns: int | None = None
         self.t0_ns: int | None = None
 
@@ -124,7 +150,7 @@ class PlannerCycle:
         if self.planner is None:
             self.t0_ns = stamp_ns
             p = self.params
-            self.planner = GraspPlanner(
+            self.planner = (CompiledGraspPlanner if self.compiled else GraspPlanner)(
                 q0=np.array(q, dtype=float),
                 gains=self.gains,
                 eps=p["filter.epsilon"],
@@ -136,6 +162,15 @@ class PlannerCycle:
         return self.planner.update(q)
 
     def signals(self, q: np.ndarray, desired: np.ndarray, out: PlannerOutput) -> np.ndarray:
+        planner = self.planner
+        if isinstance(planner, CompiledGraspPlanner) and planner.owns(out):
+            # the compiled planner's last output, already in the signals' order
+            values = PLANNER_SIGNALS.values
+            values[:] = planner.signal_block
+            values[_PLANNER_Q] = q
+            if desired is not planner.desired:  # (GraspCycle's plan carried forward)
+                values[_PLANNER_DESIRED] = desired.ravel()
+            return values
         return PLANNER_SIGNALS.pack(
             q=q,
             q_d=desired[0],
@@ -190,11 +225,20 @@ class RiseCycle:
     message carries); the network's input is [1, q_d, q_d_dot, q_d_ddot] (see rise_joint.py).
     """
 
-    def __init__(self, params: Mapping[str, Any]) -> None:
+    def __init__(self, params: Mapping[str, Any], compiled: bool | None = None) -> None:
         self.params = params
         self.gains = rise_gains(params)
-        self.core = RiseJointController(3, network_options(params))
-        self.velocity = FilteredBackwardDifference(3, params["velocity_filter.cutoff_hz"])
+        self.compiled = use_compiled() if compiled is None else compiled
+        cutoff = params["velocity_filter.cutoff_hz"]
+        self.core: RiseJointController | CompiledRiseJoint
+        self.velocity: FilteredBackwardDifference | CompiledVelocity
+        if self.compiled:
+            rise_joint_compiled.warm_up()
+            self.core = CompiledRiseJoint(self.gains, cutoff, network_options(params))
+            self.velocity = self.core.velocity
+        else:
+            self.core = RiseJointController(3, network_options(params))
+            self.velocity = FilteredBackwardDifference(3, cutoff)
         self.max_dt = MAX_DT_PERIODS / params["control_rate"]
         self.last_ns: int | None = None
 
@@ -217,12 +261,25 @@ class RiseCycle:
             return None
         dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
         self.last_ns = stamp_ns
+        core = self.core
+        if isinstance(core, CompiledRiseJoint):
+            if core.gains is not self.gains:
+                core.gains = self.gains
+            return core.step(q, desired, dt, 0.0 < dt <= self.max_dt)
         qdot = self.velocity.update(q, dt)
         if 0.0 < dt <= self.max_dt:
             self.core.integrate(dt, self.gains)
         return self.core.compute(q, qdot, desired, self.gains)
 
     def signals(self, q: np.ndarray, desired: np.ndarray, out: RiseOutput) -> np.ndarray:
+        core = self.core
+        if isinstance(core, CompiledRiseJoint) and out is core.output:
+            # the compiled step's output, already in the signals' order
+            values = RISE_SIGNALS.values
+            values[:] = core.signal_block
+            values[_RISE_Q] = q
+            values[_RISE_DESIRED] = desired[:2].ravel()
+            return values
         return RISE_SIGNALS.pack(
             q=q,
             q_dot=self.velocity.velocity,

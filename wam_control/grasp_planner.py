@@ -22,6 +22,10 @@ Deviations from the printed planner (reasons in wam_control/chapter4_experiment.
   onto an opening gap), which is what Remark 4 says the self-motion (4.17) guarantees and,
   with the printed gains, does not; all three links on it complete the grasp (stop rule);
 - after the stop rule the trajectory generation ends and q_d holds (`TrajectoryFilter.hold`).
+
+wam_control/grasp_planner_compiled.py repeats planner_rates and GraspPlanner.update compiled
+(the default path of chapter4_cycle.PlannerCycle), operation for operation: a change here goes
+there too.
 """
 
 from __future__ import annotations
@@ -90,6 +94,35 @@ def _point_coefficients() -> tuple[np.ndarray, np.ndarray]:
 
 
 _C, _C_MASKED = _point_coefficients()
+
+
+# Small products in a fixed order: k = 0, 1, ..., each product rounded, then added in turn
+# (BLAS's kernels, and with them the sums' order and FMA, vary by CPU), so that the compiled
+# path (wam_control/grasp_planner_compiled.py) reproduces this reference bit for bit.
+def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A @ B for A (..., n, m), B (..., m, p), summed over m in order."""
+    out = A[..., :, 0, None] * B[..., 0, :]
+    for k in range(1, A.shape[-1]):
+        out = out + A[..., :, k, None] * B[..., k, :]
+    return out
+
+
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A @ x for A (n, m), x (m,), summed over m in order."""
+    out = A[:, 0] * x[0]
+    for k in range(1, A.shape[1]):
+        out = out + A[:, k] * x[k]
+    return out
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a @ b for vectors, summed in order."""
+    s = 0.0
+    for x, y in zip(a.tolist(), b.tolist(), strict=True):
+        s += x * y
+    return s
+
+
 _U_PHASES = np.array([0.0, -math.pi / 2, math.pi / 2, 0.0])  # cos, sin, -sin, cos of theta
 
 
@@ -105,9 +138,9 @@ def points_and_jacobians(
     # One cosine for L u = L (cos, sin) and L u_perp = L (-sin, cos): cos(theta + phase).
     Lu_Lup = np.cos(th[:, None] + _U_PHASES)
     Lu_Lup *= np.asarray(chain.lengths)[:, None]
-    X = _C @ Lu_Lup[:, :2]
+    X = _mm(_C, Lu_Lup[:, :2])
     # links k >= j turn with joint j: J[:, :, j] = C_masked[j] (L u_perp), (6, 2, 3)
-    J = np.matmul(_C_MASKED, Lu_Lup[:, 2:]).transpose(1, 2, 0)
+    J = _mm(_C_MASKED, Lu_Lup[:, 2:]).transpose(1, 2, 0)
     return X, J
 
 
@@ -118,20 +151,19 @@ def points_and_jacobians(
 
 def pseudo_inverse(J: np.ndarray) -> np.ndarray:
     """J^+ = J^T (J J^T)^-1 (4.5), (n, p) for a full-row-rank J (p, n)."""
-    A = J @ J.T
-    if A.shape != (2, 2):
-        return J.T @ np.linalg.inv(A)
-    (a, b), (c, d) = A.tolist()  # the planar task: the 2 x 2 inverse in closed form
+    if J.shape[0] != 2:
+        return J.T @ np.linalg.inv(J @ J.T)
+    (a, b), (c, d) = _mm(J, J.T).tolist()  # the planar task: the 2 x 2 inverse in closed form
     det = a * d - b * c
     if det == 0.0:
         raise np.linalg.LinAlgError("J J^T is singular")
-    return J.T @ np.array([[d / det, -b / det], [-c / det, a / det]])
+    return _mm(J.T, np.array([[d / det, -b / det], [-c / det, a / det]]))
 
 
 def null_projector(J: np.ndarray, J_pinv: np.ndarray | None = None) -> np.ndarray:
     """I_n - J^+ J (4.8), (n, n)."""
     J_pinv = pseudo_inverse(J) if J_pinv is None else J_pinv
-    return np.eye(J.shape[1]) - J_pinv @ J
+    return np.eye(J.shape[1]) - _mm(J_pinv, J)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -184,7 +216,7 @@ class RepulsionGains:
 def beta(X: np.ndarray, g: RepulsionGains) -> np.ndarray:
     """beta_i = ||X_i - X_c||^2 - r_0^2 (4.34), (6,) m^2."""
     d = X - g._center
-    return np.einsum("ij,ij->i", d, d) - g.radius**2
+    return (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) - g.radius**2
 
 
 def repulsion(
@@ -196,12 +228,20 @@ def repulsion(
     dh_i/dX_i = -4 alpha_i beta_i h_i (X_i - X_c)^T; J_s = sum_i dh_i/dX_i J_i.
     """
     d = X - g._center
-    b = np.einsum("ij,ij->i", d, d) - g.radius**2 if b is None else b
+    b = beta(X, g) if b is None else b
     alpha = g._alpha
     h = g._k_h * np.exp(-alpha * b**2)
     dh_dX = (-4.0 * alpha * b * h)[:, None] * d  # (6, 2)
-    J_s = np.einsum("ij,ijk->k", dh_dX, J)
-    return float(h.sum()), J_s
+    # J_s summed over (i, x/y) in order, on floats (12 terms: cheaper than numpy's calls)
+    rows, w = J.reshape(-1, N_JOINTS).tolist(), dh_dX.ravel().tolist()
+    J_s_list = [r * w[0] for r in rows[0]]
+    for row, w_m in zip(rows[1:], w[1:], strict=True):
+        J_s_list = [s + r * w_m for s, r in zip(J_s_list, row, strict=True)]
+    J_s = np.array(J_s_list)
+    y_a = 0.0
+    for v in h.tolist():
+        y_a += v
+    return y_a, J_s
 
 
 def wrap_configuration(
@@ -306,7 +346,7 @@ def link_gaps(
         dx, dy = bx - ax, by - ay
         t = min(max(((cx - ax) * dx + (cy - ay) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
         rx, ry = ax + t * dx - cx, ay + t * dy - cy  # closest point minus the centre
-        dist = math.hypot(rx, ry)
+        dist = math.sqrt(rx * rx + ry * ry)  # (not math.hypot: CPython's is not libm's)
         gaps.append(dist - radius)
         nx, ny = rx / max(dist, 1e-12), ry / max(dist, 1e-12)
         s = 1.0 - t
@@ -327,15 +367,15 @@ def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains
     N = null_projector(Jn, Jp)
     e = X_d - X6  # (4.11)
     vf = velocity_field(X6, g.field)
-    dV_sq = 64.0 * float(X_d @ X_d)  # ||dV/dX_d||^2 = (8 ||X_d||)^2 with V = 4 ||X_d||^2
+    dV_sq = 64.0 * _dot(X_d, X_d)  # ||dV/dX_d||^2 = (8 ||X_d||)^2 with V = 4 ||X_d||^2
     U_e = vf + g._K_e * e + g.k_n * dV_sq * e  # (4.10), rho = 1
     b = beta(X, g.repulsion)
     y_a, J_s = repulsion(X, J, g.repulsion, b)
-    JsN = J_s @ N
+    JsN = _mv(N.T, J_s)  # J_s N
     U_m = -g.k_m * JsN * y_a  # (4.17)
-    qdot = Jp @ U_e + N @ U_m  # (4.9)
+    qdot = _mv(Jp, U_e) + _mv(N, U_m)  # (4.9)
     lim = g._lim
-    b_norm = math.sqrt(b @ b)
+    b_norm = math.sqrt(_dot(b, b))
     stopped = stopped or b_norm <= g.eta0  # stop rule: X_d_dot = 0 once ||beta|| <= eta0
     qdot_sat = np.minimum(np.maximum(qdot, -lim), lim)  # (4.27), np.clip's value
     gaps, grads = link_gaps(X, J, g.repulsion._center, g.repulsion.radius)
@@ -348,9 +388,9 @@ def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains
         held = gaps <= -g.squeeze
         for _ in range(20 if held.any() else 0):  # (qdot_sat is within the limits already)
             for k in np.flatnonzero(held):
-                v = grads[k] @ qdot_sat
+                v = _dot(grads[k], qdot_sat)
                 if v < 0.0:
-                    qdot_sat = qdot_sat - v * grads[k] / (grads[k] @ grads[k])
+                    qdot_sat = qdot_sat - v * grads[k] / _dot(grads[k], grads[k])
             qdot_sat = np.clip(qdot_sat, -lim, lim)
         # the grasp is complete once every link is on the object
         stopped = stopped or bool(np.all(gaps <= -g.squeeze))
@@ -364,7 +404,7 @@ def planner_rates(q: np.ndarray, X_d: np.ndarray, stopped: bool, g: PlannerGains
         beta=b,
         beta_norm=b_norm,
         y_a=y_a,
-        null_norm=math.sqrt(JsN @ JsN),
+        null_norm=math.sqrt(_dot(JsN, JsN)),
         stopped=stopped,
         gaps=gaps,
         held=held,
@@ -456,7 +496,7 @@ class TrajectoryFilter:
 
     def step(self, u: np.ndarray) -> None:
         """Advance one dt with u (n,) held constant."""
-        self.z = self.Ad @ self.z + np.outer(self.Bd, u)
+        self.z = _mm(self.Ad, self.z) + np.outer(self.Bd, u)
 
 
 @dataclass

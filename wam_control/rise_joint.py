@@ -21,6 +21,9 @@ the limit (conditional integration; both integrands have the sign of e_2). Witho
 held off q_d, e.g. by the grasped object, integrates its error for ever: headless, the
 chapter 4 grasp's command grew by about 5 N m/s, to 3952 N m on J2 (limit 84.2 N m) after
 800 s.
+
+wam_control/rise_joint_compiled.py repeats compute and integrate compiled (the default path of
+chapter4_cycle.RiseCycle), operation for operation: a change here goes there too.
 """
 
 from __future__ import annotations
