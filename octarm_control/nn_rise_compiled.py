@@ -16,7 +16,6 @@ allocated inside the compiled call. RIG_NUMPY_REFERENCE=1 turns this path off (u
 from __future__ import annotations
 
 import math
-import os
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,18 +23,14 @@ from numba import njit
 
 from octarm_control.nn_rise import N, NnRiseController, NnRiseGains
 from octarm_control.velocity import FilteredDifference
+from rig_common.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
 
 if TYPE_CHECKING:
     from octarm_control.trajectory import OctarmTrajectory
 
-REFERENCE_ENV = "RIG_NUMPY_REFERENCE"
 PA_PER_PSI = 6894.757293168
 
 
-def use_compiled() -> bool:
-    """Whether the compiled (numba) paths run: yes unless RIG_NUMPY_REFERENCE is set to a true
-    value (then every core runs its numpy reference)."""
-    return os.environ.get(REFERENCE_ENV, "").strip().lower() not in ("1", "true", "yes", "on")
 
 
 # State buffer: blocks of N per actuator, then scalars.

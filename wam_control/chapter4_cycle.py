@@ -9,21 +9,21 @@ Compiled cores: by default both cycles run their step compiled (numba, wam_contr
 grasp_planner_compiled.py and rise_joint_compiled.py: the same numbers as the numpy reference
 to the last bit, see test/test_chapter4_compiled.py); RIG_NUMPY_REFERENCE=1 in the environment
 selects the reference (grasp_planner.py, rise_joint.py) for every cycle made afterwards
-(`use_compiled`, the one place that reads it). On the compiled path the desired trajectory
-and the outputs that `update` returns are views of buffers that the next update overwrites
-(every caller uses or copies them within the cycle).
+(rig_common/compiled_path.py, the one place that reads it). On the compiled path the desired
+trajectory and the outputs that `update` returns are views of buffers that the next update
+overwrites (every caller uses or copies them within the cycle).
 """
 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from octarm_control.neural_network import NetworkGains
+from rig_common.compiled_path import use_compiled
 from rig_common.signals import SignalLayout
 from wam_control import grasp_planner_compiled, rise_joint_compiled
 from wam_control.filters import FilteredBackwardDifference
@@ -84,11 +84,6 @@ _PLANNER_Q, _PLANNER_DESIRED = PLANNER_SIGNALS.slices["q"], slice(3, 18)  # q; q
 _RISE_Q, _RISE_DESIRED = RISE_SIGNALS.slices["q"], slice(6, 12)  # q; q_d and q_d_dot
 
 
-def use_compiled() -> bool:
-    """Whether the cycles take the compiled path: yes unless RIG_NUMPY_REFERENCE is 1 (or true,
-    yes, on) in the environment. The only reader of that variable here."""
-    flag = os.environ.get("RIG_NUMPY_REFERENCE", "").strip().lower()
-    return flag not in ("1", "true", "yes", "on")
 
 
 def planner_gains(params: Mapping[str, Any]) -> PlannerGains:

@@ -13,25 +13,20 @@ RIG_NUMPY_REFERENCE=1 in the environment turns the compiled path off (use_compil
 from __future__ import annotations
 
 import math
-import os
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
+from rig_common.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
 from wam_control.filters import FilteredBackwardDifference
 
 if TYPE_CHECKING:
     from wam_control.task_space_adaptive import TaskSpaceGains
     from wam_control.trajectories import CircleTrajectory
 
-REFERENCE_ENV = "RIG_NUMPY_REFERENCE"
 
 
-def use_compiled() -> bool:
-    """Whether the compiled (numba) paths run: yes unless RIG_NUMPY_REFERENCE is set to a true
-    value (then every core runs its numpy reference)."""
-    return os.environ.get(REFERENCE_ENV, "").strip().lower() not in ("1", "true", "yes", "on")
 
 
 # State buffer: filter (q_{k-1}, started, v), estimates, the rates of the last compute.

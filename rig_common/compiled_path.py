@@ -1,0 +1,14 @@
+"""The one switch between the controller cores' compiled (numba) paths and their numpy
+references: compiled unless RIG_NUMPY_REFERENCE is 1 (or true, yes, on) in the environment.
+Every core reads it here, when a cycle is built, so a node, a headless run and a benchmark in
+one environment all take the same path (and give the same numbers)."""
+
+from __future__ import annotations
+
+import os
+
+REFERENCE_ENV = "RIG_NUMPY_REFERENCE"
+
+
+def use_compiled() -> bool:
+    return os.environ.get(REFERENCE_ENV, "").strip().lower() not in ("1", "true", "yes", "on")
