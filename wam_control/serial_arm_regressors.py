@@ -3,7 +3,8 @@
 Plain numpy, no ROS, no symbolic algebra: the structure is derived once from the standard
 Denavit-Hartenberg rows A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i) and evaluated numerically,
 vectorised over links and over a small batch, so that one control cycle costs a few hundred
-microseconds (see wam_control/bench_spatial.py).
+microseconds (see wam_control/bench_spatial.py). This is the reference; the controller's cycle
+runs the same terms compiled (wam_control/serial_arm_numba.py, test/test_spatial_compiled.py).
 
 Kinematics, (2.10) and (2.13). Frame i has rotation R_i and origin o_i in the base frame B;
 z_i, x_i are its axes. The tool position is linear in the lengths of the table,

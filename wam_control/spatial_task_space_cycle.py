@@ -5,6 +5,8 @@ Shared by the ROS node (wam_control/spatial_task_space_node.py) and the headless
 seven WAM joint angles (rad), the measured tool position (m) and quaternion (x, y, z, w) of the
 virtual camera; output: seven torques (N m). The core (wam_control/task_space_adaptive.py)
 drives J1, J2, J4-J7; J3 is held at 0 by a stiff PD servo (wam_control/spatial_structure.py).
+By default one compiled kernel runs the whole cycle (wam_control/serial_arm_numba.py, selected
+in wam_control/spatial_compiled.py; RIG_NUMPY_REFERENCE=1 runs the numpy reference above).
 
 Quaternion sign: q and -q are the same orientation; the measured quaternion is taken in the
 hemisphere of q_d (q^T q_d >= 0, so e_o >= 0), so that the error (2.22) is continuous and the
@@ -14,6 +16,7 @@ law turns the short way to R_d.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -22,6 +25,7 @@ from rig_common.applied_delay import AdaptationHold
 from rig_common.signals import SignalLayout
 from sim_bridge.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
 from wam_control.filters import FilteredBackwardDifference
+from wam_control.spatial_compiled import USE_COMPILED, CompiledSpatialLaw
 from wam_control.spatial_structure import (
     FREE,
     KINEMATIC_NAMES,
@@ -67,6 +71,8 @@ SIGNALS = SignalLayout(
     ]
 )
 
+_THETA, _P = SIGNALS.slices["theta"], SIGNALS.slices["p"]
+
 MAX_DT_PERIODS = 10.0
 TORQUE_LIMITS = np.array(_TORQUE_LIMITS)  # N m, continuous, J1..J7
 _NEG_TORQUE_LIMITS = -TORQUE_LIMITS
@@ -106,34 +112,76 @@ def initial_phi_y(params: Mapping[str, Any]) -> np.ndarray:
     return phi_y_from(phi_d, f_d, np.array(params["phi_j_initial"]))
 
 
+_INITIAL_MODEL = tuple(
+    f"initial_model.{k}_scale" for k in ("mass", "com", "inertia", "armature", "friction")
+)
+_TRAJECTORY = tuple(
+    f"trajectory.{k}"
+    for k in (
+        "center",
+        "radius",
+        "omega",
+        "axis_u",
+        "axis_v",
+        "orientation0",
+        "nod_axis1",
+        "nod_axis2",
+        "nod_amplitude",
+        "nod_rate",
+    )
+)
+
+
 def trajectory_from(params: Mapping[str, Any]) -> PoseTrajectory:
-    return PoseTrajectory.create(
-        params["trajectory.center"],
-        params["trajectory.radius"],
-        params["trajectory.omega"],
-        params["trajectory.axis_u"],
-        params["trajectory.axis_v"],
-        params["trajectory.orientation0"],
-        params["trajectory.nod_axis1"],
-        params["trajectory.nod_axis2"],
-        params["trajectory.nod_amplitude"],
-        params["trajectory.nod_rate"],
+    return PoseTrajectory.create(*(params[k] for k in _TRAJECTORY))
+
+
+def _key(params: Mapping[str, Any], names: tuple[str, ...]) -> tuple:
+    """The parameters' values as a hashable key (sequences as tuples of floats)."""
+    return tuple(
+        tuple(map(float, v)) if isinstance(v, (list, tuple, np.ndarray)) else v
+        for v in (params[k] for k in names)
     )
 
 
-class SpatialTaskSpaceCycle:
-    """Chapter 2 6-DOF controller driven by stamped measurements (explicit Euler, as planar)."""
+@lru_cache(maxsize=16)
+def _initial_phi_y_of(key: tuple) -> np.ndarray:
+    values = dict(zip((*_INITIAL_MODEL, "phi_j_initial"), key, strict=True))
+    out = initial_phi_y(values)
+    out.flags.writeable = False  # shared: the controller's state is a copy
+    return out
 
-    def __init__(self, params: Mapping[str, Any]) -> None:
-        self.model = wam6_model()
-        self.structure = spatial_structure(self.model)
+
+@lru_cache(maxsize=16)
+def _trajectory_of(key: tuple) -> PoseTrajectory:
+    return trajectory_from(dict(zip(_TRAJECTORY, key, strict=True)))
+
+
+@lru_cache(maxsize=1)
+def _shared_model():
+    """The arm model and its structure, built once (immutable; a real-time node makes a fresh
+    cycle every period until the bridge applies its commands)."""
+    model = wam6_model()
+    return model, spatial_structure(model)
+
+
+class SpatialTaskSpaceCycle:
+    """Chapter 2 6-DOF controller driven by stamped measurements (explicit Euler, as planar).
+
+    compiled: the numba path (wam_control/spatial_compiled.py) or the numpy reference
+    (TaskSpaceAdaptiveController); None: the process-wide switch USE_COMPILED."""
+
+    def __init__(self, params: Mapping[str, Any], *, compiled: bool | None = None) -> None:
+        self.model, self.structure = _shared_model()
         assert self.structure.n_inertial == _N_IN
         self.params = params
         self.gains = gains_from(params, self.structure.n_inertial, self.structure.n_kinematic)
+        # initial_phi_y(params), trajectory_from(params), built once per parameter values
+        phi_y0 = _initial_phi_y_of(_key(params, (*_INITIAL_MODEL, "phi_j_initial")))
         self.core = TaskSpaceAdaptiveController(
-            self.structure, np.array(params["phi_j_initial"]), initial_phi_y(params)
+            self.structure, np.array(params["phi_j_initial"]), phi_y0
         )
-        self.trajectory = trajectory_from(params)
+        self.trajectory = _trajectory_of(_key(params, _TRAJECTORY))
         self.velocity = FilteredBackwardDifference(N_WAM, params["velocity_filter.cutoff_hz"])
         self.max_dt = MAX_DT_PERIODS / params["control_rate"]
         self.t0_ns: int | None = None
@@ -144,6 +192,13 @@ class SpatialTaskSpaceCycle:
         self.q = np.zeros(4)
         self.tau = np.zeros(N_WAM)
         self.hold = AdaptationHold(N_WAM)
+        use = USE_COMPILED if compiled is None else compiled
+        self._law = (
+            CompiledSpatialLaw(self.model, self.trajectory, SIGNALS.slices, LOGGED_PHI_Y)
+            if use
+            else None
+        )
+        self._last: tuple[TaskSpaceOutput, np.ndarray] | None = None  # compiled: out, buffer
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         self.params = params
@@ -164,6 +219,8 @@ class SpatialTaskSpaceCycle:
         """The torques (7,) for the measurement taken at stamp_ns (out.tau); None if not newer.
         `applied`: the efforts that came with the measurement, for the adaptation hold (as
         TaskSpaceCycle.update)."""
+        if self._law is not None:
+            return self._update_compiled(stamp_ns, theta, p, quat_xyzw, applied)
         if self.last_ns is not None and stamp_ns <= self.last_ns:
             return None
         if self.t0_ns is None:
@@ -201,8 +258,71 @@ class SpatialTaskSpaceCycle:
         self.hold.sent(out.tau, stamp_ns)
         return out
 
+    def _update_compiled(
+        self,
+        stamp_ns: int,
+        theta: np.ndarray,
+        p: np.ndarray,
+        quat_xyzw: np.ndarray,
+        applied: np.ndarray | None,
+    ) -> TaskSpaceOutput | None:
+        """update() in one kernel call (wam_control/serial_arm_numba.spatial_cycle): the same
+        steps, with the velocity filter's previous sample kept in the kernel's input buffer."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return None
+        if self.t0_ns is None:
+            self.t0_ns = stamp_ns
+        dt = 0.0 if self.last_ns is None else (stamp_ns - self.last_ns) * 1e-9
+        self.last_ns = stamp_ns
+        law = self._law
+        inp = law.inp
+        inp[0:N_WAM] = theta  # validates the lengths; any float sequence
+        inp[N_WAM : N_WAM + 3] = p
+        inp[N_WAM + 3 : N_WAM + 7] = quat_xyzw
+        params = self.params
+        hold = self.hold.judge(applied, stamp_ns, params["adaptation_hold.max_age"])
+        if law.trajectory is not self.trajectory:
+            law.set_trajectory(self.trajectory)
+        law.set_gains(self.gains, params["lock.kp"], params["lock.kd"], TORQUE_LIMITS)
+        flags = (self._rates is not None and 0.0 < dt <= self.max_dt) | (hold << 1)
+        st = self.core.state
+        buf = law.run(
+            st.phi_j_hat,
+            st.phi_y_hat,
+            self.theta_dot,
+            (stamp_ns - self.t0_ns) * 1e-9,
+            dt,
+            self.velocity.cutoff_hz,
+            flags,
+            self.hold.logged(),
+        )
+        self._rates = law.rates_views
+        self.q = buf[law.q]
+        out = TaskSpaceOutput(
+            tau=buf[law.tau],
+            p_d=buf[law.p_d],
+            e_p=buf[law.e_p],
+            eta=buf[law.eta],
+            phi_j_hat=buf[law.phi_j_hat],
+            phi_y_hat=buf[law.phi_y_hat],
+            phi_j_hat_dot=buf[law.phi_j_dot],
+            e_o=float(buf[law.e_o]),
+            e_v=buf[law.e_v],
+            q_d=buf[law.q_d],
+        )
+        self._last = (out, buf)
+        self.hold.sent(out.tau, stamp_ns)
+        return out
+
     def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
         """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
+        last = self._last
+        if last is not None and last[0] is out:  # the compiled cycle wrote them in order
+            values = SIGNALS.values
+            values[:] = last[1][: len(values)]
+            values[_THETA] = theta
+            values[_P] = p
+            return values
         return SIGNALS.pack(
             theta=theta,
             theta_dot=self.theta_dot,

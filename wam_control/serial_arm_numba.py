@@ -1,0 +1,686 @@
+"""Compiled (numba) form of one 6-DOF chapter 2 control cycle on a general serial arm.
+
+The same equations as the numpy reference, term by term: the DH frames of
+SerialArmModel.frames, J_hat, W_j, J_hat' and the Newton-Euler features of SerialArmCycle
+(wam_control/serial_arm_regressors.py), the law (2.29)-(2.40) of
+TaskSpaceAdaptiveController._compute_serial with the quaternion error (2.22)-(2.24)
+(wam_control/task_space_adaptive.py, wam_control/quaternion.py), the pose trajectory
+(wam_control/spatial_trajectory.py), the velocity filter (wam_control/filters.py), explicit
+Euler of the estimates and the lock servo and torque limits of
+wam_control/spatial_task_space_cycle.py. One call per cycle on preallocated buffers; it
+allocates nothing. The scalar parts (frames, quaternions, trajectory, filter, Euler, limits)
+repeat the reference's floating-point operations in its order and give its bits; the sums of
+the matrix products (numpy's BLAS order) and the 6 x 6 solve (LU with partial pivoting here,
+LAPACK's inverse there) agree to rounding (test/test_spatial_compiled.py).
+
+One file on purpose: numba's cache does not see changes to a jitted callee in another file.
+The buffers and their layouts are built by wam_control/spatial_compiled.py:
+  ci: int64 [n, nf, n1, nl, nlog, free (nf), u frame (nl), u axis (nl), logged (nlog),
+      layout (15)], nl = n1 + the known lengths; u_k = z of frame r for d_r, x of r + 1 for a_r
+  cf: float64 [dh rows (q_fixed, cos alpha, sin alpha, a, d) (5 n), base (3), gravity,
+      known lengths (nl - n1), trajectory (N_TRAJ)]
+  g: float64 [k1 (3), k2 (3), kr (nf), gamma1 (n1), lower (n1), upper (n1), lock kp, lock kd,
+      torque limits (n), -Gamma_2 (n2)]
+  inp: float64 [theta (n), p (3), quaternion x y z w (4), previous theta (n), have previous]
+  buf: float64 [the cycle's signals in SIGNALS order, phi_y_hat (n2), phi_j_hat' (n1)]
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+N_LINK = 10
+N_TRAJ = 34  # center, u, v (9), radius, omega, R_0 by rows (9), q_0 (4), n1, n2 (6), beta, rates
+# Offsets in the layout part of ci (CompiledSpatialLaw): signal groups, then extras.
+L_THETA, L_THD, L_P, L_PD, L_EP, L_Q, L_QD, L_EQ, L_ETA, L_PJ, L_LOG, L_TAU, L_APP = range(13)
+L_PY, L_PJD = 13, 14
+N_LAYOUT = 15
+N_SCRATCH = 72
+
+
+@njit(cache=True)
+def sizes(ci: np.ndarray) -> tuple[int, int, int, int, int]:
+    return ci[0], ci[1], ci[2], ci[3], ci[4]
+
+
+@njit(cache=True)
+def views(work: np.ndarray, n: int, nf: int, n1: int, nl: int):
+    """The workspace as its arrays (no copies), and the size they take (work_size)."""
+    nzu, nc = nf + nl, 1 + n1
+    width = (N_LINK * n + nf) * nc + nf
+    k = 9 * (n + 1)
+    R = work[:k].reshape((n + 1, 3, 3))  # frames 0..n
+    o = work[k : k + 3 * (n + 1)].reshape((n + 1, 3))  # their origins
+    k += 3 * (n + 1)
+    zu = work[k : k + 3 * nzu].reshape((nzu, 3))  # z_j of the free joints, then u_k
+    k += 3 * nzu
+    P = work[k : k + 3 * nf].reshape((nf, 3))  # P_j
+    k += 3 * nf
+    Pd = work[k : k + 3 * nf].reshape((nf, 3))  # P_j'
+    k += 3 * nf
+    zt = work[k : k + 3 * nzu * nf].reshape((nzu, nf, 3))  # z_j x zu_r where j turns zu_r
+    k += 3 * nzu * nf
+    zd = work[k : k + 3 * nzu].reshape((nzu, 3))  # z_j', u_k'
+    k += 3 * nzu
+    jac = work[k : k + 6 * n * nf].reshape((n, nf, 6))  # link Jacobians in the link frames
+    k += 6 * n * nf
+    jh = work[k : k + 6 * nf].reshape((6, nf))  # J_hat
+    k += 6 * nf
+    lu = work[k : k + 6 * nf].reshape((6, nf))  # its LU factors
+    k += 6 * nf
+    piv = work[k : k + nf]  # and pivots
+    k += nf
+    grav = work[k : k + 3 * n].reshape((n, 3))  # gravity as a lift, in the link frames
+    k += 3 * n
+    f0 = work[k : k + 15 * n].reshape((n, 15))  # column 0's Coriolis and gravity features
+    k += 15 * n
+    acc = work[k : k + nf * nc].reshape((nf, nc))  # the accelerations of W_y's columns
+    k += nf * nc
+    y = work[k : k + nf * width].reshape((nf, width))  # Y = -W_y (2.38)
+    k += nf * width
+    A = work[k : k + 6 * N_LINK].reshape((6, N_LINK))  # one link's wrench map
+    k += 6 * N_LINK
+    s = work[k : k + N_SCRATCH]  # short vectors of the law (spatial_cycle)
+    return R, o, zu, P, Pd, zt, zd, jac, jh, lu, piv, grav, f0, acc, y, A, s, k + N_SCRATCH
+
+
+@njit(cache=True)
+def frames(cf: np.ndarray, free: np.ndarray, theta: np.ndarray, R: np.ndarray, o: np.ndarray):
+    """R (n+1, 3, 3), o (n+1, 3): SerialArmModel.frames, operation for operation."""
+    n = R.shape[0] - 1
+    x0, x1, x2, y0, y1, y2, z0, z1, z2 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    ox, oy, oz = cf[5 * n], cf[5 * n + 1], cf[5 * n + 2]
+    R[0, 0, 0], R[0, 0, 1], R[0, 0, 2] = x0, y0, z0
+    R[0, 1, 0], R[0, 1, 1], R[0, 1, 2] = x1, y1, z1
+    R[0, 2, 0], R[0, 2, 1], R[0, 2, 2] = x2, y2, z2
+    o[0, 0], o[0, 1], o[0, 2] = ox, oy, oz
+    jf = 0
+    for i in range(n):
+        qi = cf[5 * i]
+        if jf < free.shape[0] and free[jf] == i:
+            qi = theta[jf]
+            jf += 1
+        ca, sa, a, d = cf[5 * i + 1], cf[5 * i + 2], cf[5 * i + 3], cf[5 * i + 4]
+        c, s = math.cos(qi), math.sin(qi)
+        ox += d * z0
+        oy += d * z1
+        oz += d * z2
+        t0, t1, t2 = c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2
+        x0, x1, x2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+        y0, y1, y2 = ca * t0 + sa * z0, ca * t1 + sa * z1, ca * t2 + sa * z2
+        z0, z1, z2 = ca * z0 - sa * t0, ca * z1 - sa * t1, ca * z2 - sa * t2
+        ox += a * x0
+        oy += a * x1
+        oz += a * x2
+        R[i + 1, 0, 0], R[i + 1, 0, 1], R[i + 1, 0, 2] = x0, y0, z0
+        R[i + 1, 1, 0], R[i + 1, 1, 1], R[i + 1, 1, 2] = x1, y1, z1
+        R[i + 1, 2, 0], R[i + 1, 2, 1], R[i + 1, 2, 2] = x2, y2, z2
+        o[i + 1, 0], o[i + 1, 1], o[i + 1, 2] = ox, oy, oz
+
+
+@njit(cache=True)
+def chain(cf, free, ufr, uax, n1, theta, phi_j, R, o, zu, P, zt, jac, jh, grav) -> None:
+    """SerialArmCycle.__init__: frames, z_j, u_k, P_j, J_hat, the turn table z_j x zu_r,
+    the link Jacobians in the link frames (R_i^T z_j, R_i^T (z_j x (o_i - o_j))), gravity."""
+    n, nf, nl = R.shape[0] - 1, free.shape[0], ufr.shape[0]
+    frames(cf, free, theta, R, o)
+    known = cf[5 * n + 4 : 5 * n + 4 + nl - n1]
+    for j in range(nf):
+        for c in range(3):
+            zu[j, c] = R[free[j], c, 2]
+    for k in range(nl):
+        for c in range(3):
+            zu[nf + k, c] = R[ufr[k], c, uax[k]]
+    for j in range(nf):
+        for c in range(3):
+            acc_c = 0.0
+            for k in range(n1):
+                if free[j] < ufr[k]:
+                    acc_c += phi_j[k] * zu[nf + k, c]
+            for k in range(n1, nl):
+                if free[j] < ufr[k]:
+                    acc_c += known[k - n1] * zu[nf + k, c]
+            P[j, c] = acc_c
+    for j in range(nf):
+        zx, zy, zz = zu[j, 0], zu[j, 1], zu[j, 2]
+        px, py, pz = P[j, 0], P[j, 1], P[j, 2]
+        jh[0, j] = zy * pz - zz * py
+        jh[1, j] = zz * px - zx * pz
+        jh[2, j] = zx * py - zy * px
+        jh[3, j], jh[4, j], jh[5, j] = zx, zy, zz
+        for r in range(nf + nl):
+            frame = free[r] if r < nf else ufr[r - nf]
+            if free[j] < frame:
+                ux, uy, uz = zu[r, 0], zu[r, 1], zu[r, 2]
+                zt[r, j, 0] = zy * uz - zz * uy
+                zt[r, j, 1] = zz * ux - zx * uz
+                zt[r, j, 2] = zx * uy - zy * ux
+            else:
+                zt[r, j, 0] = zt[r, j, 1] = zt[r, j, 2] = 0.0
+        oj = free[j]
+        for i in range(n):
+            if oj <= i:
+                lx = o[i + 1, 0] - o[oj, 0]
+                ly = o[i + 1, 1] - o[oj, 1]
+                lz = o[i + 1, 2] - o[oj, 2]
+                vx, vy, vz = zy * lz - zz * ly, zz * lx - zx * lz, zx * ly - zy * lx
+                for c in range(3):
+                    jac[i, j, c] = R[i + 1, 0, c] * zx + R[i + 1, 1, c] * zy + R[i + 1, 2, c] * zz
+                    jac[i, j, 3 + c] = (
+                        R[i + 1, 0, c] * vx + R[i + 1, 1, c] * vy + R[i + 1, 2, c] * vz
+                    )
+            else:
+                for c in range(6):
+                    jac[i, j, c] = 0.0
+    g = cf[5 * n + 3]
+    for i in range(n):
+        for c in range(3):
+            grav[i, c] = g * R[i + 1, 2, c]
+
+
+@njit(cache=True)
+def lu_factor(jh: np.ndarray, lu: np.ndarray, piv: np.ndarray) -> bool:
+    """LU with partial pivoting (the first largest |pivot|); False if J_hat is singular."""
+    m = jh.shape[0]
+    for r in range(m):
+        for c in range(m):
+            lu[r, c] = jh[r, c]
+    for k in range(m):
+        p, big = k, abs(lu[k, k])
+        for r in range(k + 1, m):
+            if abs(lu[r, k]) > big:
+                p, big = r, abs(lu[r, k])
+        piv[k] = p
+        if big == 0.0:
+            return False
+        if p != k:
+            for c in range(m):
+                lu[k, c], lu[p, c] = lu[p, c], lu[k, c]
+        for r in range(k + 1, m):
+            lu[r, k] /= lu[k, k]
+            f = lu[r, k]
+            for c in range(k + 1, m):
+                lu[r, c] -= f * lu[k, c]
+    return True
+
+
+@njit(cache=True)
+def lu_solve(lu: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
+    """b (m, k) <- J_hat^-1 b in place."""
+    m = lu.shape[0]
+    for k in range(m):
+        p = int(piv[k])
+        if p != k:
+            for c in range(b.shape[1]):
+                b[k, c], b[p, c] = b[p, c], b[k, c]
+    for c in range(b.shape[1]):
+        for r in range(1, m):
+            s = b[r, c]
+            for k in range(r):
+                s -= lu[r, k] * b[k, c]
+            b[r, c] = s
+        for r in range(m - 1, -1, -1):
+            s = b[r, c]
+            for k in range(r + 1, m):
+                s -= lu[r, k] * b[k, c]
+            b[r, c] = s / lu[r, r]
+
+
+@njit(cache=True)
+def rates(free, theta_dot, theta_dot_r, zt, zd, jac, grav, f0) -> None:
+    """SerialArmCycle.rates: z_j', u_k' (zd) and the centripetal-Coriolis features f0 of
+    V_m(theta, theta_dot) theta_dot_r with gravity, per link (wd, a, vec(w w^T))."""
+    n, nf, nzu = jac.shape[0], free.shape[0], zt.shape[0]
+    for r in range(nzu):
+        for c in range(3):
+            s = 0.0
+            for j in range(nf):
+                s += theta_dot[j] * zt[r, j, c]
+            zd[r, c] = s
+    for i in range(n):
+        # M_m = sum_a Jw_ia (sum_b U_m[a, b] J_ib)^T, U_0 over a < b (wd), U_1 over a <= b (a),
+        # s_ab = (x_a v_b + v_a x_b) / 2: wd, a are the vex of M_m's antisymmetric part; only
+        # the joints that link i follows (the others' columns are zero).
+        m01 = m02 = m10 = m12 = m20 = m21 = 0.0
+        n01 = n02 = n10 = n12 = n20 = n21 = 0.0
+        wa0 = wa1 = wa2 = wb0 = wb1 = wb2 = 0.0
+        for a in range(nf):
+            if free[a] > i:
+                continue
+            pw0 = pw1 = pw2 = 0.0
+            pv0 = pv1 = pv2 = 0.0
+            for b in range(a, nf):
+                if free[b] > i:
+                    continue
+                s_ab = theta_dot[a] * (0.5 * theta_dot_r[b]) + theta_dot_r[a] * (0.5 * theta_dot[b])
+                if b > a:
+                    pw0 += s_ab * jac[i, b, 0]
+                    pw1 += s_ab * jac[i, b, 1]
+                    pw2 += s_ab * jac[i, b, 2]
+                    u = 2.0 * s_ab
+                else:
+                    u = s_ab
+                pv0 += u * jac[i, b, 3]
+                pv1 += u * jac[i, b, 4]
+                pv2 += u * jac[i, b, 5]
+            wx, wy, wz = jac[i, a, 0], jac[i, a, 1], jac[i, a, 2]
+            m01 += wx * pw1
+            m02 += wx * pw2
+            m10 += wy * pw0
+            m12 += wy * pw2
+            m20 += wz * pw0
+            m21 += wz * pw1
+            n01 += wx * pv1
+            n02 += wx * pv2
+            n10 += wy * pv0
+            n12 += wy * pv2
+            n20 += wz * pv0
+            n21 += wz * pv1
+            ta, va = theta_dot[a], theta_dot_r[a]
+            wa0 += ta * wx
+            wa1 += ta * wy
+            wa2 += ta * wz
+            wb0 += va * wx
+            wb1 += va * wy
+            wb2 += va * wz
+        f0[i, 0] = m12 - m21
+        f0[i, 1] = m20 - m02
+        f0[i, 2] = m01 - m10
+        f0[i, 3] = (n12 - n21) + grav[i, 0]
+        f0[i, 4] = (n20 - n02) + grav[i, 1]
+        f0[i, 5] = (n01 - n10) + grav[i, 2]
+        _outer_sym(wa0, wa1, wa2, wb0, wb1, wb2, f0[i, 6:])
+
+
+@njit(cache=True)
+def _outer_sym(a0, a1, a2, b0, b1, b2, out) -> None:
+    """vec((a b^T + b a^T) / 2) by rows, as a (b / 2)^T + b (a / 2)^T."""
+    a = (a0, a1, a2)
+    b = (b0, b1, b2)
+    for c in range(3):
+        for d in range(3):
+            out[3 * c + d] = a[c] * (0.5 * b[d]) + b[c] * (0.5 * a[d])
+
+
+@njit(cache=True)
+def regressor(free, theta_dot, jac, f0, acc, y, A) -> None:
+    """SerialArmCycle.regressor into y (nf, n2) for the columns acc (nf, 1 + n1), after
+    rates(): per link and column the features (wd, a, w w^T) (jac^T acc, plus f0 in column 0),
+    the link's wrench map A (_wrench_map in closed form: linear in wd and a, a quadratic form
+    in w written with W = w w^T) and tau_j = jac_ij^T A pi_i. Entries of joints that a link
+    does not follow stay as they are (zero: the buffer is zeroed once)."""
+    n, nf, nc = jac.shape[0], free.shape[0], acc.shape[1]
+    ni = N_LINK * n + nf
+    for i in range(n):
+        for c in range(nc):
+            d0 = d1 = d2 = a0 = a1 = a2 = 0.0
+            for j in range(nf):
+                if free[j] <= i:
+                    x = acc[j, c]
+                    d0 += jac[i, j, 0] * x
+                    d1 += jac[i, j, 1] * x
+                    d2 += jac[i, j, 2] * x
+                    a0 += jac[i, j, 3] * x
+                    a1 += jac[i, j, 4] * x
+                    a2 += jac[i, j, 5] * x
+            xx = yy = zz = xy = xz = yz = tr = 0.0
+            if c == 0:
+                d0 += f0[i, 0]
+                d1 += f0[i, 1]
+                d2 += f0[i, 2]
+                a0 += f0[i, 3]
+                a1 += f0[i, 4]
+                a2 += f0[i, 5]
+                xx, yy, zz = f0[i, 6], f0[i, 10], f0[i, 14]
+                xy, xz, yz = f0[i, 7], f0[i, 8], f0[i, 11]
+                tr = xx + yy + zz
+            # moment rows 0-2: (m c) x a + I wd + w x (I w); force rows 3-5: m a + wd x (m c)
+            # + w x (w x (m c)), w x (w x b) = (W - tr W) b; columns (m, m c, Ixx Ixy Ixz
+            # Iyy Iyz Izz)
+            A[0, 0] = A[1, 0] = A[2, 0] = 0.0
+            A[3, 0], A[4, 0], A[5, 0] = a0, a1, a2
+            A[0, 1], A[0, 2], A[0, 3] = 0.0, a2, -a1
+            A[1, 1], A[1, 2], A[1, 3] = -a2, 0.0, a0
+            A[2, 1], A[2, 2], A[2, 3] = a1, -a0, 0.0
+            A[3, 1], A[3, 2], A[3, 3] = xx - tr, -d2 + xy, d1 + xz
+            A[4, 1], A[4, 2], A[4, 3] = d2 + xy, yy - tr, -d0 + yz
+            A[5, 1], A[5, 2], A[5, 3] = -d1 + xz, d0 + yz, zz - tr
+            A[0, 4], A[0, 5], A[0, 6] = d0, d1 - xz, d2 + xy
+            A[0, 7], A[0, 8], A[0, 9] = -yz, yy - zz, yz
+            A[1, 4], A[1, 5], A[1, 6] = xz, d0 + yz, zz - xx
+            A[1, 7], A[1, 8], A[1, 9] = d1, d2 - xy, -xz
+            A[2, 4], A[2, 5], A[2, 6] = -xy, xx - yy, d0 - yz
+            A[2, 7], A[2, 8], A[2, 9] = xy, d1 + xz, d2
+            base = c * ni + N_LINK * i
+            for j in range(nf):
+                if free[j] > i:
+                    continue
+                J = jac[i, j]
+                y[j, base] = J[3] * A[3, 0] + J[4] * A[4, 0] + J[5] * A[5, 0]
+                for q in range(1, 4):
+                    s = 0.0
+                    for r in range(6):
+                        s += J[r] * A[r, q]
+                    y[j, base + q] = s
+                for q in range(4, N_LINK):
+                    y[j, base + q] = J[0] * A[0, q] + J[1] * A[1, q] + J[2] * A[2, q]
+    for j in range(nf):
+        for c in range(nc):
+            y[j, c * ni + N_LINK * n + j] = acc[j, c]  # armature J_a theta''
+        y[j, ni * nc + j] = theta_dot[j]  # viscous friction
+
+
+@njit(cache=True)
+def _mat_vec(R, x, y, z):
+    return (
+        R[0] * x + R[1] * y + R[2] * z,
+        R[3] * x + R[4] * y + R[5] * z,
+        R[6] * x + R[7] * y + R[8] * z,
+    )
+
+
+@njit(cache=True)
+def _mat_t_vec(R, x, y, z):
+    return (
+        R[0] * x + R[3] * y + R[6] * z,
+        R[1] * x + R[4] * y + R[7] * z,
+        R[2] * x + R[5] * y + R[8] * z,
+    )
+
+
+@njit(cache=True)
+def _rotation_rows(o, x, y, z):
+    """quaternion.rotation_rows, flattened by rows."""
+    s = o * o - (x * x + y * y + z * z)
+    return (
+        s + 2.0 * x * x,
+        2.0 * (x * y - o * z),
+        2.0 * (x * z + o * y),
+        2.0 * (x * y + o * z),
+        s + 2.0 * y * y,
+        2.0 * (y * z - o * x),
+        2.0 * (x * z - o * y),
+        2.0 * (y * z + o * x),
+        s + 2.0 * z * z,
+    )
+
+
+@njit(cache=True)
+def _multiply4(ao, ax, ay, az, bo, bx, by, bz):
+    return (
+        ao * bo - (ax * bx + ay * by + az * bz),
+        ao * bx + bo * ax + (ay * bz - az * by),
+        ao * by + bo * ay + (az * bx - ax * bz),
+        ao * bz + bo * az + (ax * by - ay * bx),
+    )
+
+
+@njit(cache=True)
+def trajectory(tr: np.ndarray, t: float, out: np.ndarray) -> None:
+    """PoseTrajectory.position and .orientation at t into out: p_d, p_d', p_d'' (9), q_d (4),
+    w_d (3), w_d' (3); the same operations in the same order."""
+    cx, cy, cz, ux, uy, uz, vx, vy, vz = tr[0:9]
+    r, w = tr[9], tr[10]
+    R0 = tr[11:20]
+    c, s = math.cos(w * t), math.sin(w * t)
+    rw, rww = r * w, -r * w * w
+    out[0] = cx + r * (c * ux + s * vx)
+    out[1] = cy + r * (c * uy + s * vy)
+    out[2] = cz + r * (c * uz + s * vz)
+    out[3] = rw * (-s * ux + c * vx)
+    out[4] = rw * (-s * uy + c * vy)
+    out[5] = rw * (-s * uz + c * vz)
+    out[6] = rww * (c * ux + s * vx)
+    out[7] = rww * (c * uy + s * vy)
+    out[8] = rww * (c * uz + s * vz)
+    n1x, n1y, n1z, n2x, n2y, n2z = tr[24], tr[25], tr[26], tr[27], tr[28], tr[29]
+    b1, b2, W1, W2 = tr[30], tr[31], tr[32], tr[33]
+    phi1, phi2 = b1 * math.sin(W1 * t), b2 * math.sin(W2 * t)
+    d1, d2 = b1 * W1 * math.cos(W1 * t), b2 * W2 * math.cos(W2 * t)
+    dd1, dd2 = -W1 * W1 * phi1, -W2 * W2 * phi2
+    c1, s1 = math.cos(0.5 * phi1), math.sin(0.5 * phi1)
+    c2, s2 = math.cos(0.5 * phi2), math.sin(0.5 * phi2)
+    q1o, q1x, q1y, q1z = c1, s1 * n1x, s1 * n1y, s1 * n1z
+    q2o, q2x, q2y, q2z = c2, s2 * n2x, s2 * n2y, s2 * n2z
+    a = _multiply4(tr[20], tr[21], tr[22], tr[23], q1o, q1x, q1y, q1z)
+    qd = _multiply4(a[0], a[1], a[2], a[3], q2o, q2x, q2y, q2z)
+    b0, b1_, b2_ = _mat_vec(_rotation_rows(q1o, q1x, q1y, q1z), n2x, n2y, n2z)
+    e0 = n1y * b2_ - n1z * b1_
+    e1 = n1z * b0 - n1x * b2_
+    e2 = n1x * b1_ - n1y * b0
+    wd = _mat_vec(R0, n1x * d1 + b0 * d2, n1y * d1 + b1_ * d2, n1z * d1 + b2_ * d2)
+    d12 = d1 * d2
+    wdd = _mat_vec(
+        R0,
+        n1x * dd1 + d12 * e0 + b0 * dd2,
+        n1y * dd1 + d12 * e1 + b1_ * dd2,
+        n1z * dd1 + d12 * e2 + b2_ * dd2,
+    )
+    for k in range(4):
+        out[9 + k] = qd[k]
+    for k in range(3):
+        out[13 + k] = wd[k]
+        out[16 + k] = wdd[k]
+
+
+@njit(cache=True)
+def spatial_cycle(
+    ci, cf, g, phi_j, phi_y, rates_, inp, vel, work, buf, t, dt, cutoff, flags, applied
+) -> int:
+    """One SpatialTaskSpaceCycle.update after its stamp checks and hold decision: velocity
+    filter, Euler step of the estimates with the previous rates (flags & 1; flags & 2 holds
+    phi_y_hat), the desired pose at t, the law (2.29)-(2.40), the lock servo and the torque
+    limits; writes buf and the rates of the next step. Returns 1 if J_hat is singular."""
+    n, nf, n1, nl, nlog = sizes(ci)
+    n2 = phi_y.shape[0]
+    free = ci[5 : 5 + nf]
+    k0 = 5 + nf + 2 * nl
+    logged = ci[k0 : k0 + nlog]
+    lay = ci[k0 + nlog : k0 + nlog + N_LAYOUT]
+    k1 = g[0:3]
+    k2 = g[3:6]
+    kr = g[6 : 6 + nf]
+    gamma1 = g[6 + nf : 6 + nf + n1]
+    lower = g[6 + nf + n1 : 6 + nf + 2 * n1]
+    upper = g[6 + nf + 2 * n1 : 6 + nf + 3 * n1]
+    kg = 6 + nf + 3 * n1
+    kp, kd = g[kg], g[kg + 1]
+    limits = g[kg + 2 : kg + 2 + n]
+    neg_gamma2 = g[kg + 2 + n : kg + 2 + n + n2]
+    R, o, zu, P, Pd, zt, zd, jac, jh, lu, piv, grav, f0, acc, y, A, s, _ = views(
+        work, n, nf, n1, nl
+    )
+    theta, p, quat = inp[0:n], inp[n : n + 3], inp[n + 3 : n + 7]
+    q_prev = inp[n + 7 : 2 * n + 7]
+
+    # velocity: FilteredBackwardDifference.update
+    if inp[2 * n + 7] != 0.0 and dt > 0.0:
+        a = dt / (dt + 1.0 / (2.0 * math.pi * cutoff))
+        for k in range(n):
+            v = vel[k]
+            vel[k] = v + a * ((theta[k] - q_prev[k]) / dt - v)
+    for k in range(n):
+        q_prev[k] = theta[k]
+    inp[2 * n + 7] = 1.0
+
+    # TaskSpaceAdaptiveController.integrate (np.clip's values)
+    if flags & 1:
+        for k in range(n1):
+            x = phi_j[k] + dt * rates_[k]
+            if x < lower[k]:
+                x = lower[k]
+            if x > upper[k]:
+                x = upper[k]
+            phi_j[k] = x
+        if not flags & 2:
+            for k in range(n2):
+                phi_y[k] += dt * rates_[n1 + k]
+
+    # desired pose, and the measured quaternion in q_d's hemisphere
+    traj = s[42:61]
+    trajectory(cf[5 * n + 4 + nl - n1 : 5 * n + 4 + nl - n1 + N_TRAJ], t, traj)
+    qdo, qdx, qdy, qdz = traj[9], traj[10], traj[11], traj[12]
+    x, yq, z, w = quat[0], quat[1], quat[2], quat[3]
+    if w * qdo + x * qdx + yq * qdy + z * qdz < 0.0:
+        x, yq, z, w = -x, -yq, -z, -w
+
+    # the law: TaskSpaceAdaptiveController._compute_serial
+    ex, ey, ez = traj[0] - p[0], traj[1] - p[1], traj[2] - p[2]  # (2.16)
+    e_o = w * qdo + (x * qdx + yq * qdy + z * qdz)  # (2.22): q_d^* (x) q
+    evx = qdo * x - w * qdx + (yq * qdz - z * qdy)
+    evy = qdo * yq - w * qdy + (z * qdx - x * qdz)
+    evz = qdo * z - w * qdz + (x * qdy - yq * qdx)
+    Rd = _rotation_rows(qdo, qdx, qdy, qdz)  # (2.17)
+    rx, ry, rz = _mat_vec(Rd, evx, evy, evz)
+    th, td, tdr, eta = s[0:nf], s[6:12], s[12:18], s[18:24]
+    lam, jdx, tau = s[24:30], s[30:36], s[36:42]
+    for j in range(nf):
+        th[j] = theta[free[j]]
+        td[j] = vel[free[j]]
+    lam[0], lam[1], lam[2], lam[3], lam[4], lam[5] = -ex, -ey, -ez, rx, ry, rz
+    b = s[61:67].reshape((6, 1))  # v_r (2.29), then theta_dot_r
+    b[0, 0] = traj[3] + k1[0] * ex
+    b[1, 0] = traj[4] + k1[1] * ey
+    b[2, 0] = traj[5] + k1[2] * ez
+    b[3, 0] = traj[13] - k2[0] * rx
+    b[4, 0] = traj[14] - k2[1] * ry
+    b[5, 0] = traj[15] - k2[2] * rz
+
+    ufr, uax = ci[5 + nf : 5 + nf + nl], ci[5 + nf + nl : 5 + nf + 2 * nl]
+    chain(cf, free, ufr, uax, n1, th, phi_j, R, o, zu, P, zt, jac, jh, grav)
+    if not lu_factor(jh, lu, piv):
+        return 1
+    lu_solve(lu, piv, b)
+    for j in range(nf):
+        tdr[j] = b[j, 0]
+        eta[j] = td[j] - tdr[j]  # (2.29)
+    rates(free, td, tdr, zt, zd, jac, grav, f0)
+
+    # (2.33) with W_j = (u_k'; 0), then the projection (2.32), (2.34)
+    pjd = buf[lay[L_PJD] : lay[L_PJD] + n1]
+    for k in range(n1):
+        yk = gamma1[k] * -(zd[nf + k, 0] * ex + zd[nf + k, 1] * ey + zd[nf + k, 2] * ez)
+        ph = phi_j[k]
+        if (ph <= lower[k] and yk < 0.0) or (ph >= upper[k] and yk > 0.0):
+            yk = 0.0
+        pjd[k] = yk
+        rates_[k] = yk
+
+    # the measurable part of v_r': omega = J_0[3:] theta_dot, (2.23), (2.24)
+    ox = oy = oz = 0.0
+    for j in range(nf):
+        ox += td[j] * zu[j, 0]
+        oy += td[j] * zu[j, 1]
+        oz += td[j] * zu[j, 2]
+    wdx, wdy, wdz = traj[13], traj[14], traj[15]
+    wtx, wty, wtz = _mat_t_vec(Rd, ox - wdx, oy - wdy, oz - wdz)
+    dvx = 0.5 * (e_o * wtx - (evy * wtz - evz * wty))
+    dvy = 0.5 * (e_o * wty - (evz * wtx - evx * wtz))
+    dvz = 0.5 * (e_o * wtz - (evx * wty - evy * wtx))
+    t0, t1, t2 = wdy * rz - wdz * ry, wdz * rx - wdx * rz, wdx * ry - wdy * rx
+    d0, d1, d2 = _mat_vec(Rd, dvx, dvy, dvz)
+
+    # J_hat' theta_dot_r: P_j' = sum_k act (phi_k u_k' + phi_k' u_k), column j of J_hat' is
+    # (z_j' x P_j + z_j x P_j'; z_j')
+    known_len = cf[5 * n + 4 : 5 * n + 4 + nl - n1]
+    for c in range(6):
+        jdx[c] = 0.0
+    for j in range(nf):
+        for c in range(3):
+            sa = 0.0
+            sb = 0.0
+            for k in range(n1):
+                if free[j] < ufr[k]:
+                    sa += phi_j[k] * zd[nf + k, c]
+                    sb += pjd[k] * zu[nf + k, c]
+            v = sa + sb
+            for k in range(n1, nl):
+                if free[j] < ufr[k]:
+                    v += known_len[k - n1] * zd[nf + k, c]
+            Pd[j, c] = v
+        zdx, zdy, zdz = zd[j, 0], zd[j, 1], zd[j, 2]
+        zx, zy, zz = zu[j, 0], zu[j, 1], zu[j, 2]
+        px, py, pz = P[j, 0], P[j, 1], P[j, 2]
+        qx, qy, qz = Pd[j, 0], Pd[j, 1], Pd[j, 2]
+        x_j = tdr[j]
+        jdx[0] += x_j * ((zdy * pz - zdz * py) + (zy * qz - zz * qy))
+        jdx[1] += x_j * ((zdz * px - zdx * pz) + (zz * qx - zx * qz))
+        jdx[2] += x_j * ((zdx * py - zdy * px) + (zx * qy - zy * qx))
+        jdx[3] += x_j * zdx
+        jdx[4] += x_j * zdy
+        jdx[5] += x_j * zdz
+
+    # theta_ddot_r = a + sum_k phi_j[k] b_k: J_hat^-1 (v_r' known - J_hat' theta_dot_r,
+    # -k1 W_j[:, k]) (task_space_adaptive.py)
+    pd1x, pd1y, pd1z = traj[3], traj[4], traj[5]
+    acc[0, 0] = (traj[6] + k1[0] * pd1x) - jdx[0]
+    acc[1, 0] = (traj[7] + k1[1] * pd1y) - jdx[1]
+    acc[2, 0] = (traj[8] + k1[2] * pd1z) - jdx[2]
+    acc[3, 0] = (traj[16] - k2[0] * (t0 + d0)) - jdx[3]
+    acc[4, 0] = (traj[17] - k2[1] * (t1 + d1)) - jdx[4]
+    acc[5, 0] = (traj[18] - k2[2] * (t2 + d2)) - jdx[5]
+    for k in range(n1):
+        for r in range(3):
+            acc[r, 1 + k] = zd[nf + k, r] * -k1[r]
+        for r in range(3, 6):
+            acc[r, 1 + k] = 0.0
+    lu_solve(lu, piv, acc)
+    regressor(free, td, jac, f0, acc, y, A)  # W_y = -y (2.38), columns as phi_y
+
+    # (2.39), (2.40)
+    # the nf sums of y phi_y side by side (each in column order: independent chains)
+    for j in range(nf):
+        tau[j] = 0.0
+    for col in range(n2):
+        ph = phi_y[col]
+        sy = 0.0
+        for j in range(nf):
+            yj = y[j, col]
+            tau[j] += yj * ph
+            sy += yj * eta[j]
+        rates_[n1 + col] = neg_gamma2[col] * sy
+    for j in range(nf):
+        sj = 0.0
+        for r in range(6):
+            sj += jh[r, j] * lam[r]
+        tau[j] = (tau[j] - kr[j] * eta[j]) - sj
+
+    # the cycle's signals (SIGNALS order), the full phi_y_hat; lock servo, torque limits
+    o_tau = lay[L_TAU]
+    jf = 0
+    for i in range(n):
+        if jf < nf and free[jf] == i:
+            u = tau[jf]
+            jf += 1
+        else:
+            u = -kp * (theta[i] - cf[5 * i]) - kd * vel[i]
+        if u < -limits[i]:
+            u = -limits[i]
+        if u > limits[i]:
+            u = limits[i]
+        buf[o_tau + i] = u
+        buf[lay[L_THETA] + i] = theta[i]
+        buf[lay[L_THD] + i] = vel[i]
+    for c in range(3):
+        buf[lay[L_P] + c] = p[c]
+        buf[lay[L_PD] + c] = traj[c]
+    buf[lay[L_EP]], buf[lay[L_EP] + 1], buf[lay[L_EP] + 2] = ex, ey, ez
+    o_q, o_qd, o_eq = lay[L_Q], lay[L_QD], lay[L_EQ]
+    buf[o_q], buf[o_q + 1], buf[o_q + 2], buf[o_q + 3] = w, x, yq, z
+    for c in range(4):
+        buf[o_qd + c] = traj[9 + c]
+    buf[o_eq], buf[o_eq + 1], buf[o_eq + 2], buf[o_eq + 3] = e_o, evx, evy, evz
+    for j in range(nf):
+        buf[lay[L_ETA] + j] = eta[j]
+    for k in range(n1):
+        buf[lay[L_PJ] + k] = phi_j[k]
+    for k in range(nlog):
+        buf[lay[L_LOG] + k] = phi_y[logged[k]]
+    buf[lay[L_APP]] = applied
+    o_py = lay[L_PY]
+    for k in range(n2):
+        buf[o_py + k] = phi_y[k]
+    return 0
