@@ -45,7 +45,7 @@ def main() -> None:
     reps = int(np.ceil(args.cycles / len(q)))
     lengths = np.tile(q, (reps, 1))[: args.cycles]
     per_cycle = time_cycle(lengths)
-    with OctarmSim() as sim:
+    with OctarmSim(compiled=True) as sim:
         cmd = np.full(9, 50.0)
         t1 = time.perf_counter()
         for _ in range(5000):

@@ -68,10 +68,16 @@ def read_contacts(client, arm: int, obj: int, link_to_planar: dict[int, int]) ->
 
     ``link_to_planar``: PyBullet link index of the arm -> planar link 0..2.
     """
-    in_contact = np.zeros(3, dtype=bool)
-    depth = np.zeros(3)
-    force = np.zeros(3)
-    for c in client.getContactPoints(bodyA=arm, bodyB=obj):
+    return contacts_from_points(client.getContactPoints(bodyA=arm, bodyB=obj), link_to_planar)
+
+
+def contacts_from_points(points, link_to_planar: dict[int, int]) -> Contacts:
+    """read_contacts from getContactPoints' tuples (field 3: the arm's link, 8: signed
+    distance, 9: normal force). Fresh arrays: a caller may keep them."""
+    in_contact = [False, False, False]
+    depth = [0.0, 0.0, 0.0]
+    force = [0.0, 0.0, 0.0]
+    for c in points:
         k = link_to_planar.get(c[3])
         if k is None:
             continue
@@ -80,7 +86,7 @@ def read_contacts(client, arm: int, obj: int, link_to_planar: dict[int, int]) ->
             in_contact[k] = True
             depth[k] = max(depth[k], -distance)
             force[k] += normal_force
-    return Contacts(in_contact, depth, force)
+    return Contacts(np.array(in_contact), np.array(depth), np.array(force))
 
 
 # Ground truth as named signals (rig_common/signals.py: sensor_msgs/JointState, name/position),

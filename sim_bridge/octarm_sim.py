@@ -33,6 +33,12 @@ step per 2 ms and its closed-loop results depended on the step size; now fixed-g
 loops agree for 1, 2, 4 and 8 sub-steps (octarm_control.chapter3_diagnose substeps).
 Gravity is set along +z of the world with the base unrotated (the arm hangs along base +z):
 PyBullet's inverse dynamics ignores a rotated base.
+
+Two implementations of the sub-step's forces: the reference (numpy, M and b from PyBullet's
+calculateMassMatrix and calculateInverseDynamics; OctarmSim's default) and the compiled one
+that every runner uses through make_sim (sim_bridge/octarm_kernels.py: M and b from the
+chain's geometry, equal to PyBullet's to rounding; the sub-step costs a tenth of the
+reference's). test/test_sim_hot_path.py holds them equal.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
+from sim_bridge import octarm_kernels
 from sim_bridge.direct_client import DirectClient
 from sim_bridge.octarm_model import (
     ACTUATOR_ANGLES,
@@ -57,6 +64,12 @@ from sim_bridge.octarm_model import (
     derive,
 )
 
+_substep = octarm_kernels.substep
+_TORQUE = p.TORQUE_CONTROL
+_get_joint_states = p.getJointStates
+_set_motors = p.setJointMotorControlArray
+_step_simulation = p.stepSimulation
+
 
 class OctarmSim:
     """The OCTARM in its own PyBullet DIRECT client.
@@ -66,6 +79,10 @@ class OctarmSim:
         params: OctarmParameters (the README's values by default).
         substeps: physics steps per step() (forces recomputed at each).
         gravity: m/s^2 along the world -z.
+        compiled: the sub-step's forces from octarm_kernels, or (default) the numpy reference
+            with PyBullet's mass matrix and inverse dynamics (module docstring). Every runner
+            (bridge node, headless, diagnostics) builds its simulator with make_sim, which
+            picks the compiled one.
     """
 
     def __init__(
@@ -74,6 +91,7 @@ class OctarmSim:
         params: OctarmParameters | None = None,
         substeps: int = 1,
         gravity: float = GRAVITY,
+        compiled: bool = False,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be positive, got {dt!r}")
@@ -84,6 +102,8 @@ class OctarmSim:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.h = self.dt / self.substeps
+        self.compiled = bool(compiled)
+        self.gravity_acceleration = float(gravity)
         self.step_count = 0
         self.actuator_names = ACTUATOR_NAMES
         n = self.params.segments
@@ -101,6 +121,7 @@ class OctarmSim:
         tau = self.params.regulator_time_constant
         self._decay = math.exp(-self.h / tau)
         self._mean_factor = (1.0 - self._decay) * tau / self.h
+        self._build_kernel_data()
         self.reset()
 
     # --- construction -------------------------------------------------------------------
@@ -144,6 +165,33 @@ class OctarmSim:
         self._friction = np.repeat(np.asarray(self.params.coulomb_friction, dtype=float), 3)
         self._v_s = self.params.friction_velocity
         self._zero = [0.0] * self.n_joints
+
+    def _build_kernel_data(self) -> None:
+        """The compiled sub-step's flat arrays (octarm_kernels.KernelData), the chain's masses
+        and inertias from PyBullet's own copy; the regulators, forces and state are views of
+        its state array."""
+        n, mdl, c = self.n_joints, self.model, self._client
+        kd = octarm_kernels.KernelData(n, N_ACTUATORS)
+        v = kd.views
+        v["A"][:] = self.A
+        v["C"][:] = self._C
+        v["k"][:], v["q_rest"][:] = self._k, self._q_rest
+        v["a"][:], v["L_b"][:], v["friction"][:] = mdl.a, mdl.L_b, self._friction
+        for j in self._joints:
+            info = c.getDynamicsInfo(self._body, j)
+            v["link"][j] = (info[0], *info[2])
+        v["jtype"][:] = [j % 3 for j in range(n)]  # REVOLUTE_X, REVOLUTE_Y, PRISMATIC_Z (_load)
+        kd.set_header(
+            decay=self._decay, mean_factor=self._mean_factor, h=self.h, v_s=self._v_s, psi=PSI,
+            g_x=0.0, g_y=0.0, g_z=self.gravity_acceleration, p_max=P_MAX_PSI,
+        )  # fmt: skip
+        kd.check()
+        v["pressure"][:] = self.pressure_psi
+        self.pressure_psi, self.force = v["pressure"], v["force"]  # (9,) views, as before
+        self._kd = kd
+        self._q_buf, self._qd_buf = v["q"], v["qd"]
+        self._cid = c.client_id
+        self.last_forces: list[float] = [0.0] * n  # what PyBullet was handed (physics_floor)
 
     def _load(self, gravity: float) -> None:
         c, n, prm = self._client, self.params.segments, self.params
@@ -218,14 +266,20 @@ class OctarmSim:
 
     def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) of the current physics state, read from PyBullet once (a step and a reset
-        drop it; the read is 20 us of a 28-joint chain). Internal arrays: do not modify."""
-        if self._state is None:
-            states = self._client.getJointStates(self._body, self._joints)
-            self._state = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
-        return self._state
+        drop it; about 10 us for the 27-joint chain). Internal arrays (the compiled sub-step's
+        input, overwritten by the next read): do not modify or keep."""
+        state = self._state
+        if state is None:
+            states = _get_joint_states(self._body, self._joints, physicsClientId=self._cid)
+            q, qd = self._q_buf, self._qd_buf
+            q[:] = [s[0] for s in states]
+            qd[:] = [s[1] for s in states]
+            state = self._state = (q, qd)
+        return state
 
     def step(self, command_psi: np.ndarray) -> None:
         """Regulators follow `command_psi` (9,) (clamped to 0..130 psi) for dt; physics steps.
+        A NaN command is refused (ValueError) before anything changes; +-inf is clamped.
 
         Damping and friction are integrated linearly implicitly (module docstring): with
         M (q) the chain's mass matrix, b the bias forces (gravity, Coriolis: PyBullet's inverse
@@ -235,44 +289,73 @@ class OctarmSim:
         and the force handed to PyBullet is f + J dv, so that its semi-implicit Euler step
         lands on v + dv: the backward-Euler velocity for the dissipative terms.
         """
-        cmd = np.clip(np.asarray(command_psi, dtype=float), 0.0, P_MAX_PSI)
-        mdl, c, h = self.model, self._client, self.h
-        for _ in range(self.substeps):
-            # First-order lag, solved exactly over the sub-step for the held command: the force
-            # uses the pressure's mean over the sub-step, the state its value at the end.
-            gap = self.pressure_psi - cmd
-            p_mean = cmd + self._mean_factor * gap
-            self.pressure_psi[:] = cmd + self._decay * gap
-            q, qd = self._q_qd()
-            ql = q.tolist()
-            L = self.A @ q
-            Ld = self.A @ qd
-            # McKibben extensor push, per actuator; friction on the actuator's own velocity.
-            # (An extensor only pushes: the shape factor is held at 0 beyond the braid length.)
-            F = p_mean * PSI * mdl.a * np.maximum(1.0 - (L / mdl.L_b) ** 2, 0.0)
-            th = np.tanh(Ld / self._v_s)
-            F -= self._friction * th
-            self.force[:] = F
-            Q = self.AT @ F - self._k * (q - self._q_rest) - self._C @ qd
-            # J = -C - A^T diag(friction slope) A
-            slope = self._friction / self._v_s * (1.0 - th * th)
-            J = -(self.AT * slope) @ self.A
-            J -= self._C
-            M = np.asarray(c.calculateMassMatrix(self._body, ql))
-            bias = np.asarray(c.calculateInverseDynamics(self._body, ql, qd.tolist(), self._zero))
-            M -= h * J
-            dv = np.linalg.solve(M, h * (Q - bias))
-            Q += J @ dv
-            c.setJointMotorControlArray(
-                self._body, self._joints, p.TORQUE_CONTROL, forces=Q.tolist()
-            )
-            c.stepSimulation()
-            self._state = None
-        self.step_count += 1
+        self._step(command_psi, 1.0)
 
     def step_pa(self, command_pa: np.ndarray) -> None:
         """step() with the command in Pa (the ROS interface's unit)."""
-        self.step(np.asarray(command_pa, dtype=float) / PSI)
+        self._step(command_pa, PSI)
+
+    def _step(self, command, div: float) -> None:
+        """step() for the command `command` / div psi."""
+        if not self.compiled:
+            cmd = np.clip(np.asarray(command, dtype=float) / div, 0.0, P_MAX_PSI)
+            if np.any(np.isnan(cmd)):
+                raise ValueError(f"command must not be NaN, got {np.asarray(command).tolist()}")
+            for _ in range(self.substeps):
+                self._physics_step(self._forces_reference(cmd))
+            self.step_count += 1
+            return
+        cmd = np.asarray(command, dtype=float)
+        if cmd.shape != (N_ACTUATORS,):  # as the arrays' broadcasting (ValueError)
+            cmd = np.ascontiguousarray(np.broadcast_to(cmd, (N_ACTUATORS,)))
+        const, state, Q = self._kd.const, self._kd.state, self._kd.views["Q"]
+        for _ in range(self.substeps):
+            self._q_qd()  # into the kernel's q, qd
+            outcome = _substep(const, state, cmd, div)
+            if outcome == octarm_kernels.NOT_A_NUMBER:
+                raise ValueError(f"command must not be NaN, got {cmd.tolist()}")
+            if outcome != octarm_kernels.OK:
+                raise np.linalg.LinAlgError("M - h J is not positive definite (state diverged)")
+            self._physics_step(Q.tolist())
+        self.step_count += 1
+
+    def _physics_step(self, forces: list[float]) -> None:
+        """Hand PyBullet the generalised forces and step it (one sub-step, h)."""
+        _set_motors(self._body, self._joints, _TORQUE, forces=forces, physicsClientId=self._cid)
+        self.last_forces = forces
+        _step_simulation(physicsClientId=self._cid)
+        self._state = None
+
+    def _forces_reference(self, cmd: np.ndarray) -> list[float]:
+        """The numpy reference of one sub-step's forces (step()'s docstring), cmd clamped psi;
+        advances the regulators and sets self.force, as the compiled sub-step does."""
+        mdl, c, h = self.model, self._client, self.h
+        # First-order lag, solved exactly over the sub-step for the held command: the force
+        # uses the pressure's mean over the sub-step, the state its value at the end.
+        gap = self.pressure_psi - cmd
+        p_mean = cmd + self._mean_factor * gap
+        self.pressure_psi[:] = cmd + self._decay * gap
+        q, qd = self._q_qd()
+        ql = q.tolist()
+        L = self.A @ q
+        Ld = self.A @ qd
+        # McKibben extensor push, per actuator; friction on the actuator's own velocity.
+        # (An extensor only pushes: the shape factor is held at 0 beyond the braid length.)
+        F = p_mean * PSI * mdl.a * np.maximum(1.0 - (L / mdl.L_b) ** 2, 0.0)
+        th = np.tanh(Ld / self._v_s)
+        F -= self._friction * th
+        self.force[:] = F
+        Q = self.AT @ F - self._k * (q - self._q_rest) - self._C @ qd
+        # J = -C - A^T diag(friction slope) A
+        slope = self._friction / self._v_s * (1.0 - th * th)
+        J = -(self.AT * slope) @ self.A
+        J -= self._C
+        M = np.asarray(c.calculateMassMatrix(self._body, ql))
+        bias = np.asarray(c.calculateInverseDynamics(self._body, ql, qd.tolist(), self._zero))
+        M -= h * J
+        dv = np.linalg.solve(M, h * (Q - bias))
+        Q += J @ dv
+        return Q.tolist()
 
     def joint_q_qd(self) -> tuple[np.ndarray, np.ndarray]:
         """The chain's joint coordinates and rates (rad, m; rad/s, m/s)."""
@@ -285,10 +368,16 @@ class OctarmSim:
         return self.A @ q, self.A @ qd
 
     def measured_lengths(self) -> np.ndarray:
-        """What the string encoders report: lengths quantised to encoder_resolution (m)."""
-        L, _ = self.true_lengths()
+        """What the string encoders report: lengths quantised to encoder_resolution (m).
+        A fresh array: the caller may keep it."""
+        q, _ = self._q_qd()
+        L = self.A @ q
         res = self.params.encoder_resolution
-        return np.round(L / res) * res if res > 0.0 else L
+        if res > 0.0:  # np.round(L / res) * res, in place
+            np.divide(L, res, out=L)
+            np.rint(L, out=L)
+            np.multiply(L, res, out=L)
+        return L
 
     def tip_position(self) -> np.ndarray:
         """Tip (end of the last segment) in the base frame (base z along the arm at rest)."""
@@ -313,14 +402,19 @@ class OctarmSim:
         self.close()
 
 
-def make_sim(snap: Mapping[str, Any], model: Mapping[str, Any] | None = None) -> OctarmSim:
+def make_sim(
+    snap: Mapping[str, Any], model: Mapping[str, Any] | None = None, compiled: bool = True
+) -> OctarmSim:
     """The simulator as the bridge's parameters (OCTARM_BRIDGE_PARAMS) configure it; the bridge
-    node and the headless runner both build it here. `model`: further OctarmParameters fields
-    (what-if plants for diagnostics only)."""
+    node and the headless runner both build it here (so both run the same sub-step: compiled,
+    unless told otherwise). `model`: further OctarmParameters fields (what-if plants for
+    diagnostics only)."""
     params = OctarmParameters(
         segments=snap["segments"],
         regulator_time_constant=snap["regulator_time_constant"],
         encoder_resolution=snap["encoder_resolution"],
         **(model or {}),
     )
-    return OctarmSim(1.0 / snap["physics_rate"], params, substeps=snap["physics_substeps"])
+    return OctarmSim(
+        1.0 / snap["physics_rate"], params, substeps=snap["physics_substeps"], compiled=compiled
+    )

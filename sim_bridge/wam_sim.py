@@ -9,18 +9,41 @@ are float64 of shape (n,) with n = ``WamSim.n_joints``. The plant is
 M_rb, V_m, G: PyBullet's rigid-body model of the URDF; J_a = diag(armature), the reflected motor
 inertia that URDF cannot hold; F_d = diag(f_d), viscous friction (the F_d term of (2.48)). Both
 J_a and F_d are applied explicitly each step, so that PyBullet integrates exactly this plant.
+
+Hot path (step, joint_state, end_effector_pose, contacts: once per 1 kHz step): pybullet's
+functions are called directly with the client id, state and pose are read once per step, the
+(n,) arithmetic is done in floats (the same IEEE operations as the numpy form it replaced, so
+the same trajectories to the bit: test/test_sim_hot_path.py), and every returned array is a
+fresh one that the caller may keep. `python -m sim_bridge.physics_floor` sets the cost beside
+PyBullet's own.
 """
 
 from __future__ import annotations
 
 import math
+from itertools import chain
+from math import isfinite
+from operator import add, mul, sub
 
 import numpy as np
 import pybullet as p
+from numpy.linalg import _umath_linalg
 
 from sim_bridge import grasp_object as grasp_object_mod
 from sim_bridge import wam_model
 from sim_bridge.direct_client import DirectClient
+
+# LAPACK gesv for one right-hand side: what np.linalg.solve(M, b) calls for a (n,) b, without its
+# per-call wrapping (errstate, type checks), so the same bits for a tenth of the cost.
+_solve1 = _umath_linalg.solve1
+_F64 = np.dtype(np.float64)
+_TORQUE = p.TORQUE_CONTROL
+_get_joint_states = p.getJointStates
+_get_link_state = p.getLinkState
+_set_motors = p.setJointMotorControlArray
+_step_simulation = p.stepSimulation
+_mass_matrix = p.calculateMassMatrix
+_inverse_dynamics = p.calculateInverseDynamics
 
 CONFIGURATIONS = wam_model.CONFIGURATIONS
 JOINT_LIMIT_MODES = ("stop", "free")
@@ -147,7 +170,7 @@ class WamSim:
             self._has_armature = bool(np.any(self.armature > 0.0))
             self._J_a = np.diag(self.armature)
             self._zero = np.zeros(n)
-            self._tau = np.zeros(n)
+            self._cache_constants()
             self.reset(wam_model.DEFAULT_Q0[configuration] if q0 is None else q0)
         except Exception:
             self.close()
@@ -197,6 +220,22 @@ class WamSim:
         self.joint_upper = np.array(upper)  # rad
         self.torque_limits = np.array(effort)  # N m, continuous limits (URDF effort)
 
+    def _cache_constants(self) -> None:
+        """What step() and the reads need as plain Python values (read-only from here on)."""
+        for arr in (self.joint_lower, self.joint_upper, self.torque_limits, self.armature):
+            arr.setflags(write=False)
+        self._f_d.setflags(write=False)
+        self._cid = self._client.client_id  # raw pybullet calls: no BulletClient wrapper per call
+        self._shape = (self.n_joints,)
+        self._hi = self.torque_limits.tolist()
+        self._lo = (-self.torque_limits).tolist()
+        self._fd_list = self._f_d.tolist()
+        self._arm_list = self.armature.tolist()
+        self._zero_list = [0.0] * self.n_joints
+        self._J_a_flat = self._J_a.ravel().tolist()
+        self._nn = self.n_joints * self.n_joints
+        self._M_shape = (self.n_joints, self.n_joints)
+
     # ------------------------------------------------------------------ simulation
 
     @property
@@ -217,7 +256,9 @@ class WamSim:
         for j, qj, qdj in zip(self._joints, q, qd, strict=True):
             self._client.resetJointState(self._body, j, float(qj), float(qdj))
         self._state = None
-        self._tau = np.zeros(n)
+        self._pose = None
+        self._applied = [0.0] * n
+        self.last_forces = [0.0] * n
 
     def step(self, tau) -> np.ndarray:
         """Apply ``tau`` (n,) N m for one step dt; returns the clamped torque actually applied.
@@ -226,27 +267,47 @@ class WamSim:
         the armature is accounted for by handing PyBullet tau_j - J_a qdd, where qdd solves
         (M_rb + J_a) qdd = tau_j - V_m qd - G, so that PyBullet's own forward dynamics
         M_rb qdd = tau_j - J_a qdd - V_m qd - G yields the same qdd.
+
+        ``tau`` must be numeric, of shape (n,) and finite (ValueError otherwise, nothing
+        applied): headless loops hand controller outputs straight in. The arithmetic is done
+        element by element in floats, the same IEEE operations as the array form (bit-equal,
+        test_sim_hot_path), for a fraction of the per-call cost of numpy on (n,) arrays.
         """
-        tau = _vector("tau", tau, self.n_joints)
-        tau = np.clip(tau, -self.torque_limits, self.torque_limits)
-        q, qd = self._q_qd()
-        tau_joint = tau - self._f_d * qd
+        if type(tau) is np.ndarray and tau.dtype == _F64 and tau.shape == self._shape:
+            values = tau.tolist()
+        else:
+            values = _vector("tau", tau, self.n_joints).tolist()
+        if not all(map(isfinite, values)):
+            raise ValueError(f"tau must be finite, got {values}")
+        # (element-wise maps of operator functions: no bytecode per element)
+        applied = list(map(min, map(max, values, self._lo), self._hi))  # = np.clip
+        q, qd = self._q_qd_lists()
+        tau_joint = list(map(sub, applied, map(mul, self._fd_list, qd)))
         if self._has_armature:  # q, qd are PyBullet's own: no re-validation
-            qdd = np.linalg.solve(self._mass_matrix(q), tau_joint - self._rnea(q, qd, self._zero))
-            tau_joint = tau_joint - self.armature * qdd
-        self._client.setJointMotorControlArray(
-            self._body, self._joints, p.TORQUE_CONTROL, forces=tau_joint.tolist()
-        )
-        self._client.stepSimulation()
+            cid, body = self._cid, self._body
+            rows = _mass_matrix(body, q, physicsClientId=cid)
+            # M_rb + J_a, element by element as the (n, n) array sum was (the same bits)
+            M = np.fromiter(map(add, chain.from_iterable(rows), self._J_a_flat), _F64, self._nn)
+            bias = _inverse_dynamics(body, q, qd, self._zero_list, physicsClientId=cid)
+            rhs = np.fromiter(map(sub, tau_joint, bias), _F64, self.n_joints)
+            qdd = _solve1(M.reshape(self._M_shape), rhs, signature="dd->d").tolist()
+            if not all(map(isfinite, qdd)):
+                raise np.linalg.LinAlgError(f"(M_rb + J_a) qdd = tau_j - V_m qd - G: qdd {qdd}")
+            tau_joint = list(map(sub, tau_joint, map(mul, self._arm_list, qdd)))
+        _set_motors(self._body, self._joints, _TORQUE, forces=tau_joint, physicsClientId=self._cid)
+        self.last_forces = tau_joint  # what PyBullet was handed (physics_floor replays it)
+        _step_simulation(physicsClientId=self._cid)
         self._state = None
+        self._pose = None
         self.step_count += 1
-        self._tau = tau
-        return tau.copy()
+        self._applied = applied
+        return np.array(applied)
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q rad, qd rad/s, tau_applied N m), each (n,); tau_applied excludes friction."""
-        q, qd = self._q_qd()
-        return q.copy(), qd.copy(), self._tau.copy()
+        """(q rad, qd rad/s, tau_applied N m), each (n,); tau_applied excludes friction.
+        Fresh arrays: the caller may keep them."""
+        q, qd = self._q_qd_lists()
+        return np.array(q), np.array(qd), np.array(self._applied)
 
     def limit_violation(self) -> np.ndarray:
         """(n,) rad by which each joint is beyond its URDF limit (0 inside, signed outside)."""
@@ -254,8 +315,12 @@ class WamSim:
         return np.minimum(q - self.joint_lower, 0.0) + np.maximum(q - self.joint_upper, 0.0)
 
     def end_effector_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Position p_W (3,) m and unit quaternion (x, y, z, w) (4,) of ``wam_tool`` in the base."""
-        return self._link_frame(self._tool)
+        """Position p_W (3,) m and unit quaternion (x, y, z, w) (4,) of ``wam_tool`` in the base.
+        Computed once per step (fresh arrays each call: the caller may keep them)."""
+        pose = self._pose
+        if pose is None:
+            pose = self._pose = self._link_frame_floats(self._tool)
+        return np.array(pose[0]), np.array(pose[1])
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Link name -> (p_W (3,) m, quaternion xyzw (4,)) of every URDF link frame but the base."""
@@ -283,9 +348,8 @@ class WamSim:
         """
         if self._object is None:
             raise RuntimeError("contacts(): this simulation has no grasp_object")
-        return grasp_object_mod.read_contacts(
-            self._client, self._body, self._object, self._link_to_planar
-        )
+        points = p.getContactPoints(bodyA=self._body, bodyB=self._object, physicsClientId=self._cid)
+        return grasp_object_mod.contacts_from_points(points, self._link_to_planar)
 
     def _link_to_planar_index(self, k: int) -> int:
         """PyBullet link index carrying planar link k's capsule (wam_link_2, _4, _6)."""
@@ -332,29 +396,54 @@ class WamSim:
 
     # ------------------------------------------------------------------ internals
 
+    def _q_qd_lists(self) -> tuple[list[float], list[float]]:
+        """(q, qd) of the current step as float lists, read from PyBullet once per step (reset()
+        and step() drop it). Internal: callers outside this class get arrays built from them."""
+        state = self._state
+        if state is None:
+            states = _get_joint_states(self._body, self._joints, physicsClientId=self._cid)
+            state = self._state = ([s[0] for s in states], [s[1] for s in states])
+        return state
+
     def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q, qd) of the current step, read from PyBullet once per step (reset() and step()
-        drop it). Internal arrays: callers outside this class get copies."""
-        if self._state is None:
-            states = self._client.getJointStates(self._body, self._joints)
-            self._state = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
-        return self._state
+        """(q, qd) of the current step as fresh (n,) arrays."""
+        q, qd = self._q_qd_lists()
+        return np.array(q), np.array(qd)
 
     def _link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """URDF frame of ``link`` in W (p_W (3,), quaternion xyzw (4,)): _link_frame_floats."""
+        p_W, q_WL = self._link_frame_floats(link)
+        return np.array(p_W), np.array(q_WL)
+
+    def _link_frame_floats(
+        self, link: int
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
         """URDF frame of ``link`` in W from PyBullet's forward kinematics, composed in float64.
 
         getLinkState's own link-frame fields (4, 5) are composed in single precision (~1e-8 m);
         its COM frame X_WC (0, 1) and local inertial frame X_LC (2, 3) are double, so
-        X_WL = X_WC X_LC^-1 is formed here.
+        X_WL = X_WC X_LC^-1 is formed here. (Its forward kinematics must be recomputed: after
+        stepSimulation the cached link frames are those of the step before.)
         """
-        p_WC, q_WC, p_LC, q_LC = self._client.getLinkState(
-            self._body, link, computeForwardKinematics=True
+        p_WC, (ax, ay, az, aw), (vx, vy, vz), (bx, by, bz, bw) = _get_link_state(
+            self._body, link, computeForwardKinematics=True, physicsClientId=self._cid
         )[:4]
-        x, y, z, w = _quat_mul(q_WC, (-q_LC[0], -q_LC[1], -q_LC[2], q_LC[3]))
+        # _quat_mul(q_WC, q_LC^-1) and _quat_rotate(q_WL, p_LC), written out (the same
+        # operations in the same order: this runs every step).
+        bx, by, bz = -bx, -by, -bz
+        x = aw * bx + bw * ax + (ay * bz - az * by)
+        y = aw * by + bw * ay + (az * bx - ax * bz)
+        z = aw * bz + bw * az + (ax * by - ay * bx)
+        w = aw * bw - (ax * bx + ay * by + az * bz)
         norm = math.sqrt(x * x + y * y + z * z + w * w)
-        q_WL = (x / norm, y / norm, z / norm, w / norm)
-        r = _quat_rotate(q_WL, p_LC)
-        return np.array((p_WC[0] - r[0], p_WC[1] - r[1], p_WC[2] - r[2])), np.array(q_WL)
+        ux, uy, uz, w = x / norm, y / norm, z / norm, w / norm
+        tx = uy * vz - uz * vy + w * vx
+        ty = uz * vx - ux * vz + w * vy
+        tz = ux * vy - uy * vx + w * vz
+        r0 = vx + 2.0 * (uy * tz - uz * ty)
+        r1 = vy + 2.0 * (uz * tx - ux * tz)
+        r2 = vz + 2.0 * (ux * ty - uy * tx)
+        return (p_WC[0] - r0, p_WC[1] - r1, p_WC[2] - r2), (ux, uy, uz, w)
 
     def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M_rb(q) + J_a for a valid q."""
