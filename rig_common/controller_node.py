@@ -32,8 +32,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rig_common.controller_shell import ControllerShell
 from rig_common.controller_spec import ControllerSpec
+from rig_common.cycle_log import JointStateEncoder
 from rig_common.qos import stream_qos, with_history
-from rig_common.ros_node import run_node, set_stamp, stamp_to_ns
+from rig_common.ros_node import clock_ns, run_node, set_stamp, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
 
@@ -88,6 +89,9 @@ class ControllerNode(ControllerShell, Node):
             (o, o.make(), self.create_publisher(o.msg_type, o.topic, with_history(qos)))
             for o in spec.outputs
         ]
+        self._output_topics = [pub.topic_name for *_, pub in self._outputs]  # rclpy: a C call
+        self._output_encoders = [o.encoder() if o.encoder else None for o in spec.outputs]
+        self._cmd_topic = None if self.pub_cmd is None else self.pub_cmd.topic_name
         self._states = []
         for s in spec.signals:
             msg = JointState()
@@ -95,6 +99,7 @@ class ControllerNode(ControllerShell, Node):
             pub = self.create_publisher(JointState, s.topic, 10)
             self._states.append((s, msg, pub, pub.topic_name))
         self.signal_topics = [topic for *_, topic in self._states]
+        self._signal_encoders = [JointStateEncoder(s.layout.names) for s in spec.signals]
         if not in_loop:
             for inp in spec.inputs:
                 self.create_subscription(
@@ -103,7 +108,9 @@ class ControllerNode(ControllerShell, Node):
                     lambda msg, inp=inp: self._on_input(inp, msg),
                     with_history(qos) if inp.history else qos,
                 )
-        self.open_log(snap, spec.experiment, topics=self.signal_topics)
+        # In the loop, lockstep: its time is the sim time of the stamps, which starts at 0.
+        start_ns = 0 if in_loop and self.lockstep else None
+        self.open_log(snap, spec.experiment, topics=self.signal_topics, stamp_ns=start_ns)
         self.start_diagnostics(snap)
         if not in_loop:
             self.start_cycle_timer(snap, self._on_timer)
@@ -123,7 +130,7 @@ class ControllerNode(ControllerShell, Node):
         """On the executor thread: the cycle takes the snapshot at its next update."""
         self._pending_params = snapshot
         if self.log_ is not None:
-            stamp = self._now_ns if self.in_loop else self.get_clock().now().nanoseconds
+            stamp = self._now_ns if self.in_loop and self.lockstep else clock_ns(self)
             self.log_.parameters(stamp, changes, initial=False)
         self.get_logger().info(f"parameters changed: {dict(changes)}")
 
@@ -266,9 +273,14 @@ class ControllerNode(ControllerShell, Node):
         if self._outputs:
             outputs = cycle.outputs(result)
             self.loop_outputs = outputs
-            for out, msg, pub in self._outputs:
-                out.fill(msg, stamp_ns, outputs[out.topic])
-                tap = self.taps.get(pub.topic_name)
+            for k, (out, msg, pub) in enumerate(self._outputs):
+                tap = self.taps.get(self._output_topics[k])
+                value = outputs[out.topic]
+                if tap is not None and out.encoder is not None:
+                    enc = self._output_encoders[k]
+                    tap.out(stamp_ns, enc.encode, (stamp_ns, value), False)
+                    continue
+                out.fill(msg, stamp_ns, value)
                 if tap is None:
                     pub.publish(msg)
                 else:
@@ -283,21 +295,28 @@ class ControllerNode(ControllerShell, Node):
         due = rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate
         if due:
             self._last_state_ns = stamp_ns
-        for (s, msg, pub, topic), values_ in zip(self._states, signals, strict=True):
+        for k, ((s, msg, pub, topic), values_) in enumerate(
+            zip(self._states, signals, strict=True)
+        ):
             tap = self.taps.get(topic)
-            data = None
-            if tap is not None:  # in-loop: one encoding for the topic, recording and log
-                if due:
-                    data = tap.signals(stamp_ns, s.layout.names, values_, log is not None)
-            elif due:
+            if tap is not None:  # in-loop: one encoding for the topic, the recording and the log
+                enc = self._signal_encoders[k]
+                data = (
+                    tap.out(stamp_ns, enc.encode, (stamp_ns, values_), log is not None)
+                    if due
+                    else None
+                )
+                if log is not None:
+                    log.raw(
+                        topic, enc.encode(stamp_ns, values_) if data is None else data, stamp_ns
+                    )
+                continue
+            if due:
                 set_stamp(msg.header.stamp, stamp_ns)
                 msg.position = values_.tolist()
                 pub.publish(msg)
             if log is not None:
-                if data is not None:
-                    log.raw(topic, data, stamp_ns)
-                else:
-                    log.signals(topic, stamp_ns, s.layout.names, values_)
+                log.signals(topic, stamp_ns, s.layout.names, values_)
         self.stats["cycles"] += 1
 
     _last_state_ns: int = -(2**62)
@@ -315,7 +334,7 @@ class ControllerNode(ControllerShell, Node):
         data = command.tolist() if isinstance(command, np.ndarray) else list(command)
         if self.in_loop:
             self.loop_command = data
-            tap = self.taps.get(self.pub_cmd.topic_name)
+            tap = self.taps.get(self._cmd_topic)
             if tap is not None:
                 tap.command(stamp_ns, self.spec.command.label, data)
                 return

@@ -234,10 +234,15 @@ class ControllerShell:
         return True
 
     def open_log(
-        self, snap: Mapping[str, Any], experiment: str, topics: Sequence[str] | None = None
+        self,
+        snap: Mapping[str, Any],
+        experiment: str,
+        topics: Sequence[str] | None = None,
+        stamp_ns: int | None = None,
     ) -> None:
         """The in-process log (log.directory; '' = none) of `topics` (default: state_topic),
-        starting with the parameters in force."""
+        starting with the parameters in force, stamped `stamp_ns` (default: the node's
+        clock)."""
         self.log_ = None
         if not snap["log.directory"]:
             return
@@ -248,7 +253,7 @@ class ControllerShell:
             self.get_fully_qualified_name(),
             list(topics or [self.state_topic]),
             {"experiment": experiment, "node": self.get_name()},
-            self.get_clock().now().nanoseconds,
+            self.get_clock().now().nanoseconds if stamp_ns is None else stamp_ns,
             in_child=bool(getattr(self, "in_loop", False)),
         )
         self.get_logger().info(f"logging every cycle to {self.log_.path}")

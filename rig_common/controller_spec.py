@@ -65,6 +65,9 @@ class Output:
     msg_type: type
     make: Callable[[], Any]
     fill: Callable[[Any, int, Any], None]
+    # In the loop: makes an object whose encode(stamp_ns, value) gives the message's CDR bytes
+    # directly (no rclpy message); None: fill the message and serialize it.
+    encoder: Callable[[], Any] | None = None
 
 
 @dataclass(frozen=True)

@@ -165,7 +165,7 @@ class CycleLog:
         self._Event = t[PARAM_EVENT_TYPE]
         self._Param = t["rcl_interfaces/msg/Parameter"]
         self._Value = t["rcl_interfaces/msg/ParameterValue"]
-        self._encoders: dict[tuple[str, tuple[str, ...], int], JointStateEncoder] = {}
+        self._encoders: dict[tuple[str, int], tuple[Any, tuple[str, ...], JointStateEncoder]] = {}
         self._pose_encoders: dict[tuple[str, str], PoseStampedEncoder] = {}
 
     @classmethod
@@ -234,10 +234,14 @@ class CycleLog:
     def _write(
         self, topic: str, stamp_ns: int, names: list[str], arrays: tuple[np.ndarray, ...]
     ) -> None:
-        key = (topic, tuple(names), len(arrays))
-        encoder = self._encoders.get(key)
-        if encoder is None:
-            encoder = self._encoders[key] = JointStateEncoder(names, arrays=len(arrays))
+        key = (topic, len(arrays))
+        have = self._encoders.get(key)
+        # A topic's names are one list object cycle after cycle: identity first, then values
+        # (a tuple of 50 names hashed per call cost more than the encoding).
+        if have is None or (have[0] is not names and have[1] != tuple(names)):
+            encoder = JointStateEncoder(names, arrays=len(arrays))
+            self._encoders[key] = have = (names, tuple(names), encoder)
+        encoder = have[2]
         self.writer.write(topic, encoder.encode(stamp_ns, *arrays), stamp_ns)
 
     def parameters(self, stamp_ns: int, values: Mapping[str, Any], *, initial: bool) -> None:

@@ -323,9 +323,13 @@ def hosted_overrides(
     experiment: Experiment, output: Path, hosting: str, **kwargs: Any
 ) -> dict[str, dict[str, Any]]:
     """node_overrides for a hosting: in the loop, the bridge waits for no subscriber (it calls
-    its controllers itself) unless the overrides say otherwise."""
+    its controllers itself) unless the overrides say otherwise, and no node uses sim time."""
     per_node = node_overrides(experiment, output, **kwargs)
     if hosting == "in-loop":
+        # The loop hands every hosted node its time (the stamps; the recorder: the bridge's
+        # clock): none follows /clock, which would wake the executor for each of them.
+        for o in per_node.values():
+            o.pop("use_sim_time", None)
         given = (kwargs.get("overrides") or {}).get(experiment.main_node, {})
         per_node[experiment.main_node]["start.wait_for_subscribers"] = given.get(
             "start.wait_for_subscribers", 0

@@ -51,7 +51,6 @@ class Tap:
         self._k = -1
         self._next_check = 0.0
         self._subscribed = False
-        self._encoders: dict[Any, Any] = {}
         self.published = 0
         self.recorded = 0
 
@@ -65,11 +64,15 @@ class Tap:
             self._subscribed = self.pub.get_subscription_count() > 0
         return self._subscribed
 
-    def _out(self, stamp_ns: int, encode: Callable[[], bytes], need: bool) -> bytes | None:
+    def out(
+        self, stamp_ns: int, encode: Callable[..., bytes], args: tuple, need: bool
+    ) -> bytes | None:
+        """`encode(*args)` to the recording and the topic, when someone takes it (`need`: the
+        caller wants the bytes too, for its log); returns them, or None if nobody did."""
         to_topic = self._to_topic()
         if not (to_topic or need or self.record is not None):
             return None
-        data = encode()
+        data = encode(*args)
         if self.record is not None:
             self.record(data, stamp_ns)
             self.recorded += 1
@@ -78,44 +81,49 @@ class Tap:
             self.published += 1
         return data
 
-    def _encoder(self, key: Any, make: Callable[[], Any]) -> Any:
-        enc = self._encoders.get(key)
-        if enc is None:
-            enc = self._encoders[key] = make()
-        return enc
+    # One topic, one message type: each tap makes its encoder once, at its first message.
+    _enc: Any = None
 
     def joint_state(
         self, stamp_ns: int, names: Sequence[str], q: Any, qd: Any, tau: Any, need: bool
     ) -> bytes | None:
-        from rig_common.cycle_log import JointStateEncoder
+        enc = self._enc
+        if enc is None:
+            from rig_common.cycle_log import JointStateEncoder
 
-        enc = self._encoder(("js", tuple(names)), lambda: JointStateEncoder(names, 3))
-        return self._out(stamp_ns, lambda: enc.encode(stamp_ns, q, qd, tau), need)
+            enc = self._enc = JointStateEncoder(names, 3)
+        return self.out(stamp_ns, enc.encode, (stamp_ns, q, qd, tau), need)
 
     def signals(
         self, stamp_ns: int, names: Sequence[str], values: np.ndarray, need: bool = False
     ) -> bytes | None:
-        from rig_common.cycle_log import JointStateEncoder
+        enc = self._enc
+        if enc is None:
+            from rig_common.cycle_log import JointStateEncoder
 
-        enc = self._encoder(("sig", tuple(names)), lambda: JointStateEncoder(names, 1))
-        return self._out(stamp_ns, lambda: enc.encode(stamp_ns, values), need)
+            enc = self._enc = JointStateEncoder(names, 1)
+        return self.out(stamp_ns, enc.encode, (stamp_ns, values), need)
 
     def pose(self, stamp_ns: int, frame_id: str, p: Any, quat: Any, need: bool) -> bytes | None:
-        from rig_common.cycle_log import PoseStampedEncoder
+        enc = self._enc
+        if enc is None:
+            from rig_common.cycle_log import PoseStampedEncoder
 
-        enc = self._encoder(("pose", frame_id), lambda: PoseStampedEncoder(frame_id))
-        return self._out(stamp_ns, lambda: enc.encode(stamp_ns, p, quat), need)
+            enc = self._enc = PoseStampedEncoder(frame_id)
+        return self.out(stamp_ns, enc.encode, (stamp_ns, p, quat), need)
 
     def command(self, stamp_ns: int, label: str, data: Sequence[float]) -> None:
-        from rig_common.cycle_log import Float64MultiArrayEncoder
+        enc = self._enc
+        if enc is None:
+            from rig_common.cycle_log import Float64MultiArrayEncoder
 
-        enc = self._encoder(("cmd", label), lambda: Float64MultiArrayEncoder(label, len(data)))
-        self._out(stamp_ns, lambda: enc.encode(data), False)
+            enc = self._enc = Float64MultiArrayEncoder(label, len(data))
+        self.out(stamp_ns, enc.encode, (data,), False)
 
     def message(self, stamp_ns: int, msg: Any) -> None:
         from rclpy.serialization import serialize_message
 
-        self._out(stamp_ns, lambda: serialize_message(msg), False)
+        self.out(stamp_ns, serialize_message, (msg,), False)
 
 
 def make_taps(
@@ -189,6 +197,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if bridge is None:
             raise RuntimeError(f"{experiment.name}: no bridge ({experiment.main_node})")
         taps = make_taps([bridge, *controllers], recorder, bridge.publish_every(controllers))
+        if recorder is not None:  # its DDS topics' log time: the loop's clock, not /clock
+            recorder.time_source = bridge.log_time_ns
         for controller in controllers:
             controller.taps = taps
         if RT_PRIORITY_ENV in __import__("os").environ:

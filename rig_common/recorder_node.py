@@ -250,6 +250,15 @@ class RecorderNode(Node):
             )
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
+    def now_ns(self) -> int:
+        """The log time of a message taken from DDS: the node's clock (sim time under
+        use_sim_time), or what the host hands over (`time_source`: an in-loop host's sim
+        time, without /clock)."""
+        source = self.time_source
+        return clock_ns(self) if source is None else source()
+
+    time_source: Any = None
+
     def feed(self, topic: str, publisher: Any):
         """In process (rig_common/loop_host.py): record `topic` from its publisher in this
         process, not over DDS; returns what the publisher calls with each message's bytes and
@@ -271,7 +280,7 @@ class RecorderNode(Node):
     def _callback(self, topic: str):
         # rclpy passes the MessageInfo only to a callback whose second argument has no default.
         def on_message(data: bytes, info: dict[str, Any]) -> None:
-            now = clock_ns(self)  # 0.5 us; Clock.now() 7 us, a message
+            now = self.now_ns()  # 0.5 us; Clock.now() 7 us, a message
             self.writer.write(topic, data, now, int(info["source_timestamp"]))
             self.counts[topic] += 1
             self._arrived(topic)
@@ -281,7 +290,7 @@ class RecorderNode(Node):
         gaps = self.gaps.get(topic)
 
         def on_message_only(data: bytes) -> None:
-            now = clock_ns(self)  # 0.5 us; Clock.now() 7 us, a message
+            now = self.now_ns()  # 0.5 us; Clock.now() 7 us, a message
             self.writer.write(topic, data, now, now)
             self.counts[topic] += 1
             self._arrived(topic)

@@ -178,6 +178,11 @@ class SimBridgeNode(Node):
     def sim_ns(self) -> int:
         return self.sim.step_count * self.dt_ns
 
+    def log_time_ns(self) -> int:
+        """The time base of the stamps now (sim time in lockstep), for a recorder in the same
+        process (rig_common/loop_host.py)."""
+        return self._log_ns()
+
     def _log_ns(self) -> int:
         """The time base of the stamps (sim time in lockstep), for what else the log holds."""
         return self.sim_ns() if self.lockstep else clock_ns(self)
@@ -238,7 +243,8 @@ class SimBridgeNode(Node):
     def _publish_state(self) -> None:
         stamp_ns = self._stamp_ns()
         if self.lockstep and (
-            not self.in_loop or stamp_ns - self._clock_ns >= IN_LOOP_CLOCK_PERIOD_NS
+            not self.in_loop
+            or (stamp_ns - self._clock_ns >= IN_LOOP_CLOCK_PERIOD_NS and self._clock_wanted())
         ):
             self._clock_ns = stamp_ns
             set_stamp(self._clock_msg.clock, stamp_ns)
@@ -360,6 +366,17 @@ class SimBridgeNode(Node):
         else:
             self.loop = PeriodicThread(self.dt, self._in_loop_tick, name="physics")
         self.loop.start()
+
+    _clock_check = 0.0
+    _clock_subscribed = False
+
+    def _clock_wanted(self) -> bool:
+        """In-loop: whether /clock has subscribers (asked every 0.1 s)."""
+        now = time.monotonic()
+        if now >= self._clock_check:
+            self._clock_check = now + 0.1
+            self._clock_subscribed = self.pub_clock.get_subscription_count() > 0
+        return self._clock_subscribed
 
     def loop_publishers(self) -> list[Any]:
         """The publishers of the loop's measurements (for the host's taps)."""

@@ -35,6 +35,8 @@ class VirtualCamera:
         The stamp is the time the pose was true (the measurement time), as a camera driver
         would stamp it; the delay only holds it back.
         """
+        if self.delay_ns == 0 and self.noise_std <= 0.0 and self.period_ns <= self.step_ns:
+            return t_ns, p, quat_xyzw  # every step, as it is (the caller's arrays are its own)
         if t_ns >= self._next_ns:
             self._next_ns = t_ns + max(self.period_ns, 1)
             noisy = p + self.rng.normal(0.0, self.noise_std, 3) if self.noise_std > 0 else p

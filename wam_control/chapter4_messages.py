@@ -51,5 +51,52 @@ def read_desired(msg: JointTrajectory) -> np.ndarray:
 
 
 def take_desired(desired: np.ndarray) -> np.ndarray:
-    """In the loop: the planner's desired as read_desired would give it from the message."""
-    return np.vstack([desired[0], desired[1], desired[2]])
+    """In the loop: the planner's desired as read_desired gives it from the message, its first
+    three rows (a view: the joint controller uses it within the step, as its headless run)."""
+    return desired[:3]
+
+
+class DesiredEncoder:
+    """CDR bytes of desired_message with a plan written in (the in-loop host's tap, without an
+    rclpy message): the layout is rosbags' serialization of the message (encoded once, with
+    distinct markers where the stamp and the nine values go), the values packed in per call."""
+
+    def __init__(self, joints: tuple[str, ...] = JOINTS) -> None:
+        import struct
+
+        from rig_common.bag.msgdefs import serialize, typestore
+
+        t = typestore().types
+        marks = [float(1000 + k) + 0.5 for k in range(9)]
+        msg = t["trajectory_msgs/msg/JointTrajectory"](
+            header=t["std_msgs/msg/Header"](
+                stamp=t["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+            ),
+            joint_names=list(joints),
+            points=[
+                t["trajectory_msgs/msg/JointTrajectoryPoint"](
+                    positions=np.array(marks[0:3]),
+                    velocities=np.array(marks[3:6]),
+                    accelerations=np.array(marks[6:9]),
+                    effort=np.zeros(0),
+                    time_from_start=t["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+                )
+            ],
+        )
+        self._template = bytes(serialize(msg, "trajectory_msgs/msg/JointTrajectory"))
+        offsets = [self._template.index(struct.pack("<d", m)) for m in marks]
+        if offsets != [offsets[0] + 8 * k for k in range(3)] + [
+            offsets[3] + 8 * k for k in range(3)
+        ] + [offsets[6] + 8 * k for k in range(3)]:
+            raise RuntimeError("unexpected JointTrajectory layout")
+        self._rows = (offsets[0], offsets[3], offsets[6])
+        self._stamp = struct.Struct("<iI")
+        self._row = struct.Struct("<3d")
+
+    def encode(self, stamp_ns: int, desired: np.ndarray) -> bytes:
+        out = bytearray(self._template)
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        self._stamp.pack_into(out, 4, sec, nsec)
+        for offset, row in zip(self._rows, desired[:3].tolist(), strict=True):
+            self._row.pack_into(out, offset, *row)
+        return bytes(out)

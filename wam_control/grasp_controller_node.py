@@ -27,7 +27,12 @@ from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
 from rig_common.controller_spec import Command, ControllerSpec, Output, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
-from wam_control.chapter4_messages import DESIRED_TOPIC, desired_message, fill_desired
+from wam_control.chapter4_messages import (
+    DESIRED_TOPIC,
+    DesiredEncoder,
+    desired_message,
+    fill_desired,
+)
 from wam_control.chapter4_report import CONTROLLER_TOPIC, ONE_NODE, PLANNER_TOPIC
 from wam_control.grasp_controller_params import GRASP_CONTROLLER_PARAMS
 
@@ -72,7 +77,13 @@ SPEC = ControllerSpec(
     ),
     command=Command("effort_commands", "joints", len(JOINTS)),
     outputs=(
-        Output(DESIRED_TOPIC, JointTrajectory, lambda: desired_message(JOINTS), fill_desired),
+        Output(
+            DESIRED_TOPIC,
+            JointTrajectory,
+            lambda: desired_message(JOINTS),
+            fill_desired,
+            encoder=DesiredEncoder,
+        ),
     ),
     describe=lambda snap: (
         f"plan every {snap['planner.every']} cycle(s), feedback {snap['feedback']}, "

@@ -60,7 +60,7 @@ STOP_MODES = {"task": 0.0, "hold": 1.0, "freeze": 2.0}  # any other: as "task" (
 _PHASES = np.array([0.0, -math.pi / 2, math.pi / 2, 0.0])  # grasp_planner._U_PHASES
 _HALF_PI = math.pi / 2
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = numba.njit(cache=True)  # holding the GIL: a few us, and a release lets other threads in
 
 
 @_jit

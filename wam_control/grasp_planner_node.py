@@ -24,7 +24,12 @@ from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
 from rig_common.controller_spec import ControllerSpec, Output, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
-from wam_control.chapter4_messages import DESIRED_TOPIC, desired_message, fill_desired
+from wam_control.chapter4_messages import (
+    DESIRED_TOPIC,
+    DesiredEncoder,
+    desired_message,
+    fill_desired,
+)
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 
 NODE_NAME = "grasp_planner"
@@ -62,7 +67,13 @@ SPEC = ControllerSpec(
     inputs=(joint_positions(JOINTS),),
     signals=(SignalTopic("~/state", PLANNER_SIGNALS),),
     outputs=(
-        Output(DESIRED_TOPIC, JointTrajectory, lambda: desired_message(JOINTS), fill_desired),
+        Output(
+            DESIRED_TOPIC,
+            JointTrajectory,
+            lambda: desired_message(JOINTS),
+            fill_desired,
+            encoder=DesiredEncoder,
+        ),
     ),
     describe=lambda snap: f"feedback {snap['feedback']}",
 )

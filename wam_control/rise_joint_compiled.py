@@ -35,7 +35,7 @@ C_KS, C_GAMMA, C_G1, C_G2, C_LIM, C_HAS_LIM = 0, 3, 6, 9, 12, 15
 N_CONST = 16
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)  # holding the GIL: see grasp_planner_compiled
 def rise_step(q, desired, dt, cutoff_hz, integrate, st, cs, out):
     """One RiseCycle.update on q (3,), desired (>= 2, 3); out[O_FHAT:] holds f_hat on entry."""
     v = out[O_QDOT : O_QDOT + 3]

@@ -19,11 +19,14 @@ process group) and ends when its parent says so or is gone.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import json
 import logging
 import os
+import pickle
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -40,12 +43,20 @@ _ADD, _RAW, _FLUSH, _CLOSE = range(4)
 CHILD_PRIORITY_BELOW = 10  # a SCHED_FIFO parent's child writes this far below its priority
 
 
+# A data record in a batch: topic id, payload length, log time, publish time (-1: none).
+_RECORD = struct.Struct("<HIqq")
+_DATA, _CONTROL = b"D", b"P"  # a batch's first byte: records, or one pickled control item
+
+
 def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
-    """The child: write what comes, answer each batch with (written, errors, error or None)."""
+    """The child: write what comes, answer each message with (written, errors, error or None)."""
     flush_period = options.get("flush_period_s") or 1.0
     writer = BagWriter(path, **options)
+    topics: dict[int, str] = {}
     written = errors = 0
     failed: str | None = None
+    unpack = _RECORD.unpack_from
+    head = _RECORD.size
     try:
         while True:
             if not conn.poll(flush_period):
@@ -56,30 +67,38 @@ def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
                         failed = str(exc)
                 continue
             try:
-                batch = conn.recv()
+                msg = conn.recv_bytes()
             except (EOFError, OSError):  # the parent is gone: finish the bag
                 return
-            for item in batch:
-                kind = item[0]
-                if kind == _CLOSE:
-                    writer.custom_metadata.update(item[1])
-                    return
-                if failed is not None:
-                    continue
-                try:
-                    if kind == _RAW:
-                        writer.write(item[1], item[2], item[3], item[4])
-                        written += 1
-                    elif kind == _ADD:
+            try:
+                if msg[:1] == _CONTROL:
+                    item = pickle.loads(msg[1:])
+                    if item[0] == _CLOSE:
+                        writer.custom_metadata.update(item[1])
+                        return
+                    if failed is None and item[0] == _ADD:
+                        topics[item[5]] = item[1]
                         writer.add_topic(item[1], item[2], item[3], **item[4])
-                    elif kind == _FLUSH:
+                    elif failed is None and item[0] == _FLUSH:
                         writer.flush()
-                except BagWriteError as exc:
-                    failed = str(exc)
-                except Exception as exc:  # a bad message must not stop the recording
-                    errors += 1
-                    if errors == 1:
-                        _log.error("%s: message not written: %s", path, exc)
+                elif failed is None:
+                    view, pos, end = memoryview(msg), 1, len(msg)
+                    while pos < end:
+                        tid, n, log_ns, pub_ns = unpack(msg, pos)
+                        pos += head
+                        data = bytes(view[pos : pos + n])
+                        pos += n
+                        try:
+                            writer.write(topics[tid], data, log_ns, None if pub_ns < 0 else pub_ns)
+                            written += 1
+                        except BagWriteError:
+                            raise
+                        except Exception as exc:  # a bad message must not stop the recording
+                            errors += 1
+                            if errors == 1:
+                                _log.error("%s: message not written: %s", path, exc)
+            except BagWriteError as exc:
+                failed = str(exc)
             conn.send((written, errors, failed))
     finally:
         try:
@@ -123,15 +142,24 @@ class ProcessBagWriter:
         from_parent, to_child = os.pipe()  # (read, write)
         from_child, to_parent = os.pipe()
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", __name__, str(from_parent), str(to_parent), str(self.path),
-             json.dumps(options)],
+            [
+                sys.executable,
+                "-m",
+                __name__,
+                str(from_parent),
+                str(to_parent),
+                str(self.path),
+                json.dumps(options),
+            ],
             pass_fds=(from_parent, to_parent),
             env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)},
         )  # fmt: skip  (the child imports this module from where the parent did)
         os.close(from_parent)
         os.close(to_parent)
         self._conn = _Duplex(Connection(to_child, readable=False), Connection(from_child))
-        self._items: list[tuple[Any, ...]] = []
+        self._items: collections.deque[bytes | tuple[Any, ...]] = collections.deque()
+        self._ids: dict[str, int] = {}
+        self._pack = _RECORD.pack
         self._queue_size = queue_size
         self._batch_s = batch_period_s
         self._topics: dict[str, str] = {}
@@ -181,7 +209,7 @@ class ProcessBagWriter:
     def stats(self) -> WriterStats:
         return WriterStats(
             self._written, self._dropped, self._errors, len(self._items), self.last_error
-        )
+        )  # pending: items not handed over yet
 
     def add_topic(
         self, topic: str, msgtype: str, qos_profiles: Sequence[Any] | str | None = None, **kw: Any
@@ -196,7 +224,8 @@ class ProcessBagWriter:
         if kw.get("schema") is None:
             kw["schema"] = msgdefs.schema_text(full)
         self._topics[topic] = full
-        self._items.append((_ADD, topic, full, qos_profiles_yaml(qos_profiles), kw))
+        self._ids[topic] = tid = len(self._ids)
+        self._items.append((_ADD, topic, full, qos_profiles_yaml(qos_profiles), kw, tid))
 
     def write(
         self,
@@ -206,7 +235,8 @@ class ProcessBagWriter:
         publish_time_ns: int | None = None,
     ) -> bool:
         """Queue serialized bytes; False if dropped (the writer failed, or too much queued)."""
-        if topic not in self._topics:
+        tid = self._ids.get(topic)
+        if tid is None:
             raise KeyError(f"topic {topic!r} was not added (call add_topic first)")
         if self._closed:
             raise BagWriteError(f"{self.path}: the writer is closed")
@@ -214,9 +244,8 @@ class ProcessBagWriter:
         if self._failed is not None or len(items) >= self._queue_size:
             self._dropped += 1
             return False
-        if not isinstance(cdr_bytes, bytes):
-            cdr_bytes = bytes(cdr_bytes)
-        items.append((_RAW, topic, cdr_bytes, log_time_ns, publish_time_ns))
+        pub = -1 if publish_time_ns is None else publish_time_ns
+        items.append(self._pack(tid, len(cdr_bytes), log_time_ns, pub) + cdr_bytes)
         return True
 
     def write_msg(
@@ -273,15 +302,29 @@ class ProcessBagWriter:
             self._send(wait=False)
 
     def _send(self, wait: bool) -> None:
-        """Hand the queued items over; read the child's answers (all of them if `wait`)."""
+        """Hand the queued items over (the records in one message, each control item in its
+        own); read the child's answers (all of them if `wait`)."""
         with self._lock:
-            items, self._items = self._items, []
-            if items:
+            items = self._items
+            messages: list[bytes] = []
+            records: list[bytes] = [_DATA]
+            while items:
+                item = items.popleft()  # the loop's thread appends meanwhile: a deque is safe
+                if isinstance(item, bytes):
+                    records.append(item)
+                    continue
+                if len(records) > 1:
+                    messages.append(b"".join(records))
+                    records = [_DATA]
+                messages.append(_CONTROL + pickle.dumps(item))
+            if len(records) > 1:
+                messages.append(b"".join(records))
+            for k, message in enumerate(messages):
                 try:
-                    self._conn.send(items)
+                    self._conn.send_bytes(message)
                     self._sent += 1
                 except (BrokenPipeError, OSError) as exc:
-                    lost = sum(1 for i in items if i[0] == _RAW)
+                    lost = sum(_records_in(m) for m in messages[k:])
                     self._dropped += lost
                     if self._failed is None:
                         self._failed = f"the writer process is gone ({exc!r})"
@@ -304,6 +347,18 @@ class ProcessBagWriter:
                     _log.error("%s: %s", self.path, failed)
 
 
+def _records_in(message: bytes) -> int:
+    """How many data records a message holds (0 for a control item)."""
+    if message[:1] != _DATA:
+        return 0
+    count, pos = 0, 1
+    while pos < len(message):
+        n = _RECORD.unpack_from(message, pos)[1]
+        pos += _RECORD.size + n
+        count += 1
+    return count
+
+
 class _Duplex:
     """Two one-way connections as one: send on the first, poll and recv on the second."""
 
@@ -312,6 +367,12 @@ class _Duplex:
 
     def send(self, obj: Any) -> None:
         self._out.send(obj)
+
+    def send_bytes(self, data: bytes) -> None:
+        self._out.send_bytes(data)
+
+    def recv_bytes(self) -> bytes:
+        return self._in.recv_bytes()
 
     def poll(self, timeout: float = 0.0) -> bool:
         return self._in.poll(timeout)
