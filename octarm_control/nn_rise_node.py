@@ -26,19 +26,16 @@ from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
 from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, SignalTopic
+from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, SignalTopic
 
 NODE_NAME = "nn_rise_controller"
 
 
-class OctarmCycle:
+class OctarmCycle(CycleAdapter):
     """NnRiseCycle on the spec's inputs: the nine actuator lengths (m)."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.inner = NnRiseCycle(params)
-
-    def set_params(self, params: Mapping[str, Any]) -> None:
-        self.inner.set_params(params)
 
     def update(self, stamp_ns: int, inputs: Mapping[str, Any]) -> Any:
         return self.inner.update(stamp_ns, inputs["joint_states"])
@@ -48,9 +45,6 @@ class OctarmCycle:
 
     def signals(self, out: Any) -> tuple[np.ndarray]:
         return (self.inner.signals(),)
-
-    def outputs(self, out: Any) -> Mapping[str, Any]:
-        return {}
 
 
 SPEC = ControllerSpec(

@@ -9,7 +9,8 @@ so that every figure reads as a ratio to the physics on the same host:
      totals in the bag), and the graph's CPU use;
   2. lockstep with recording: sim seconds per wall second in the loop (every experiment), one
      process per node and composed (`--hostings`, default chapter 2 planar only);
-  3. headless (cores + simulator, no ROS): sim seconds per wall second;
+  3. headless (cores + simulator, no ROS): sim seconds per wall second, after a 1 s run that
+     loads the compiled kernels;
   4. per-cycle compute time of each controller core;
   5. the recorder's sustained message rate with zero loss.
 Experiments take part through Experiment.headless, Experiment.core_benchmark and
@@ -124,6 +125,7 @@ def bench_floor(exp: Experiment) -> list[str]:
 
 def bench_headless(exp: Experiment, duration: float) -> list[str]:
     run = _resolve(exp.headless)
+    run(min(1.0, duration))  # the compiled kernels loaded (a one-time cost of each process)
     t0 = time.perf_counter()
     run(duration)
     wall = time.perf_counter() - t0

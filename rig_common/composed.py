@@ -106,11 +106,47 @@ def ros_arguments(argv: Sequence[str]) -> list[str]:
     ]
 
 
+def spin_graph(executor: Any, done: Any, stop: Any) -> int:
+    """Spin (bounded) until the main node's `done` future, a stop request or shutdown; then
+    let the recorders take what is still in flight (DRAIN_S), as separate processes do between
+    the main node's exit and their SIGINT. Returns the main node's exit code."""
+    import rclpy
+    from rclpy.task import Future
+
+    done = done or Future()
+    while stop.requested is None and rclpy.ok() and not done.done():
+        executor.spin_until_future_complete(done, timeout_sec=0.1)
+    code = int(done.result() or 0) if done.done() else 0
+    deadline = time.monotonic() + DRAIN_S
+    while stop.requested is None and rclpy.ok() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return code
+
+
+def close_graph(nodes: dict[str, Any], experiment: Any) -> int:
+    """close() and destroy every node: the main node first, the recorders last (so they see
+    everything). Returns 1 if a close failed (a log that could not be finished: disk full)."""
+    from rig_common.experiments import RECORDER
+
+    modules = {e.name: e.module for e in experiment.nodes}
+    order = sorted(nodes, key=lambda n: (n != experiment.main_node, modules[n] == RECORDER))
+    code = 0
+    for name in order:
+        close = getattr(nodes[name], "close", None)
+        try:
+            if close is not None:
+                close()
+        except Exception as exc:
+            print(f"error while closing {name}: {exc}", file=sys.stderr)
+            code = 1
+        nodes[name].destroy_node()
+    return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
-    from rclpy.task import Future
 
     from rig_common.experiments import RECORDER, get_experiment
     from rig_common.parameters import ParameterError
@@ -143,33 +179,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             quiet_garbage_collector()
         for node in nodes.values():
             executor.add_node(node)
-        done = getattr(nodes[experiment.main_node], "done", None) or Future()
-        while stop.requested is None and rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=0.1)
-        code = int(done.result() or 0) if done.done() else 0
-        # Let the recorders take what is still in flight (bounded), as the separate processes
-        # do between the main node's exit and their SIGINT.
-        deadline = time.monotonic() + DRAIN_S
-        while stop.requested is None and rclpy.ok() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        code = spin_graph(executor, getattr(nodes[experiment.main_node], "done", None), stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as exc:
         print(f"invalid parameters: {exc}", file=sys.stderr)
         code = 2
     finally:
-        order = sorted(
-            nodes,
-            key=lambda n: (
-                n != experiment.main_node,
-                next(e.module for e in experiment.nodes if e.name == n) == RECORDER,
-            ),
-        )
-        for name in order:
-            close = getattr(nodes[name], "close", None)
-            if close is not None:
-                close()
-            nodes[name].destroy_node()
+        code = max(code, close_graph(nodes, experiment))
         rclpy.try_shutdown()
         stop.restore()
     return code

@@ -16,7 +16,8 @@ in-loop      a bridge's loop calls `step_in_loop(stamp_ns, values)` with its own
              recording gets every message, the topics get them for observers.
 
 Both run `_compute_cycle`, so the numbers are identical. Parameter changes arrive on the executor
-thread and take effect at the next cycle (in-loop the cycle runs on the bridge's thread).
+thread and take effect at the next cycle (in-loop the cycle runs on the bridge's thread and takes
+the new snapshot when it starts).
 """
 
 from __future__ import annotations
@@ -127,8 +128,11 @@ class ControllerNode(ControllerShell, Node):
 
     # --- parameters ----------------------------------------------------------------------
     def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
-        """On the executor thread: the cycle takes the snapshot at its next update."""
+        """On the executor thread: per process, the cycles' thread too, so the snapshot goes to
+        the cycle at once; in the loop (the bridge's thread), at its next update."""
         self._pending_params = snapshot
+        if not self.in_loop:
+            self._apply_params()
         if self.log_ is not None:
             stamp = self._now_ns if self.in_loop and self.lockstep else clock_ns(self)
             self.log_.parameters(stamp, changes, initial=False)

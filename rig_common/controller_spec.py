@@ -88,6 +88,27 @@ class Command:
     size: int
 
 
+class CycleAdapter:
+    """A chapter's cycle (`inner`) on a spec's inputs: subclasses implement `update` (and
+    `command`, `signals`, `outputs` where they have them); the rest is the inner cycle's."""
+
+    inner: Any
+
+    def set_params(self, params: Mapping[str, Any]) -> None:
+        self.inner.set_params(params)
+
+    def command(self, result: Any) -> np.ndarray | list[float] | None:
+        return None
+
+    def outputs(self, result: Any) -> Mapping[str, Any]:
+        return {}
+
+    def __getattr__(self, name: str) -> Any:  # the inner cycle's state (gains, hold, ...)
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
 class Cycle(Protocol):
     """What a spec's `make_cycle(snapshot)` returns: a stamp-driven control cycle."""
 

@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 TAP_CHECK_S = 0.1  # how often a tap asks whether its topic has subscribers
-DRAIN_S = 0.3
 
 
 class Tap:
@@ -147,13 +146,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
-    from rclpy.task import Future
 
     from rig_common.composed import (
+        close_graph,
         node_class,
         one_process_spec_from,
         rcl_arguments,
         ros_arguments,
+        spin_graph,
     )
     from rig_common.experiments import RECORDER, get_experiment
     from rig_common.launcher import RT_PRIORITY_ENV
@@ -206,32 +206,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for node in nodes.values():
             executor.add_node(node)
         bridge.host(controllers, taps)
-        done = getattr(bridge, "done", None) or Future()
-        while stop.requested is None and rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=0.1)
-        code = int(done.result() or 0) if done.done() else 0
-        deadline = time.monotonic() + DRAIN_S  # the recorder's DDS topics still in flight
-        while stop.requested is None and rclpy.ok() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        code = spin_graph(executor, bridge.done, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as exc:
         print(f"invalid parameters: {exc}", file=sys.stderr)
         code = 2
     finally:
-        order = sorted(
-            nodes,
-            key=lambda n: (n != experiment.main_node, nodes[n] is recorder),
-        )
-        for name in order:
-            close = getattr(nodes[name], "close", None)
-            try:
-                if close is not None:
-                    close()
-            except Exception as exc:  # a log that could not be finished (disk full)
-                print(f"[loop_host] error while closing {name}: {exc}", file=sys.stderr)
-                code = 1
-            nodes[name].destroy_node()
+        code = max(code, close_graph(nodes, experiment))
         rclpy.try_shutdown()
         stop.restore()
     return code

@@ -66,29 +66,12 @@ class PeriodicThread:
             raise
 
 
-class FreeRunningThread:
+class FreeRunningThread(PeriodicThread):
     """`fn` back to back on its own thread until stop() (an in-loop lockstep bridge: as fast as
-    the loop goes); the PeriodicThread interface."""
+    the loop goes); PeriodicThread's interface."""
 
     def __init__(self, fn: Callable[[], None], name: str = "loop") -> None:
-        self.fn = fn
-        self.skipped = 0
-        self.error: BaseException | None = None
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
-
-    def start(self) -> None:
-        sys.setswitchinterval(SWITCH_INTERVAL_S)
-        self._thread.start()
-
-    def stop(self, timeout: float = 2.0) -> None:
-        self._stop.set()
-        if self._thread.is_alive() and threading.current_thread() is not self._thread:
-            self._thread.join(timeout)
-
-    @property
-    def running(self) -> bool:
-        return self._thread.is_alive() and not self._stop.is_set()
+        super().__init__(1.0, fn, name=name)
 
     def _run(self) -> None:
         fn, stopped = self.fn, self._stop.is_set

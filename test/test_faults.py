@@ -173,8 +173,9 @@ def test_sigterm_to_the_launcher_finishes_every_bag(tmp_path):
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        # The run starts once the recorder listens (start.wait_for_subscribers), then cycles.
-        _wait_for(out / "logs" / "task_space_controller.log", "experiment time starts", 60.0)
+        # In the loop (rig launch's default hosting): the run starts once the bridge applies the
+        # controller's commands; every bag is written by a child of the host.
+        _wait_for(out / "logs" / "host.log", "experiment time starts", 60.0)
         time.sleep(2.0)
         proc.send_signal(signal.SIGTERM)
         text, _ = proc.communicate(timeout=60)
@@ -198,7 +199,7 @@ def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
     out = tmp_path / "soak"
     proc = subprocess.Popen(
         [sys.executable, "-m", "rig_common.soak", "chapter2", "--minutes", "10", "--mode",
-         "lockstep", "--output", str(out)],
+         "lockstep", "--hosting", "per-process", "--output", str(out)],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
     )  # fmt: skip
@@ -217,7 +218,7 @@ def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
             os.kill(pid, signal.SIGKILL)
     assert len(nodes) == 3, nodes
     assert left == [], f"processes left behind: {left}"
-    assert "soak chapter2_planar lockstep 10 min: interrupted" in text, text[-3000:]
+    assert "soak chapter2_planar lockstep per-process 10 min: interrupted" in text, text[-3000:]
     assert "joint states recorded" in text, text[-3000:]
     closed = re.search(r"wam_bridge +at its close: \{'steps': \d+.*'hold_limited': 0", text)
     assert closed, text[-3000:]  # lockstep applies each command on arrival: never limited

@@ -25,7 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, Output, SignalTopic
+from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Output, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
 from wam_control.chapter4_messages import (
     DESIRED_TOPIC,
@@ -39,14 +39,11 @@ from wam_control.grasp_controller_params import GRASP_CONTROLLER_PARAMS
 NODE_NAME = ONE_NODE
 
 
-class OneNodeCycle:
+class OneNodeCycle(CycleAdapter):
     """GraspCycle (planner every planner.every cycles, then RISE) on the spec's inputs."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.inner = GraspCycle(params, params, params["planner.every"])
-
-    def set_params(self, params: Mapping[str, Any]) -> None:
-        self.inner.set_params(params)
 
     def update(self, stamp_ns: int, inputs: Mapping[str, Any]) -> Any:
         self._q = inputs["joint_states"]

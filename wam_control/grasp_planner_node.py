@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import ControllerSpec, Output, SignalTopic
+from rig_common.controller_spec import ControllerSpec, CycleAdapter, Output, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
 from wam_control.chapter4_messages import (
     DESIRED_TOPIC,
@@ -35,21 +35,15 @@ from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 NODE_NAME = "grasp_planner"
 
 
-class PlannerSpecCycle:
+class PlannerSpecCycle(CycleAdapter):
     """PlannerCycle on the spec's inputs; its desired trajectory is the output."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.inner = PlannerCycle(params)
 
-    def set_params(self, params: Mapping[str, Any]) -> None:
-        self.inner.set_params(params)
-
     def update(self, stamp_ns: int, inputs: Mapping[str, Any]) -> Any:
         self._q = inputs["joint_states"]
         return self.inner.update(stamp_ns, self._q)
-
-    def command(self, result: Any) -> None:
-        return None
 
     def signals(self, result: Any) -> tuple[np.ndarray]:
         desired, out = result

@@ -21,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, Input, SignalTopic
+from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Input, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
 from wam_control.chapter4_messages import DESIRED_TOPIC, read_desired, take_desired
 from wam_control.rise_joint_params import RISE_JOINT_PARAMS
@@ -29,14 +29,11 @@ from wam_control.rise_joint_params import RISE_JOINT_PARAMS
 NODE_NAME = "rise_joint_controller"
 
 
-class RiseSpecCycle:
+class RiseSpecCycle(CycleAdapter):
     """RiseCycle on the spec's inputs: q and the planner's (3, 3) desired."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.inner = RiseCycle(params)
-
-    def set_params(self, params: Mapping[str, Any]) -> None:
-        self.inner.set_params(params)
 
     def update(self, stamp_ns: int, inputs: Mapping[str, Any]) -> Any:
         self._q, self._desired = inputs["joint_states"], inputs[DESIRED_TOPIC]
@@ -47,9 +44,6 @@ class RiseSpecCycle:
 
     def signals(self, out: Any) -> tuple[np.ndarray]:
         return (self.inner.signals(self._q, self._desired, out),)
-
-    def outputs(self, out: Any) -> Mapping[str, Any]:
-        return {}
 
 
 SPEC = ControllerSpec(

@@ -20,7 +20,7 @@ from geometry_msgs.msg import PoseStamped
 
 from rig_common.controller_inputs import joint_positions_efforts
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, Input, SignalTopic
+from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Input, SignalTopic
 from rig_common.inputs import InvalidMessage, finite_array
 from wam_control.spatial_structure import JOINT_NAMES
 from wam_control.spatial_task_space_cycle import SIGNALS, SpatialTaskSpaceCycle
@@ -41,15 +41,11 @@ def read_pose(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
     return p, quat
 
 
-class SpatialCycle:
+class SpatialCycle(CycleAdapter):
     """SpatialTaskSpaceCycle on the spec's inputs: (q, applied efforts) and the camera's pose."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.inner = SpatialTaskSpaceCycle(params)
-        self.hold = self.inner.hold
-
-    def set_params(self, params: Mapping[str, Any]) -> None:
-        self.inner.set_params(params)
 
     def update(self, stamp_ns: int, inputs: Mapping[str, Any]) -> Any:
         (q, applied), (p, quat) = inputs["joint_states"], inputs["end_effector_pose"]
@@ -61,9 +57,6 @@ class SpatialCycle:
 
     def signals(self, out: Any) -> tuple[np.ndarray]:
         return (self.inner.signals(out, self._q, self._p),)
-
-    def outputs(self, out: Any) -> Mapping[str, Any]:
-        return {}
 
 
 SPEC = ControllerSpec(

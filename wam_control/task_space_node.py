@@ -21,7 +21,7 @@ from geometry_msgs.msg import PoseStamped
 
 from rig_common.controller_inputs import joint_positions_efforts
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, Input, SignalTopic
+from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Input, SignalTopic
 from rig_common.inputs import finite_array
 from wam_control.divergence_guard import divergence
 from wam_control.homing import Homing
@@ -37,15 +37,11 @@ def read_position(msg: PoseStamped) -> np.ndarray:
     return finite_array((pos.x, pos.y), 2, "position")
 
 
-class PlanarCycle:
+class PlanarCycle(CycleAdapter):
     """TaskSpaceCycle on the spec's inputs: (q, applied efforts) and the camera's (x, y)."""
 
     def __init__(self, params: Mapping[str, Any]) -> None:
         self.inner = TaskSpaceCycle(params)
-        self.hold = self.inner.hold
-
-    def set_params(self, params: Mapping[str, Any]) -> None:
-        self.inner.set_params(params)
 
     def update(self, stamp_ns: int, inputs: Mapping[str, Any]) -> Any:
         (q, applied), p = inputs["joint_states"], inputs["end_effector_pose"]
@@ -57,9 +53,6 @@ class PlanarCycle:
 
     def signals(self, out: Any) -> tuple[np.ndarray]:
         return (self.inner.signals(out, self._q, self._p),)
-
-    def outputs(self, out: Any) -> Mapping[str, Any]:
-        return {}
 
 
 SPEC = ControllerSpec(

@@ -132,7 +132,8 @@ def _launch(args: argparse.Namespace):
 
 
 def _follow_progress(log: Path, stop: threading.Event, poll_s: float = 1.0) -> None:
-    """Print the main node's progress lines (sim_bridge/bridge_node.py) as they come."""
+    """Print the main node's progress lines (sim_bridge/bridge_node.py) as they come, on
+    stderr (stdout keeps the run's summary)."""
     offset = 0
     t0 = time.monotonic()
     while not stop.wait(poll_s):
@@ -147,7 +148,7 @@ def _follow_progress(log: Path, stop: threading.Event, poll_s: float = 1.0) -> N
         for line in chunk[:cut].decode(errors="replace").splitlines():
             if "progress: " in line:
                 text = line.split("progress: ", 1)[1]
-                print(f"  {time.monotonic() - t0:6.1f} s wall: {text}", flush=True)
+                print(f"  {time.monotonic() - t0:6.1f} s wall: {text}", file=sys.stderr, flush=True)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
