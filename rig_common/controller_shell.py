@@ -265,7 +265,9 @@ class ControllerShell:
             self,
             self.timing,
             lambda: {k: v for k, v in self.stats.items() if k != "cycles"},
-            deferred=True,
+            # After a cycle, in its idle rest, where the cycles run on the executor's thread;
+            # in the bridge's loop, on the executor's thread (the loop's tick goes on).
+            deferred=not getattr(self, "in_loop", False),
         )
 
     def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:

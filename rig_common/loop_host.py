@@ -205,6 +205,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             quiet_garbage_collector()
         for node in nodes.values():
             executor.add_node(node)
+        for node in nodes.values():  # the bag writers' children are up before the loop starts
+            log = getattr(node, "log_", None)
+            for writer in (getattr(node, "writer", None), getattr(log, "writer", None)):
+                if hasattr(writer, "ready"):
+                    writer.ready()
         bridge.host(controllers, taps)
         code = spin_graph(executor, bridge.done, stop)
     except (KeyboardInterrupt, ExternalShutdownException):

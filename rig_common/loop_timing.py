@@ -89,7 +89,11 @@ class LoopTiming:
         self._window_cycles = 0
         # Whole-run histograms (0.01 ms bins up to 50 ms) for run-level percentiles.
         self._edges_ms = np.arange(0.0, 50.01, 0.01)
-        self._hist = {k: [0] * (len(self._edges_ms) + 1) for k in "pel"}  # lists: see _Ring
+        # Whole-run histograms, and the bins of the samples not yet counted in them: a sample
+        # costs a list append, the counting (np.add.at) happens once a window or at totals(),
+        # where a whole-list conversion held the interpreter for 0.2 ms at a time.
+        self._hist = {k: np.zeros(len(self._edges_ms) + 1, dtype=np.int64) for k in "pel"}
+        self._pending: dict[str, list[int]] = {k: [] for k in "pel"}
         self._centres_ms = np.append(self._edges_ms, self._edges_ms[-1])  # of each bin, for means
         self._edges = self._edges_ms.tolist()
         self._last_bin = len(self._edges_ms)
@@ -124,12 +128,19 @@ class LoopTiming:
     def _bin(self, key: str, ms: float) -> None:
         # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
         i = min(max(math.ceil(ms * 100.0 - 1e-9), 0), self._last_bin)
-        self._hist[key][i] += 1
+        self._pending[key].append(i)
         if ms > self._max[key]:
             self._max[key] = ms
 
+    def _count_pending(self) -> None:
+        for key, pending in self._pending.items():
+            if pending:
+                self._pending[key] = []
+                np.add.at(self._hist[key], np.array(pending), 1)
+
     def window(self) -> TimingSummary:
         """Statistics of the samples since the previous window() call."""
+        self._count_pending()
         p, e, lat = self._periods.drain(), self._execs.drain(), self._lat.drain()
         pm, p50, p99, pmax = _stats(p)
         em, _, e99, emax = _stats(e)
@@ -144,8 +155,8 @@ class LoopTiming:
     def totals(self) -> TimingSummary:
         """Whole-run statistics (percentiles to 0.01 ms from histograms; exact maxima)."""
         stats = {}
-        for key, counts in self._hist.items():
-            h = np.array(counts, dtype=np.int64)
+        self._count_pending()
+        for key, h in self._hist.items():
             cum = np.cumsum(h)
             total = int(cum[-1])
             if total == 0:

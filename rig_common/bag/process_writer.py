@@ -57,6 +57,7 @@ def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
     failed: str | None = None
     unpack = _RECORD.unpack_from
     head = _RECORD.size
+    conn.send((0, 0, None))  # ready (ProcessBagWriter.ready)
     try:
         while True:
             if not conn.poll(flush_period):
@@ -163,7 +164,7 @@ class ProcessBagWriter:
         self._queue_size = queue_size
         self._batch_s = batch_period_s
         self._topics: dict[str, str] = {}
-        self._sent = 0
+        self._sent = 1  # the child's first answer says it is ready
         self._written = 0
         self._errors = 0
         self._dropped = 0
@@ -257,6 +258,11 @@ class ProcessBagWriter:
         return self.write(
             topic, _serialize_for(msg, self._topics[topic]), log_time_ns, publish_time_ns
         )
+
+    def ready(self) -> None:
+        """Wait (at most 30 s) until the child is up: a real-time host starts its loop after
+        its writers' start-up (an interpreter and its imports each), not beside it."""
+        self._send(wait=True)
 
     def flush(self, timeout: float | None = None) -> None:
         """Hand over what is queued and wait until the child has written and fsynced it."""
