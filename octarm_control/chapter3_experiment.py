@@ -51,6 +51,7 @@ CHAPTER3 = Experiment(
     headless="rig_common.headless_hooks:chapter3_run",
     core_benchmark="rig_common.headless_hooks:chapter3_core_cycle_times",
     realtime_cores=0.89,
+    realtime_cores_in_loop=0.52,
     sweep_point="rig_common.headless_hooks:chapter3_sweep_point",
     sweep_node="nn_rise_controller",
     sweep_metric="rms_error_after_5s_cm",

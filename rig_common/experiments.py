@@ -62,8 +62,9 @@ class Experiment:
     sweep_node: str = ""
     sweep_metric: str = ""  # the metric to rank points by (smaller is better)
     # CPU the whole graph used in real time with recording on the project's 2-core machine
-    # (cores, the highest of the runs in docs/performance.md); 0: not measured
-    realtime_cores: float = 0.0
+    # (cores; rig benchmark's section 1); 0: not measured
+    realtime_cores: float = 0.0  # one process per node
+    realtime_cores_in_loop: float = 0.0  # the controllers in the bridge's loop
     lighter_layout: str = ""  # an experiment that does the same job on less CPU, if any
     physics: str = ""  # sim_bridge.physics_floor's configuration: PyBullet's own cost per step
 
@@ -181,21 +182,25 @@ def config_path(experiment: Experiment) -> Path:
 CPU_FULL = 0.9  # of the CPUs: above it the kernel's RT throttling (95 %) is one spike away
 
 
-def realtime_cpu_warning(experiment: Experiment, cpus: int) -> str | None:
-    """A warning when the experiment's real-time graph needs most of the `cpus` it may use.
+def realtime_cpu_warning(
+    experiment: Experiment, cpus: int, hosting: str = "per-process"
+) -> str | None:
+    """A warning when the experiment's real-time graph, hosted so, needs most of the `cpus` it
+    may use.
 
-    Past 95 % of the CPUs the kernel stops every SCHED_FIFO thread for the rest of the second
-    (docs/performance.md, "The 50 ms stalls"): cycles are missed and a starved recorder loses
-    messages (it says which, docs/reliability.md)."""
-    need = experiment.realtime_cores
+    Past 95 % of the CPUs the kernel's real-time throttling stops every SCHED_FIFO thread for
+    the rest of the second: cycles are missed and a starved recorder loses messages (it says
+    which, docs/reliability.md)."""
+    need = experiment.realtime_cores_in_loop if hosting == "in-loop" else experiment.realtime_cores
     if need <= 0 or need <= CPU_FULL * cpus:
         return None
     lighter = experiment.lighter_layout
     hint = f"; `{lighter}` does the same job on less" if lighter else ""
     return (
-        f"warning: {experiment.name} in real time needs about {need:.2f} cores (measured with "
-        f"recording) and may use {cpus} here: expect missed cycles and an incomplete recording "
-        f"when the machine is busy{hint} (docs/performance.md)"
+        f"warning: {experiment.name} in real time ({hosting}) needs about {need:.2f} cores "
+        f"(measured with recording) and may use {cpus} here: expect missed cycles and an "
+        f"incomplete recording when the machine is busy{hint}, or host it in the loop "
+        "(--hosting in-loop; docs/performance.md)"
     )
 
 
@@ -281,7 +286,7 @@ def build_graph(
         recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
     if timing_mode == "realtime":
         recorder_env.update(recorder_transport_env(env))
-        warning = realtime_cpu_warning(experiment, len(os.sched_getaffinity(0)))
+        warning = realtime_cpu_warning(experiment, len(os.sched_getaffinity(0)), hosting)
         if warning:
             print(warning, file=sys.stderr)
     write_run_info(

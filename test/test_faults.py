@@ -450,6 +450,8 @@ def test_a_real_time_graph_that_fills_the_cpus_is_warned_about(tmp_path, capsys,
     from wam_control.chapter4_experiment import CHAPTER4, CHAPTER4_ONE_NODE
 
     assert all(exp.realtime_cores > 0 for exp in experiments().values()), "a graph not measured"
+    assert all(0 < exp.realtime_cores_in_loop < 0.9 for exp in experiments().values())
+    assert realtime_cpu_warning(CHAPTER4, 2, "in-loop") is None  # one process, under a core
     warning = realtime_cpu_warning(CHAPTER4, 2)
     assert warning and "1.90 cores" in warning and "chapter4_one_node" in warning
     assert realtime_cpu_warning(CHAPTER4, 3) is None

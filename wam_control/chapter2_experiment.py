@@ -48,6 +48,7 @@ CHAPTER2 = Experiment(
     headless="wam_control.chapter2_headless:run_chapter2",
     core_benchmark="wam_control.chapter2_headless:core_cycle_times",
     realtime_cores=1.55,
+    realtime_cores_in_loop=0.61,
     sweep_point="wam_control.chapter2_headless:sweep_point",
     sweep_node="task_space_controller",
     sweep_metric="rms_error_after_10s_mm",

@@ -66,6 +66,7 @@ CHAPTER2_SPATIAL = Experiment(
     headless="rig_common.headless_hooks:spatial_run",
     core_benchmark="rig_common.headless_hooks:spatial_core_cycle_times",
     realtime_cores=1.87,
+    realtime_cores_in_loop=0.72,
     sweep_point="rig_common.headless_hooks:spatial_sweep_point",
     sweep_node="spatial_task_space_controller",
     sweep_metric="rms_position_error_after_10s_mm",

@@ -130,6 +130,7 @@ CHAPTER4 = Experiment(
     headless="rig_common.headless_hooks:chapter4_run",
     core_benchmark="rig_common.headless_hooks:chapter4_core_cycle_times",
     realtime_cores=1.90,  # three 1 kHz loops
+    realtime_cores_in_loop=0.78,
     lighter_layout="chapter4_one_node",
     sweep_point="rig_common.headless_hooks:chapter4_sweep_point",
     sweep_node="rise_joint_controller",
@@ -159,6 +160,7 @@ CHAPTER4_ONE_NODE = replace(
     ),
     aliases=("chapter4_one_node",),
     realtime_cores=1.72,
+    realtime_cores_in_loop=0.69,
     lighter_layout="",
     sweep_node="grasp_controller",
 )
