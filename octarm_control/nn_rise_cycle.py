@@ -120,6 +120,8 @@ class NnRiseCycle:
             self._g = nc.gain_vector(self.gains, self.trajectory, self.p_max, cutoff)
             net = self.core.net
             self._net = (net._Z, net.x, net.omega, net._L, net.f_hat)
+        if self.compiled:
+            _warm_up(params)
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         """Take a new (validated) snapshot; effective from the next update()."""
@@ -203,3 +205,19 @@ class NnRiseCycle:
             c.M_e,
             c.M_u,
         )
+
+
+_warm = False
+
+
+def _warm_up(params: Mapping[str, Any]) -> None:
+    """Compile (or load from the cache) the compiled cycle once per process, when the first one
+    is built: a node's first cycle then does not wait for it."""
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    cycle = NnRiseCycle(params)
+    for k in range(3):
+        cycle.update(k * 2_000_000, [0.28 + 0.005 * i for i in range(9)])
+        cycle.signals()

@@ -113,6 +113,8 @@ class TaskSpaceCycle:
         self._rates: tuple[np.ndarray, np.ndarray] | None = None
         self.theta_dot = self.velocity.velocity
         self.hold = AdaptationHold(2)
+        if self.compiled:
+            _warm_up(params)
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         """Take a new (validated) snapshot; effective from the next update()."""
@@ -202,3 +204,20 @@ class TaskSpaceCycle:
             tau=out.tau,
             applied_delay=self.hold.logged(),
         )
+
+
+_warm = False
+
+
+def _warm_up(params: Mapping[str, Any]) -> None:
+    """Compile (or load from the cache) the compiled cycle once per process, when the first one
+    is built: a node's first cycle (in lockstep, answered within lockstep.step_timeout) then does
+    not wait for it."""
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    cycle = TaskSpaceCycle(params)
+    theta = np.array([0.06, 0.79])
+    for k in range(3):
+        cycle.update(k * 1_000_000, theta, np.array([0.5, 0.2]), np.zeros(2))
