@@ -13,28 +13,3 @@ REFERENCE_ENV = "RIG_NUMPY_REFERENCE"
 def use_compiled() -> bool:
     return os.environ.get(REFERENCE_ENV, "").strip().lower() not in ("1", "true", "yes", "on")
 
-
-def warm_up_all(duration_s: float = 0.01) -> list[str]:
-    """Compile every compiled kernel once (or load it from numba's cache): a short headless run
-    of each experiment (Experiment.headless), so that the caches exist before the first node
-    or test needs them (scripts/setup_venv.sh). Returns the experiments run."""
-    import importlib
-
-    from rig_common.experiments import experiments
-
-    done = []
-    for exp in experiments().values():
-        if not exp.headless:
-            continue
-        module, attr = exp.headless.split(":")
-        getattr(importlib.import_module(module), attr)(duration_s)
-        done.append(exp.name)
-    return done
-
-
-if __name__ == "__main__":
-    import time
-
-    t0 = time.perf_counter()
-    names = warm_up_all()
-    print(f"compiled kernels ready ({', '.join(names)}; {time.perf_counter() - t0:.1f} s)")
