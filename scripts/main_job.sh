@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The main job: set up on a fresh machine, then run the dissertation's experiments through the
 # ROS 2 node graph (lockstep: reproducible; the controllers in the bridge's loop) and write bags,
-# figures, HTML reports and summaries under runs/main_<time>/. Chapter 2 planar also runs with
-# one process per node, and the job checks that both hostings gave the same run.
+# figures, HTML reports and summaries under runs/main_<time>/. Chapter 2 planar also runs for
+# 10 s with one process per node, and the job checks that it is the in-loop run's beginning.
 # Two experiments run at a time (one process each in the loop; 2 cores), each on its own DDS
 # domain; each prints its wall time.
 set -euo pipefail
@@ -46,9 +46,11 @@ show() {
 run chapter2_planar 0 experiment chapter2 --output "${out}/chapter2_planar" &
 run chapter2_spatial 1 experiment chapter2_spatial --output "${out}/chapter2_spatial" &
 wait -n && wait -n
-run chapter2_planar_per_process 0 launch chapter2 --hosting per-process \
+# One process per node: every sample over DDS, a few times slower; its first 10 s must be the
+# in-loop run's first 10 s, message for message.
+run chapter2_planar_per_process 0 launch chapter2 --hosting per-process --duration 10 \
   --output "${out}/chapter2_planar_per_process"
-.venv/bin/python -m rig_common.analysis.same_run "${out}/chapter2_planar" \
+.venv/bin/python -m rig_common.analysis.same_run --prefix "${out}/chapter2_planar" \
   "${out}/chapter2_planar_per_process" | tail -1
 show chapter2_planar chapter2_spatial
 

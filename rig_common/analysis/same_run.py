@@ -7,6 +7,10 @@ writes after some messages (trajectory_msgs/JointTrajectory).
 order, timing).
 
     python -m rig_common.analysis.same_run RUN_A RUN_B     # exit 0: the same; 1: they differ
+    python -m rig_common.analysis.same_run --prefix LONG SHORT   # SHORT is LONG's beginning
+
+With --prefix, the shorter run (a lockstep run of the same experiment with a shorter duration)
+must be the other's first messages, topic by topic.
 """
 
 from __future__ import annotations
@@ -54,8 +58,9 @@ def run_bags(run: Path) -> list[str]:
     return sorted(p.parent.name for p in Path(run).glob("*/metadata.yaml"))
 
 
-def differences(a: Path, b: Path) -> tuple[list[str], list[str]]:
-    """(what is the same, what differs), one line per bag and topic."""
+def differences(a: Path, b: Path, prefix: bool = False) -> tuple[list[str], list[str]]:
+    """(what is the same, what differs), one line per bag and topic; `prefix`: compare each
+    topic's messages as far as the shorter run has them."""
     same, differ = [], []
     bags_a, bags_b = run_bags(a), run_bags(b)
     for bag in sorted(set(bags_a) ^ set(bags_b)):
@@ -64,6 +69,12 @@ def differences(a: Path, b: Path) -> tuple[list[str], list[str]]:
         ma, mb = bag_messages(Path(a) / bag), bag_messages(Path(b) / bag)
         for topic in sorted(set(ma) | set(mb)):
             xa, xb = ma.get(topic, []), mb.get(topic, [])
+            if prefix and xa and xb:
+                n = min(len(xa), len(xb))
+                if xa[:n] == xb[:n]:
+                    same.append(f"{bag} {topic}: the first {n} messages identical")
+                    continue
+                xa, xb = xa[:n], xb[:n]
             if xa == xb:
                 same.append(f"{bag} {topic}: {len(xa)} messages identical")
                 continue
@@ -79,15 +90,19 @@ def differences(a: Path, b: Path) -> tuple[list[str], list[str]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
+    prefix = "--prefix" in args
+    args = [a for a in args if a != "--prefix"]
     if len(args) != 2:
         print(__doc__.strip().splitlines()[-1].strip(), file=sys.stderr)
         return 2
-    same, differ = differences(Path(args[0]), Path(args[1]))
+    same, differ = differences(Path(args[0]), Path(args[1]), prefix)
     for line in same:
         print(f"  same     {line}")
     for line in differ:
         print(f"  DIFFERS  {line}")
-    verdict = "the same run" if not differ and same else "different runs"
+    verdict = "different runs"
+    if not differ and same:
+        verdict = "the same run, as far as the shorter goes" if prefix else "the same run"
     print(f"{args[0]} and {args[1]}: {verdict}")
     return 0 if not differ and same else 1
 
