@@ -1,25 +1,32 @@
 """Build every compiled (numba) kernel once, or load it from numba's cache, so that the caches
 exist before the first node or test needs them: `python -m rig_common.warm_up` (run by
 scripts/setup_venv.sh). A short headless run of each experiment (Experiment.headless) touches
-every compiled path its nodes take (rig_common/compiled_path.py)."""
+every compiled path its nodes take (rig_common/compiled_path.py); the runs share the cores."""
 
 from __future__ import annotations
+
+import importlib
+import os
+from concurrent.futures import ProcessPoolExecutor
+
+
+def _run(ref: str, duration_s: float) -> None:
+    module, attr = ref.split(":")
+    getattr(importlib.import_module(module), attr)(duration_s)
 
 
 def warm_up_all(duration_s: float = 0.01) -> list[str]:
     """The module's docstring; returns the experiments run."""
-    import importlib
-
     from rig_common.experiments import experiments
 
-    done = []
-    for exp in experiments().values():
-        if not exp.headless:
-            continue
-        module, attr = exp.headless.split(":")
-        getattr(importlib.import_module(module), attr)(duration_s)
-        done.append(exp.name)
-    return done
+    refs: dict[str, str] = {}
+    for exp in experiments().values():  # one run per runner: several experiments share one
+        if exp.headless and exp.headless not in refs.values():
+            refs[exp.name] = exp.headless
+    with ProcessPoolExecutor(max_workers=min(len(refs), os.cpu_count() or 1)) as pool:
+        for future in [pool.submit(_run, ref, duration_s) for ref in refs.values()]:
+            future.result()
+    return list(refs)
 
 
 if __name__ == "__main__":

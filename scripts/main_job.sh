@@ -40,19 +40,23 @@ show() {
   done
 }
 
-# Chapter 2: planar 2-link WAM, task-space adaptive control (Figs. 2.8-2.12), in the loop and
-# with one process per node; then the check that the two are the same run.
+# Chapter 2: planar 2-link WAM, task-space adaptive control (Figs. 2.8-2.12), in the loop.
 # Chapter 2 in six degrees of freedom: the quaternion controller on the 7-DOF WAM.
 run chapter2_planar 0 experiment chapter2 --output "${out}/chapter2_planar" &
 run chapter2_spatial 1 experiment chapter2_spatial --output "${out}/chapter2_spatial" &
 wait -n && wait -n
-# One process per node: every sample over DDS, a few times slower; its first 10 s must be the
-# in-loop run's first 10 s, message for message.
+show chapter2_planar chapter2_spatial
+
+# Chapter 2 planar with one process per node: every sample over DDS, a few times slower; its
+# first 10 s must be the in-loop run's first 10 s, message for message. Beside it, the chapter 4
+# grasp with planner and joint controller in one node and the plan every 4th cycle (the layout
+# of docs/performance.md for the slowest machines).
 run chapter2_planar_per_process 0 launch chapter2 --hosting per-process --duration 10 \
-  --output "${out}/chapter2_planar_per_process"
+  --output "${out}/chapter2_planar_per_process" &
+run chapter4_one_node 1 experiment chapter4_one_node --output "${out}/chapter4_one_node" &
+wait -n && wait -n
 .venv/bin/python -m rig_common.analysis.same_run --prefix "${out}/chapter2_planar" \
   "${out}/chapter2_planar_per_process" | tail -1
-show chapter2_planar chapter2_spatial
 
 # Chapter 3: OCTARM, RISE feedback without and with the neural network (Tables 3.1-3.3).
 run chapter3_no_network 0 experiment chapter3 -p nn_rise_controller:network.enabled:=false \
@@ -64,14 +68,11 @@ wait -n && wait -n
   "${out}/chapter3_network" --output "${out}/chapter3_comparison"
 show chapter3_no_network chapter3_network
 
-# Chapter 4: whole-arm grasp of the cylinder with the 3-link WAM, RISE and RISE + network; and
-# the same grasp with planner and joint controller in one node and the plan every 4th cycle
-# (the layout of docs/performance.md for the slowest machines).
+# Chapter 4: whole-arm grasp of the cylinder with the 3-link WAM, RISE and RISE + network.
 run chapter4_rise 0 experiment chapter4 --output "${out}/chapter4_rise" &
 run chapter4_rise_network 1 experiment chapter4 -p rise_joint_controller:network.enabled:=true \
   --output "${out}/chapter4_rise_network" &
 wait -n && wait -n
-run chapter4_one_node 0 experiment chapter4_one_node --output "${out}/chapter4_one_node"
 show chapter4_rise chapter4_rise_network chapter4_one_node
 
 echo "main job done in $((SECONDS - t_start)) s: ${out}"
