@@ -93,11 +93,14 @@ class ControllerNode(ControllerShell, Node):
         self._output_topics = [pub.topic_name for *_, pub in self._outputs]  # rclpy: a C call
         self._output_encoders = [o.encoder() if o.encoder else None for o in spec.outputs]
         self._cmd_topic = None if self.pub_cmd is None else self.pub_cmd.topic_name
+        # Signals: in lockstep kept like the streams (rig_common/qos.py), so that a recorder
+        # whose subscription matches a moment after the run starts still gets the first ones.
+        state_qos = with_history(qos) if self.lockstep else 10
         self._states = []
         for s in spec.signals:
             msg = JointState()
             msg.name = list(s.layout.names)
-            pub = self.create_publisher(JointState, s.topic, 10)
+            pub = self.create_publisher(JointState, s.topic, state_qos)
             self._states.append((s, msg, pub, pub.topic_name))
         self.signal_topics = [topic for *_, topic in self._states]
         self._signal_encoders = [JointStateEncoder(s.layout.names) for s in spec.signals]
