@@ -1,5 +1,5 @@
 """What every controller node shares around its cycle: checking its inputs, the in-process log
-of every cycle, the loop's timing on /diagnostics, applying parameter changes, and closing.
+of every cycle, the loop's timing on /diagnostics, and closing (rig_common/controller_node.py).
 
 A mixin for an rclpy Node that has `self.params` (with `stale_timeout` and `control_rate`),
 `self.cycle` (with `set_params(snapshot)`), `self.stats` (counters `invalid`, `off_rate`,
@@ -25,7 +25,7 @@ from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage, RateCheck, check_stamp
 from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import LoopTiming
-from rig_common.ros_node import clock_ns, set_stamp, stamp_to_ns
+from rig_common.ros_node import clock_ns
 
 FUTURE_TOLERANCE_S = 0.1  # stamps further ahead of the node's clock are refused
 STALE_CHECK_RATE = 100.0  # Hz: the staleness timer of a node whose cycles run on arrival
@@ -155,24 +155,6 @@ class ControllerShell:
             self.timing.end(end)
         self.diagnostics.after_cycle(self.timing.period_ns * 1e-9 - (end - start) * 1e-9)
 
-    # --- outputs ---------------------------------------------------------------------------
-    _last_state_ns: int = -(2**62)
-
-    def publish_state(
-        self, stamp_ns: int, values: np.ndarray, *more: tuple[Any, Any, np.ndarray]
-    ) -> None:
-        """The live ~/state (`self._state`, `self.pub_state`) at state_rate (0 = every cycle),
-        and with it each (message, publisher, values) of `more` (a node with several signal
-        topics); the in-process log keeps every cycle."""
-        rate = self.params.snapshot["state_rate"]
-        if rate > 0.0 and stamp_ns - self._last_state_ns < 1e9 / rate:
-            return
-        self._last_state_ns = stamp_ns
-        for msg, pub, vals in ((self._state, self.pub_state, values), *more):
-            set_stamp(msg.header.stamp, stamp_ns)
-            msg.position = vals.tolist()
-            pub.publish(msg)
-
     # --- inputs ----------------------------------------------------------------------------
     def read_input(
         self,
@@ -194,21 +176,6 @@ class ControllerShell:
         if check_rate:
             self._check_rate(topic, stamp_ns)
         return value
-
-    _joint: tuple[int, np.ndarray] | None = None
-
-    def accept_joint_positions(self, msg: Any) -> tuple[int, np.ndarray] | None:
-        """A joint state's (stamp, positions) by `self.reader` (a JointStateReader), checked
-        by read_input; kept as `self._joint`. None when refused."""
-        stamp = stamp_to_ns(msg.header.stamp)
-        last = None if self._joint is None else self._joint[0]
-        q = self.read_input(
-            "joint_states", stamp, last, lambda: self.reader.positions_velocities(msg)[0]
-        )
-        if q is None:
-            return None
-        self._joint = (stamp, q)
-        return self._joint
 
     def _check_rate(self, topic: str, stamp_ns: int) -> None:
         if self._rate_checks is None:
@@ -269,14 +236,6 @@ class ControllerShell:
             # in the bridge's loop, on the executor's thread (the loop's tick goes on).
             deferred=not getattr(self, "in_loop", False),
         )
-
-    def _on_params(self, changes: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
-        self.cycle.set_params(snapshot)
-        if self.homing is not None:
-            self.homing.set_params(snapshot)
-        if self.log_ is not None:
-            self.log_.parameters(self.get_clock().now().nanoseconds, changes, initial=False)
-        self.get_logger().info(f"parameters changed: {dict(changes)}")
 
     def close(self) -> None:
         if self.log_ is not None:
