@@ -1,8 +1,9 @@
 """Barrett WAM model: published numbers as data, the URDF generator, and the planar mappings.
 
-Numbers come from /work/shared/facts/wam.md (Barrett D1001 tables 4-6, AC-02 inertial
-specifications, motor data); sim_bridge/README_wam.md says where each came from. Pure numpy, no
-ROS. Run ``python -m sim_bridge.wam_model`` to rewrite the committed URDFs in sim_bridge/urdf/.
+Numbers come from Barrett's publications (the WAM Arm User's Manual D1001, tables 4-6; the AC-02
+inertial specifications; motor data); sim_bridge/README_wam.md says where each came from. Pure
+numpy, no ROS. Run ``python -m sim_bridge.wam_model`` to rewrite the committed URDFs in
+sim_bridge/urdf/.
 
 Frame notation: ``X_AB`` is the 4x4 pose of frame B in frame A, ``p_AB`` a position (m). ``W`` is
 the base plate (z up, the base link of every URDF; DH frame 0, the shoulder, is 0.346 m above

@@ -32,8 +32,8 @@ CHAPTER4_BRIDGE = {
     "realtime.hold_until_command": True,
     # No controller of chapter 4 uses the virtual camera (the rig had none): its pose at 100 Hz
     # is for viewing. At every step it cost the real-time graph a 1 kHz stream that its 2 cores
-    # could not spare: with it, the recorder was starved for seconds at a time (a quarter of
-    # the joint states missing in the first 2.6 minutes of a one-node soak, 2026-12-19).
+    # could not spare per process: with it, the recorder was starved for seconds at a time (a
+    # quarter of the joint states missing in the first minutes of a one-node soak).
     "camera.rate": 100.0,
 }
 
