@@ -302,28 +302,19 @@ class ControllerNode(ControllerShell, Node):
         due = rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate
         if due:
             self._last_state_ns = stamp_ns
-        for k, ((s, msg, pub, topic), values_) in enumerate(
+        for k, ((_, msg, pub, topic), values_) in enumerate(
             zip(self._states, signals, strict=True)
         ):
-            tap = self.taps.get(topic)
-            if tap is not None:  # in-loop: one encoding for the topic, the recording and the log
-                enc = self._signal_encoders[k]
-                data = (
-                    tap.out(stamp_ns, enc.encode, (stamp_ns, values_), log is not None)
-                    if due
-                    else None
-                )
-                if log is not None:
-                    log.raw(
-                        topic, enc.encode(stamp_ns, values_) if data is None else data, stamp_ns
-                    )
-                continue
-            if due:
+            tap, enc = self.taps.get(topic), self._signal_encoders[k]
+            data = None
+            if due and tap is not None:  # in-loop: one encoding for topic, recording and log
+                data = tap.out(stamp_ns, enc.encode, (stamp_ns, values_), log is not None)
+            elif due:
                 set_stamp(msg.header.stamp, stamp_ns)
                 msg.position = values_.tolist()
                 pub.publish(msg)
             if log is not None:
-                log.signals(topic, stamp_ns, s.layout.names, values_)
+                log.raw(topic, enc.encode(stamp_ns, values_) if data is None else data, stamp_ns)
         self.stats["cycles"] += 1
 
     _last_state_ns: int = -(2**62)
