@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from rig_common.bag.message_block import FixedLayout, MessageBlock
 from rig_common.bag.msgdefs import typestore
 from rig_common.bag.writer import BackgroundBagWriter
 
@@ -96,6 +97,17 @@ class JointStateEncoder:
         parts.append(self._pieces[-1])
         return b"".join(parts)
 
+    def layout(self) -> FixedLayout:
+        """The message as a FixedLayout (rig_common/bag/message_block.py): the stamp, then the
+        `arrays` value arrays."""
+        zeros = [np.zeros(self.n)] * self.arrays
+        slots, at = [], 4 + 8
+        for piece in self._pieces[:-1]:
+            at += len(piece)
+            slots.append((at, self.n))
+            at += 8 * self.n
+        return FixedLayout(self.encode(0, *zeros), 4, tuple(slots))
+
 
 class PoseStampedEncoder:
     """CDR bytes of a geometry_msgs/PoseStamped with a fixed frame_id, byte for byte what
@@ -120,6 +132,11 @@ class PoseStampedEncoder:
                 struct.pack("<7d", *position, *orientation),
             )
         )
+
+    def layout(self) -> FixedLayout:
+        """The message as a FixedLayout: the stamp, then position (3) and orientation (4)."""
+        at = 12 + len(self._frame)
+        return FixedLayout(self.encode(0, (0.0,) * 3, (0.0,) * 4), 4, ((at, 3), (at + 24, 4)))
 
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
@@ -167,6 +184,7 @@ class CycleLog:
         self._Value = t["rcl_interfaces/msg/ParameterValue"]
         self._encoders: dict[tuple[str, int], tuple[Any, tuple[str, ...], JointStateEncoder]] = {}
         self._pose_encoders: dict[tuple[str, str], PoseStampedEncoder] = {}
+        self._blocks: list[MessageBlock] = []
 
     @classmethod
     def from_params(
@@ -226,6 +244,13 @@ class CycleLog:
         if encoder is None:
             encoder = self._pose_encoders[topic, frame_id] = PoseStampedEncoder(frame_id)
         self.writer.write(topic, encoder.encode(stamp_ns, position, orientation), stamp_ns)
+
+    def block(self, topic: str, encoder: Any) -> MessageBlock:
+        """Log `topic` a block at a time (rig_common/bag/message_block.py): the rows of
+        `encoder`'s fixed layout, handed over when full and when the log closes."""
+        block = MessageBlock(encoder.layout(), [(self.writer, topic, False)])
+        self._blocks.append(block)
+        return block
 
     def raw(self, topic: str, data: bytes, stamp_ns: int) -> None:
         """Log a message already encoded (in-loop: the bytes the recording gets)."""
@@ -292,6 +317,8 @@ class CycleLog:
         return dict(written=self.writer.written, dropped=self.writer.dropped)
 
     def close(self) -> None:
+        for block in self._blocks:
+            block.flush()
         self.writer.close()
 
 
@@ -310,3 +337,7 @@ class Float64MultiArrayEncoder:
 
     def encode(self, values: Sequence[float]) -> bytes:
         return self._head + self._pack(*values)
+
+    def layout(self) -> FixedLayout:
+        """The message as a FixedLayout: no stamp, `size` values."""
+        return FixedLayout(self.encode([0.0] * self.n), None, ((len(self._head), self.n),))

@@ -11,11 +11,12 @@ parameters (live `ros2 param set`), ~/state, /diagnostics and in-process logs; o
 data no longer crosses the middleware: the bridge hands each controller its sample and applies
 the command returned.
 
-Every message of the loop goes through a Tap: into the recording in process (each one, encoded
-once, so the recording is complete by construction) and onto its topic for observers (each
-`publish_every.<topic>`-th, while the topic has subscribers; a subscriber that comes is seen
-within TAP_CHECK_S). The recorder subscribes over DDS only to the rest (/parameter_events,
-/diagnostics).
+Every message of the loop goes through a Tap: into the recording in process (every one, kept as
+a row and encoded a block at a time: rig_common/bag/message_block.py, so the recording is
+complete by construction) and onto its topic for observers (each `publish_every.<topic>`-th,
+while the topic has subscribers; a subscriber that comes is seen within TAP_CHECK_MESSAGES of
+those: 0.1 s of a 1 kHz topic). The recorder subscribes over DDS only to the rest
+(/parameter_events, /diagnostics).
 
 Ends when the bridge finishes its duration, on Ctrl-C or SIGTERM: the bridge closes first (the
 loop stops), then the controllers, the recorder last.
@@ -24,105 +25,101 @@ loop stops), then the controllers, the recorder last.
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-TAP_CHECK_S = 0.1  # how often a tap asks whether its topic has subscribers
+from rig_common.bag.message_block import MessageBlock
+
+TAP_CHECK_MESSAGES = 100  # a tap asks whether its topic has subscribers every 100th due message
 
 
 class Tap:
-    """One topic of the loop: the recording gets every message (`record(data, log_ns)`), the
-    topic every `every`-th while it has subscribers. Encodes only when someone takes it."""
+    """One topic of the loop: the recording (and any other sink: the bridge's log) gets every
+    message, the topic every `every`-th while it has subscribers. A fixed-layout message
+    (`add`) is kept as a row and encoded a block at a time (rig_common/bag/message_block.py);
+    `flush()` hands over what is held (the bridge does, when its loop stops)."""
 
     def __init__(
         self,
         pub: Any,
-        record: Callable[[bytes, int], None] | None = None,
+        record: Any | None = None,
         every: int = 1,
     ) -> None:
         self.pub = pub
         self.topic = pub.topic_name
-        self.record = record
+        # (writer, topic, with publish time): the recording's first
+        self.sinks: list[tuple[Any, str, bool]] = [] if record is None else [record]
         self.every = max(1, int(every))
-        self._k = -1
-        self._next_check = 0.0
+        self._k = 1  # messages until the next `every`-th
+        self._checks = 1  # due messages until the next subscription check
         self._subscribed = False
+        self._block: MessageBlock | None = None
         self.published = 0
-        self.recorded = 0
+
+    @property
+    def recorded(self) -> int:
+        return 0 if self._block is None else self._block.added
 
     def _to_topic(self) -> bool:
-        self._k += 1
-        if self._k % self.every:
-            return False
-        now = time.monotonic()
-        if now >= self._next_check:
-            self._next_check = now + TAP_CHECK_S
+        """Whether this message goes on the topic: every `every`-th while it has subscribers."""
+        self._k -= 1
+        return self._k <= 0 and self._due()
+
+    def _due(self) -> bool:
+        """An `every`-th message: whether the topic has subscribers (asked every
+        TAP_CHECK_MESSAGES of these, and at the first)."""
+        self._k = self.every
+        self._checks -= 1
+        if self._checks <= 0:
+            self._checks = TAP_CHECK_MESSAGES
             self._subscribed = self.pub.get_subscription_count() > 0
         return self._subscribed
 
-    def out(
-        self, stamp_ns: int, encode: Callable[..., bytes], args: tuple, need: bool
-    ) -> bytes | None:
-        """`encode(*args)` to the recording and the topic, when someone takes it (`need`: the
-        caller wants the bytes too, for its log); returns them, or None if nobody did."""
-        to_topic = self._to_topic()
-        if not (to_topic or need or self.record is not None):
-            return None
-        data = encode(*args)
-        if self.record is not None:
-            self.record(data, stamp_ns)
-            self.recorded += 1
-        if to_topic:
-            self.pub.publish(data)  # serialized: rclpy publishes the bytes as they are
-            self.published += 1
-        return data
+    def _new_block(self, encoder: Any) -> MessageBlock:
+        self._block = MessageBlock(encoder.layout(), self.sinks)
+        return self._block
 
-    # One topic, one message type: each tap makes its encoder once, at its first message.
-    _enc: Any = None
+    def add(self, stamp_ns: int, encoder: Any, *arrays: Any) -> None:
+        """One message of `encoder`'s fixed layout (its stamp, then its value arrays)."""
+        block = self._block or self._new_block(encoder)
+        block.add(stamp_ns, *arrays)
+        self._k -= 1
+        if self._k <= 0 and self._due():
+            self._publish(stamp_ns, np.concatenate([np.ravel(a) for a in arrays]))
 
-    def joint_state(
-        self, stamp_ns: int, names: Sequence[str], q: Any, qd: Any, tau: Any, need: bool
-    ) -> bytes | None:
-        enc = self._enc
-        if enc is None:
-            from rig_common.cycle_log import JointStateEncoder
+    def add_flat(self, stamp_ns: int, encoder: Any, values: np.ndarray) -> None:
+        """add() with the value arrays end to end in one array."""
+        block = self._block or self._new_block(encoder)
+        block.add_flat(stamp_ns, values)
+        self._k -= 1
+        if self._k <= 0 and self._due():
+            self._publish(stamp_ns, values)
 
-            enc = self._enc = JointStateEncoder(names, 3)
-        return self.out(stamp_ns, enc.encode, (stamp_ns, q, qd, tau), need)
-
-    def signals(
-        self, stamp_ns: int, names: Sequence[str], values: np.ndarray, need: bool = False
-    ) -> bytes | None:
-        enc = self._enc
-        if enc is None:
-            from rig_common.cycle_log import JointStateEncoder
-
-            enc = self._enc = JointStateEncoder(names, 1)
-        return self.out(stamp_ns, enc.encode, (stamp_ns, values), need)
-
-    def pose(self, stamp_ns: int, frame_id: str, p: Any, quat: Any, need: bool) -> bytes | None:
-        enc = self._enc
-        if enc is None:
-            from rig_common.cycle_log import PoseStampedEncoder
-
-            enc = self._enc = PoseStampedEncoder(frame_id)
-        return self.out(stamp_ns, enc.encode, (stamp_ns, p, quat), need)
-
-    def command(self, stamp_ns: int, label: str, data: Sequence[float]) -> None:
-        enc = self._enc
-        if enc is None:
-            from rig_common.cycle_log import Float64MultiArrayEncoder
-
-            enc = self._enc = Float64MultiArrayEncoder(label, len(data))
-        self.out(stamp_ns, enc.encode, (data,), False)
+    def _publish(self, stamp_ns: int, values: np.ndarray) -> None:
+        row = np.asarray(values, np.float64)[None, :]
+        data = self._block.layout.encode_rows(np.array([stamp_ns]), row)[0]
+        self.pub.publish(data.tobytes())  # serialized: rclpy publishes the bytes as they are
+        self.published += 1
 
     def message(self, stamp_ns: int, msg: Any) -> None:
+        """A message of no fixed layout: serialized and handed over at once."""
+        to_topic = self._to_topic()
+        if not (to_topic or self.sinks):
+            return
         from rclpy.serialization import serialize_message
 
-        self.out(stamp_ns, serialize_message, (msg,), False)
+        data = serialize_message(msg)
+        for writer, topic, with_publish in self.sinks:
+            writer.write(topic, data, stamp_ns, stamp_ns if with_publish else None)
+        if to_topic:
+            self.pub.publish(data)
+            self.published += 1
+
+    def flush(self) -> None:
+        if self._block is not None:
+            self._block.flush()
 
 
 def make_taps(

@@ -40,6 +40,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rig_common.bag.message_block import write_block
 from rig_common.bag.writer import BackgroundBagWriter
 from rig_common.log_limit import LogLimit
 from rig_common.parameters import Param, ParamTable
@@ -259,23 +260,18 @@ class RecorderNode(Node):
 
     time_source: Any = None
 
-    def feed(self, topic: str, publisher: Any):
+    def feed(self, topic: str, publisher: Any) -> tuple[Any, str, bool]:
         """In process (rig_common/loop_host.py): record `topic` from its publisher in this
-        process, not over DDS; returns what the publisher calls with each message's bytes and
-        log time (its stamp). The topic's QoS in the bag is the publisher's."""
+        process, not over DDS; returns the sink (writer, topic, with publish time) that the
+        loop's tap hands each message or block of messages to (log time = publish time = its
+        stamp). The topic's QoS in the bag is the publisher's."""
         msg_type = publisher.msg_type
         msgtype = f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
         self.writer.add_topic(topic, msgtype, qos_profiles=[qos_dict(publisher.qos_profile)])
         self.counts[topic] = 0
         self.subscribed[topic] = None  # never subscribed over DDS
-        writer, counts = self.writer, self.counts
-
-        def record(data: bytes, log_ns: int) -> None:
-            writer.write(topic, data, log_ns, log_ns)
-            counts[topic] += 1
-
         self.get_logger().info(f"recording {topic} [{msgtype}] in process")
-        return record
+        return _CountingSink(self.writer, self.counts), topic, True
 
     def _callback(self, topic: str):
         # rclpy passes the MessageInfo only to a callback whose second argument has no default.
@@ -447,3 +443,18 @@ def main(args: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+class _CountingSink:
+    """The recorder's writer, counting what the loop hands it (RecorderNode.feed)."""
+
+    def __init__(self, writer: Any, counts: dict[str, int]) -> None:
+        self.writer, self.counts = writer, counts
+
+    def write(self, topic: str, data: bytes, log_ns: int, pub_ns: int | None = None) -> None:
+        self.writer.write(topic, data, log_ns, pub_ns)
+        self.counts[topic] += 1
+
+    def write_block(self, topic: str, messages: Any, log_ns: Any, pub_ns: Any = None) -> None:
+        write_block(self.writer, topic, messages, log_ns, pub_ns)
+        self.counts[topic] += len(messages)

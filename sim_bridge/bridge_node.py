@@ -278,7 +278,7 @@ class SimBridgeNode(Node):
                 )
         self._publish_state()
         self.timing.end(time.monotonic_ns())
-        if self.lockstep:
+        if self.lockstep and not self.in_loop:  # the supervisor's step timeout
             self._awaiting_since = time.monotonic()
 
     def _realtime_step(self) -> None:
@@ -359,16 +359,34 @@ class SimBridgeNode(Node):
     def host(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
         """Take the controllers to call each step (in order) and the taps of the loop's topics,
         and start the loop: free-running in lockstep, at physics_rate in real time."""
-        self.controllers = list(controllers)
-        self.taps = dict(taps)
+        self.attach(controllers, taps)
         if self.lockstep:
             self.loop = FreeRunningThread(self._in_loop_tick, name="physics")
         else:
             self.loop = PeriodicThread(self.dt, self._in_loop_tick, name="physics")
         self.loop.start()
 
+    def attach(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
+        """Take the controllers and taps (host(), without starting the loop)."""
+        from rig_common.controller_spec import JointSample
+        from rig_common.cycle_log import JointStateEncoder
+
+        self._joint_sample = JointSample
+        self.controllers = list(controllers)
+        self.taps = dict(taps)
+        self._js_encoder = JointStateEncoder(self._joint_names, 3)
+        if self.log_ is not None:  # the log gets the tap's blocks of what it logs
+            for topic in self.log_.writer.topics:
+                if topic in self.taps:
+                    self.taps[topic].sinks.append((self.log_.writer, topic, False))
+
     _clock_check = 0.0
     _clock_subscribed = False
+
+    def flush_taps(self) -> None:
+        """In-loop: hand the taps' held messages to the recording and the log (loop stopped)."""
+        for tap in self.taps.values():
+            tap.flush()
 
     def _clock_wanted(self) -> bool:
         """In-loop: whether /clock has subscribers (asked every 0.1 s)."""
@@ -398,17 +416,22 @@ class SimBridgeNode(Node):
         return every
 
     def emit_joint_state(
-        self, stamp_ns: int, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
+        self,
+        stamp_ns: int,
+        q: np.ndarray,
+        qd: np.ndarray,
+        tau: np.ndarray,
+        flat: np.ndarray | None = None,
     ) -> None:
         """In-loop: joint_states k to the controllers (as arrays), to the recording and the log
-        (one encoding for both), and on the topic for its subscribers."""
-        from rig_common.controller_spec import JointSample
-
-        self.sample["joint_states"] = JointSample(self._joint_names, q, qd, tau)
+        (the tap's sinks), and on the topic for its subscribers. `flat`: q, qd, tau end to end
+        in one array, where the simulator has them so (one copy for the recording)."""
+        self.sample["joint_states"] = self._joint_sample(self._joint_names, q, qd, tau)
         tap = self.taps[self._js_topic]
-        data = tap.joint_state(stamp_ns, self._joint_names, q, qd, tau, self.log_ is not None)
-        if self.log_ is not None:
-            self.log_.raw(self._js_topic, data, stamp_ns)
+        if flat is None:
+            tap.add(stamp_ns, self._js_encoder, q, qd, tau)
+        else:
+            tap.add_flat(stamp_ns, self._js_encoder, flat)
 
     def _in_loop_tick(self) -> None:
         """Read, update, write, step (one physics step; lockstep back to back)."""
@@ -465,6 +488,7 @@ class SimBridgeNode(Node):
     def close(self) -> None:
         if self.loop is not None:
             self.loop.stop()
+        self.flush_taps()
         self.sim.close()
         totals = self.timing.totals()
         print(f"[{self.get_name()}] stopped: {self.stats}; timing {totals}", file=sys.stderr)

@@ -111,29 +111,35 @@ class WamBridgeNode(SimBridgeNode):
     def _measurement_publishers(self) -> list[Any]:
         return [self.pub_pose, *([] if self.pub_contacts is None else [self.pub_contacts])]
 
+    def attach(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
+        from rig_common.cycle_log import JointStateEncoder, PoseStampedEncoder
+
+        self._pose_encoder = PoseStampedEncoder(BASE_FRAME)
+        if self.pub_contacts is not None:
+            self._contacts_encoder = JointStateEncoder(self._contacts.name, 1)
+        super().attach(controllers, taps)
+
     def _emit_measurements(self, stamp_ns: int) -> None:
         """In-loop: the same measurements as arrays for the controllers, encoded once for the
         recording, the log and the topics (sim_bridge/bridge_node.py, In-loop)."""
-        log = self.log_
         p, quat = self.sim.end_effector_pose()
         sample = self.camera.sample(self.sim_ns(), p, quat)
         if sample is not None:
             t_ns, cam_p, cam_q = sample
             pose_ns = stamp_ns - (self.sim_ns() - t_ns)  # its capture time (camera.delay)
             self.sample["end_effector_pose"] = (cam_p, cam_q)
-            tap = self.taps[self._pose_topic]
-            data = tap.pose(pose_ns, BASE_FRAME, cam_p, cam_q, log is not None)
-            if log is not None:
-                log.raw(self._pose_topic, data, pose_ns)
+            tap, flat = self.taps[self._pose_topic], cam_p.base
+            if flat is not None and flat is cam_q.base and len(flat) == 7:  # p, quat end to end
+                tap.add_flat(pose_ns, self._pose_encoder, flat)
+            else:
+                tap.add(pose_ns, self._pose_encoder, cam_p, cam_q)
         if self.pub_contacts is not None:
             signals = contact_signals(self.sim.contacts())
             self.sample["contact_truth"] = signals
-            tap = self.taps[self._contacts_topic]
-            data = tap.signals(stamp_ns, self._contacts.name, signals, log is not None)
-            if log is not None:
-                log.raw(self._contacts_topic, data, stamp_ns)
-        q, qd, tau = self.sim.joint_state()
-        self.emit_joint_state(stamp_ns, q, qd, tau)
+            self.taps[self._contacts_topic].add(stamp_ns, self._contacts_encoder, signals)
+        flat = self.sim.joint_state_flat()
+        n = len(flat) // 3
+        self.emit_joint_state(stamp_ns, flat[:n], flat[n : 2 * n], flat[2 * n :], flat)
 
     def _publish_measurements(self, stamp_ns: int) -> None:
         if self.in_loop:

@@ -306,8 +306,15 @@ class WamSim:
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q rad, qd rad/s, tau_applied N m), each (n,); tau_applied excludes friction.
         Fresh arrays: the caller may keep them."""
+        flat = self.joint_state_flat()
+        n = self.n_joints
+        return flat[:n], flat[n : 2 * n], flat[2 * n :]
+
+    def joint_state_flat(self) -> np.ndarray:
+        """(q, qd, tau_applied) end to end in one fresh (3n,) array (joint_state() is views
+        of it)."""
         q, qd = self._q_qd_lists()
-        return np.array(q), np.array(qd), np.array(self._applied)
+        return np.array(q + qd + self._applied)
 
     def limit_violation(self) -> np.ndarray:
         """(n,) rad by which each joint is beyond its URDF limit (0 inside, signed outside)."""
@@ -320,7 +327,8 @@ class WamSim:
         pose = self._pose
         if pose is None:
             pose = self._pose = self._link_frame_floats(self._tool)
-        return np.array(pose[0]), np.array(pose[1])
+        flat = np.array(pose[0] + pose[1])
+        return flat[:3], flat[3:]  # views of one fresh array (a recorder takes it whole)
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Link name -> (p_W (3,) m, quaternion xyzw (4,)) of every URDF link frame but the base."""

@@ -3,6 +3,8 @@ q_d_dot, q_d_ddot), between the grasp planner and the RISE joint controller."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -92,6 +94,18 @@ class DesiredEncoder:
         self._rows = (offsets[0], offsets[3], offsets[6])
         self._stamp = struct.Struct("<iI")
         self._row = struct.Struct("<3d")
+
+    def layout(self) -> Any:
+        """The message as a FixedLayout (rig_common/bag/message_block.py): the stamp, then the
+        desired positions, velocities and accelerations (3 values each)."""
+        from rig_common.bag.message_block import FixedLayout
+
+        return FixedLayout(self._template, 4, tuple((offset, 3) for offset in self._rows))
+
+    @staticmethod
+    def arrays(desired: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A plan's rows in layout() order."""
+        return desired[0], desired[1], desired[2]
 
     def encode(self, stamp_ns: int, desired: np.ndarray) -> bytes:
         out = bytearray(self._template)

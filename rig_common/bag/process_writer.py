@@ -35,6 +35,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import msgdefs
 from .writer import BagWriteError, BagWriter, WriterStats, _serialize_for, qos_profiles_yaml
 
@@ -45,6 +47,14 @@ CHILD_PRIORITY_BELOW = 10  # a SCHED_FIFO parent's child writes this far below i
 
 # A data record in a batch: topic id, payload length, log time, publish time (-1: none).
 _RECORD = struct.Struct("<HIqq")
+_RECORD_DTYPE = np.dtype(
+    {
+        "names": ["tid", "n", "log", "pub"],
+        "formats": ["<u2", "<u4", "<i8", "<i8"],
+        "offsets": [0, 2, 6, 14],
+        "itemsize": _RECORD.size,
+    }
+)  # fmt: skip  (the same record, packed, for a block of them)
 _DATA, _CONTROL = b"D", b"P"  # a batch's first byte: records, or one pickled control item
 
 
@@ -247,6 +257,33 @@ class ProcessBagWriter:
             return False
         pub = -1 if publish_time_ns is None else publish_time_ns
         items.append(self._pack(tid, len(cdr_bytes), log_time_ns, pub) + cdr_bytes)
+        return True
+
+    def write_block(
+        self,
+        topic: str,
+        messages: np.ndarray,
+        log_time_ns: np.ndarray,
+        publish_time_ns: np.ndarray | None = None,
+    ) -> bool:
+        """Queue one message per row of `messages` ((rows, size) uint8, rig_common/bag/
+        message_block.py) as one batch of records; False if dropped (all of them)."""
+        tid = self._ids.get(topic)
+        if tid is None:
+            raise KeyError(f"topic {topic!r} was not added (call add_topic first)")
+        if self._closed:
+            raise BagWriteError(f"{self.path}: the writer is closed")
+        rows, size = messages.shape
+        if self._failed is not None or len(self._items) >= self._queue_size:
+            self._dropped += rows
+            return False
+        head = np.empty(rows, _RECORD_DTYPE)
+        head["tid"], head["n"], head["log"] = tid, size, log_time_ns
+        head["pub"] = -1 if publish_time_ns is None else publish_time_ns
+        records = np.empty((rows, _RECORD.size + size), np.uint8)
+        records[:, : _RECORD.size] = head.view(np.uint8).reshape(rows, _RECORD.size)
+        records[:, _RECORD.size :] = messages
+        self._items.append(records.tobytes())
         return True
 
     def write_msg(
