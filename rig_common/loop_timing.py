@@ -1,9 +1,9 @@
 """Timing statistics of a periodic control loop (no ROS): period, execution time, misses, latency.
 
 A loop calls `start(t_ns)` when a cycle begins and `end(t_ns)` when it is done; latencies (for
-example from a measurement's stamp to the command's arrival) go to `latency(ns)`. Samples go into
-preallocated ring buffers, so the hot path allocates nothing; `window()` summarises the samples
-since the previous call (what a 1 Hz diagnostics message reports), `totals()` the whole run.
+example from a measurement's stamp to the command's arrival) go to `latency(ns)`. A sample is one
+list append on the hot path, counted a window at a time; `window()` summarises the samples since
+the previous call (what a 1 Hz diagnostics message reports), `totals()` the whole run.
 
 Deadline miss: a cycle that starts more than half a period later than one period after the
 previous cycle's start (period > 1.5 T), which includes every skipped tick.
@@ -11,7 +11,6 @@ previous cycle's start (period > 1.5 T), which includes every skipped tick.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -39,25 +38,6 @@ class TimingSummary:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-class _Ring:
-    """Fixed-size sample buffer; overwrites the oldest when full. A list, not an array: a step
-    of an in-loop host adds five samples, and a list's item costs a fifth of numpy's."""
-
-    def __init__(self, size: int) -> None:
-        self.buf = [0.0] * size
-        self.size = size
-        self.n = 0  # samples written since the last drain (capped at size on read)
-
-    def add(self, value: float) -> None:
-        self.buf[self.n % self.size] = value
-        self.n += 1
-
-    def drain(self) -> np.ndarray:
-        out = np.array(self.buf[: min(self.n, self.size)])
-        self.n = 0
-        return out
-
-
 def _percentile(s: np.ndarray, q: float) -> float:
     """np.percentile's default (linear) of a sorted sample, without its per-call overhead."""
     pos = q / 100.0 * (len(s) - 1)
@@ -74,74 +54,99 @@ def _stats(x: np.ndarray) -> tuple[float, float, float, float]:
 
 
 class LoopTiming:
-    """periodic=False (lockstep: cycles run as fast as the graph allows): no deadline misses."""
+    """periodic=False (lockstep: cycles run as fast as the graph allows): no deadline misses.
+
+    A sample costs a list append of its raw nanoseconds; the arithmetic (milliseconds, misses,
+    the whole-run histograms, maxima) is done on the samples as arrays, a window at a time or
+    once `window_s` worth have gathered."""
 
     def __init__(self, period_s: float, window_s: float = 2.0, periodic: bool = True) -> None:
         self.periodic = periodic
         self.period_ns = int(round(period_s * 1e9))
-        size = max(16, int(window_s / period_s))
-        self._periods, self._execs, self._lat = _Ring(size), _Ring(size), _Ring(size)
+        self._size = max(16, int(window_s / period_s))
         self._last_start: int | None = None
         self._this_start: int | None = None
-        self.cycles = 0
-        self.misses = 0
+        self._cycles = 0  # counted in folds; + the starts pending
+        self._misses = 0
         self._window_misses = 0
         self._window_cycles = 0
+        # Samples not yet counted (raw ns), and the window's counted ones (ms, the last size).
+        self._pending: dict[str, list[int]] = {k: [] for k in "pel"}
+        self._window: dict[str, list[np.ndarray]] = {k: [] for k in "pel"}
+        self._starts = 0  # start() calls not yet folded
         # Whole-run histograms (0.01 ms bins up to 50 ms) for run-level percentiles.
         self._edges_ms = np.arange(0.0, 50.01, 0.01)
-        # Whole-run histograms, and the bins of the samples not yet counted in them: a sample
-        # costs a list append, the counting (np.add.at) happens once a window or at totals(),
-        # where a whole-list conversion held the interpreter for 0.2 ms at a time.
         self._hist = {k: np.zeros(len(self._edges_ms) + 1, dtype=np.int64) for k in "pel"}
-        self._pending: dict[str, list[int]] = {k: [] for k in "pel"}
         self._centres_ms = np.append(self._edges_ms, self._edges_ms[-1])  # of each bin, for means
         self._edges = self._edges_ms.tolist()
         self._last_bin = len(self._edges_ms)
         self._max = {k: 0.0 for k in "pel"}
+        self._periods, self._execs, self._lats = (self._pending[k] for k in "pel")
 
     def set_period(self, period_s: float) -> None:
+        self._fold()
         self.period_ns = int(round(period_s * 1e9))
+
+    @property
+    def cycles(self) -> int:
+        return self._cycles + self._starts
+
+    @property
+    def misses(self) -> int:
+        self._fold()
+        return self._misses
 
     def start(self, t_ns: int) -> None:
         if self._last_start is not None:
-            period = t_ns - self._last_start
-            self._periods.add(period * 1e-6)
-            self._bin("p", period * 1e-6)
-            if self.periodic and period > MISS_FACTOR * self.period_ns:
-                self.misses += 1
-                self._window_misses += 1
+            self._periods.append(t_ns - self._last_start)
         self._last_start = self._this_start = t_ns
-        self.cycles += 1
-        self._window_cycles += 1
+        self._starts += 1
+        if self._starts >= self._size:
+            self._fold()
 
     def end(self, t_ns: int) -> None:
         if self._this_start is not None:
-            ms = (t_ns - self._this_start) * 1e-6
-            self._execs.add(ms)
-            self._bin("e", ms)
+            self._execs.append(t_ns - self._this_start)
             self._this_start = None
 
     def latency(self, ns: int) -> None:
-        self._lat.add(ns * 1e-6)
-        self._bin("l", ns * 1e-6)
+        self._lats.append(ns)
+        if len(self._lats) >= self._size:
+            self._fold()
 
-    def _bin(self, key: str, ms: float) -> None:
-        # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
-        i = min(max(math.ceil(ms * 100.0 - 1e-9), 0), self._last_bin)
-        self._pending[key].append(i)
-        if ms > self._max[key]:
-            self._max[key] = ms
-
-    def _count_pending(self) -> None:
+    def _fold(self) -> None:
+        """Count the pending samples: histograms, maxima, misses, and the window's samples."""
         for key, pending in self._pending.items():
-            if pending:
-                self._pending[key] = []
-                np.add.at(self._hist[key], np.array(pending), 1)
+            if not pending:
+                continue
+            ms = np.array(pending, np.float64) * 1e-6
+            pending.clear()  # the same list object: start(), end() hold it
+            if key == "p" and self.periodic:
+                late = int(np.count_nonzero(ms * 1e6 > MISS_FACTOR * self.period_ns))
+                self._misses += late
+                self._window_misses += late
+            # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
+            bins = np.clip(np.ceil(ms * 100.0 - 1e-9), 0, self._last_bin).astype(np.intp)
+            np.add.at(self._hist[key], bins, 1)
+            self._max[key] = max(self._max[key], float(ms.max()))
+            window = self._window[key]
+            window.append(ms)
+            while len(window) > 1 and sum(len(w) for w in window[1:]) >= self._size:
+                window.pop(0)  # keep about the last `size` samples
+        self._cycles += self._starts
+        self._window_cycles += self._starts
+        self._starts = 0
+
+    def _drain(self, key: str) -> np.ndarray:
+        window = self._window[key]
+        out = np.concatenate(window)[-self._size :] if window else np.zeros(0)
+        window.clear()
+        return out
 
     def window(self) -> TimingSummary:
         """Statistics of the samples since the previous window() call."""
-        self._count_pending()
-        p, e, lat = self._periods.drain(), self._execs.drain(), self._lat.drain()
+        self._fold()
+        p, e, lat = self._drain("p"), self._drain("e"), self._drain("l")
         pm, p50, p99, pmax = _stats(p)
         em, _, e99, emax = _stats(e)
         _, l50, l99, lmax = _stats(lat)
@@ -155,7 +160,7 @@ class LoopTiming:
     def totals(self) -> TimingSummary:
         """Whole-run statistics (percentiles to 0.01 ms from histograms; exact maxima)."""
         stats = {}
-        self._count_pending()
+        self._fold()
         for key, h in self._hist.items():
             cum = np.cumsum(h)
             total = int(cum[-1])
@@ -168,7 +173,7 @@ class LoopTiming:
             stats[key] = (mean, self._edges[min(i50, last)], self._edges[min(i99, last)])
         (pm, p50, p99), (em, _, e99), (_, l50, l99) = stats["p"], stats["e"], stats["l"]
         return TimingSummary(
-            self.cycles, pm, p50, p99, self._max["p"], em, e99, self._max["e"], self.misses,
+            self.cycles, pm, p50, p99, self._max["p"], em, e99, self._max["e"], self._misses,
             l50, l99, self._max["l"],
         )  # fmt: skip
 
