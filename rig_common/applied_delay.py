@@ -15,6 +15,7 @@ holding phi_y_hat while they do keeps the loop stable (AdaptationHold).
 
 from __future__ import annotations
 
+import collections
 from collections.abc import Sequence
 
 import numpy as np
@@ -27,38 +28,37 @@ FAST_PATH = 3  # delays tried one by one before the vectorised search
 
 class AppliedDelay:
     """Remembers the last `depth` commands (`sent`) and matches an applied effort against them.
-    A preallocated ring: no allocation per cycle."""
+    The history is a bounded deque of (command as floats, stamp), newest first: a cycle costs an
+    append, and the usual match (one of the newest FAST_PATH) compares float lists."""
 
     def __init__(self, depth: int = DEPTH) -> None:
         self.depth = depth
-        self._ring: np.ndarray | None = None
-        self._stamps = np.zeros(depth, dtype=np.int64)  # of the measurements they answered
-        self._count = 0  # commands sent so far
+        self._history: collections.deque[tuple[list[float], int]] = collections.deque(maxlen=depth)
+        self._size: int | None = None  # of a command, from the first one sent
         self._last: int | None = NOTHING_TO_JUDGE  # the newest informative measurement
-        self._recent: list[list[float]] = []  # the last FAST_PATH commands as floats, newest first
 
     def sent(self, command: np.ndarray, stamp_ns: int = 0) -> None:
         """The command computed this cycle from the measurement stamped `stamp_ns`, in the
         order the cycles ran."""
-        if self._ring is None:
-            self._ring = np.zeros((self.depth, len(command)))
-        self._ring[self._count % self.depth] = command
-        self._stamps[self._count % self.depth] = stamp_ns
-        self._count += 1
-        self._recent.insert(0, command.tolist())
-        del self._recent[FAST_PATH:]
+        values = command.tolist() if isinstance(command, np.ndarray) else list(command)
+        if self._size is None:
+            self._size = len(values)
+        self._history.appendleft((values, stamp_ns))
 
     def stamp(self, delay: int) -> int:
         """The measurement stamp of the command `delay` cycles before the newest."""
-        self.command(delay)  # range check
-        return int(self._stamps[(self._count - 1 - delay) % self.depth])
+        self._check(delay)
+        return self._history[delay][1]
 
     def command(self, delay: int) -> np.ndarray:
         """The command sent `delay` cycles before the newest (0 = the newest): what a bridge
         applying it would report (for re-running a recording with its measured delays)."""
-        if self._ring is None or not 0 <= delay < min(self._count, self.depth):
+        self._check(delay)
+        return np.array(self._history[delay][0])
+
+    def _check(self, delay: int) -> None:
+        if not 0 <= delay < len(self._history):
             raise IndexError(f"no command {delay} cycles back")
-        return self._ring[(self._count - 1 - delay) % self.depth]
 
     def measure(self, applied: Sequence[float] | np.ndarray | None) -> int | None:
         """Delay in cycles of the command that `applied` (the efforts of the newest joint state)
@@ -70,19 +70,19 @@ class AppliedDelay:
         the bridge (same sign, smaller magnitude, nonzero): the newest command equal in the
         other components. When only clamped matches exist (every component saturated: no
         information), the previous measurement stands."""
-        if applied is None or len(applied) == 0 or self._ring is None:
+        history = self._history
+        if applied is None or len(applied) == 0 or not history:
             return NOTHING_TO_JUDGE
         values = applied.tolist() if isinstance(applied, np.ndarray) else list(applied)
-        for d, command in enumerate(self._recent):  # the usual case, on floats
-            if values == command:
+        for d in range(min(FAST_PATH, len(history))):  # the usual case, on floats
+            if values == history[d][0]:
                 self._last = d
                 return d
         a = np.asarray(applied, dtype=float)
-        if a.shape != self._ring.shape[1:]:
+        if a.shape != (self._size,):
             self._last = None
             return None
-        m = min(self._count, self.depth)
-        ring = self._ring[(self._count - 1 - np.arange(m)) % self.depth]  # newest first
+        ring = np.array([c for c, _ in history])  # newest first
         exact = ring == a
         fits = exact | ((a != 0.0) & (np.sign(ring) == np.sign(a)) & (np.abs(ring) > np.abs(a)))
         fits_all = fits.all(axis=1)

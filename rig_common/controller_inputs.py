@@ -24,13 +24,19 @@ class _SampleOrder:
         self.joints = tuple(joints)
         self._for: dict[tuple[str, ...], np.ndarray] = {}
 
-    def __call__(self, names: tuple[str, ...]) -> np.ndarray:
-        order = self._for.get(names)
-        if order is None:
+    def __call__(self, names: tuple[str, ...]) -> np.ndarray | None:
+        """The indices, or None when the sample is in `joints` order already (its arrays are
+        then taken as they are: the bridge makes fresh ones every step)."""
+        if names is self.joints:
+            return None
+        order = self._for.get(names, False)
+        if order is False:
             missing = [j for j in self.joints if j not in names]
             if missing:
                 raise InvalidMessage(f"joint_states: missing joints {missing} (got {list(names)})")
             order = self._for[names] = np.array([names.index(j) for j in self.joints])
+            if names == self.joints:
+                order = self._for[names] = None
         return order
 
 
@@ -39,7 +45,8 @@ def joint_positions(joints: Sequence[str], topic: str = "joint_states") -> Input
     reader, order = JointStateReader(joints), _SampleOrder(joints)
 
     def take(s: JointSample) -> np.ndarray:
-        return s.position[order(s.names)]
+        idx = order(s.names)
+        return s.position if idx is None else s.position[idx]
 
     return Input(topic, JointState, lambda msg: reader.positions_velocities(msg)[0], take)
 
@@ -54,6 +61,6 @@ def joint_positions_efforts(joints: Sequence[str], topic: str = "joint_states") 
 
     def take(s: JointSample) -> tuple[np.ndarray, np.ndarray]:
         idx = order(s.names)
-        return s.position[idx], s.effort[idx]
+        return (s.position, s.effort) if idx is None else (s.position[idx], s.effort[idx])
 
     return Input(topic, JointState, read, take)

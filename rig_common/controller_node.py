@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -37,6 +38,8 @@ from rig_common.cycle_log import JointStateEncoder
 from rig_common.qos import stream_qos, with_history
 from rig_common.ros_node import clock_ns, run_node, set_stamp, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
+
+_NO_OUTPUTS: Mapping[str, Any] = MappingProxyType({})
 
 
 def command_message(label: str, n: int) -> Float64MultiArray:
@@ -66,6 +69,8 @@ class ControllerNode(ControllerShell, Node):
         self.stats = dict(cycles=0, invalid=0, stale=0, repeated=0, off_rate=0)
         self.stats.update({k: 0 for k in spec.extra_stats})
         self._trigger = spec.inputs[0].topic
+        self._takes = tuple((i.topic, i.take) for i in spec.inputs)
+        self._reports_hold = "adaptation_held" in self.stats
         self._latest: dict[str, tuple[int, Any]] = {}
         # Lockstep pairing: per-stamp values of the trigger and of inputs paired by stamp.
         by_stamp = [i.topic for i in spec.inputs if i.pairing == "stamp"]
@@ -249,75 +254,108 @@ class ControllerNode(ControllerShell, Node):
         before this one (topic -> in-loop value, Input.take); returns the command (None if
         none) and leaves the outputs in `self.loop_outputs` for the controllers after it."""
         self._now_ns = stamp_ns
-        values = {i.topic: i.take(values[i.topic]) for i in self.spec.inputs}
-        self._latest[self._trigger] = (stamp_ns, values[self._trigger])
-        self._on_trigger(stamp_ns, values[self._trigger])
+        inputs = {topic: take(values[topic]) for topic, take in self._takes}
+        trigger = inputs[self._trigger]
+        self._latest[self._trigger] = (stamp_ns, trigger)
+        if not self._armed:  # the start gate and homing watch the trigger until the start
+            self._on_trigger(stamp_ns, trigger)
         self.loop_command = None
-        self.loop_outputs: Mapping[str, Any] = {}
-        self._timed(self._compute_cycle, stamp_ns, values)
+        self.loop_outputs = _NO_OUTPUTS
+        self._timed(self._compute_cycle, stamp_ns, inputs)
         return self.loop_command
 
     # --- the cycle -------------------------------------------------------------------------
     def _compute_cycle(self, stamp_ns: int, values: Mapping[str, Any]) -> None:
-        self._apply_params()
+        if self._pending_params is not None:
+            self._apply_params()
         cycle = self.cycle
         result = cycle.update(stamp_ns, values)
         if result is None:
             return
         spec = self.spec
-        if "adaptation_held" in self.stats:
+        if self._reports_hold and cycle.hold.holding:
             self.report_hold(cycle.hold)
-        if spec.divergence is not None and self.started:
+        armed = self._armed  # started (ControllerShell.started)
+        if armed and spec.divergence is not None:
             reason = spec.divergence(result, self.params.snapshot)
             if reason is not None:
                 self.restart_experiment(reason)
                 self.homing.observe(stamp_ns, values[self._trigger][0])
         if self._cmd is not None:
             command = cycle.command(result)
-            if self.homing is not None:
+            if self.homing is not None and not armed:
                 command = self.pre_start_command(command)
             self._send_command(stamp_ns, command)
         if self._outputs:
-            outputs = cycle.outputs(result)
-            self.loop_outputs = outputs
-            for k, (out, msg, pub) in enumerate(self._outputs):
-                tap = self.taps.get(self._output_topics[k])
-                value = outputs[out.topic]
-                if tap is not None and out.encoder is not None:
-                    enc = self._output_encoders[k]
-                    tap.out(stamp_ns, enc.encode, (stamp_ns, value), False)
-                    continue
-                out.fill(msg, stamp_ns, value)
-                if tap is None:
-                    pub.publish(msg)
-                else:
-                    tap.message(stamp_ns, msg)
+            self._send_outputs(stamp_ns, cycle.outputs(result))
         self._last_computed_ns = stamp_ns
-        self._fresh.clear()
+        if self._fresh:
+            self._fresh.clear()
         if spec.start_gate and not self.started:
             return  # the bridge has not applied a command yet: not part of the experiment
         signals = cycle.signals(result)
-        log = self.log_
         rate = self.params.snapshot.get("state_rate", 0.0)  # 0, or none: every cycle
         due = rate <= 0.0 or stamp_ns - self._last_state_ns >= 1e9 / rate
         if due:
             self._last_state_ns = stamp_ns
-        for k, ((_, msg, pub, topic), values_) in enumerate(
-            zip(self._states, signals, strict=True)
-        ):
-            tap, enc = self.taps.get(topic), self._signal_encoders[k]
-            data = None
-            if due and tap is not None:  # in-loop: one encoding for topic, recording and log
-                data = tap.out(stamp_ns, enc.encode, (stamp_ns, values_), log is not None)
-            elif due:
-                set_stamp(msg.header.stamp, stamp_ns)
-                msg.position = values_.tolist()
-                pub.publish(msg)
-            if log is not None:
-                log.raw(topic, enc.encode(stamp_ns, values_) if data is None else data, stamp_ns)
+        if self.in_loop:
+            self._loop_signals(stamp_ns, signals, due)
+        else:
+            self._publish_signals(stamp_ns, signals, due)
         self.stats["cycles"] += 1
 
+    def _send_outputs(self, stamp_ns: int, outputs: Mapping[str, Any]) -> None:
+        self.loop_outputs = outputs
+        for k, (out, msg, pub) in enumerate(self._outputs):
+            tap = self.taps.get(self._output_topics[k])
+            value = outputs[out.topic]
+            if tap is not None and out.encoder is not None:
+                enc = self._output_encoders[k]
+                tap.add(stamp_ns, enc, *enc.arrays(value))
+                continue
+            out.fill(msg, stamp_ns, value)
+            if tap is None:
+                pub.publish(msg)
+            else:
+                tap.message(stamp_ns, msg)
+
+    def _publish_signals(self, stamp_ns: int, signals: Any, due: bool) -> None:
+        """Per process: on the topics (when due) and into the log (every cycle)."""
+        log = self.log_
+        for k, ((_, msg, pub, topic), values) in enumerate(zip(self._states, signals, strict=True)):
+            if due:
+                set_stamp(msg.header.stamp, stamp_ns)
+                msg.position = values.tolist()
+                pub.publish(msg)
+            if log is not None:
+                log.raw(topic, self._signal_encoders[k].encode(stamp_ns, values), stamp_ns)
+
+    def _loop_signals(self, stamp_ns: int, signals: Any, due: bool) -> None:
+        """In the loop: to the taps (when due: the recording and the topics) and into the
+        log's blocks (every cycle, the same bytes as the per-process log's)."""
+        sinks = self._signal_sinks
+        if sinks is None:
+            log, encoders = self.log_, self._signal_encoders
+            sinks = self._signal_sinks = [
+                (self.taps.get(topic), enc, log and log.block(topic, enc), pub, msg)
+                for (_, msg, pub, topic), enc in zip(self._states, encoders, strict=True)
+            ]
+        for (tap, enc, block, pub, msg), values in zip(sinks, signals, strict=True):
+            if due:
+                if tap is not None:
+                    tap.add_flat(stamp_ns, enc, values)
+                else:
+                    set_stamp(msg.header.stamp, stamp_ns)
+                    msg.position = values.tolist()
+                    pub.publish(msg)
+            if block is not None:
+                block.add_flat(stamp_ns, values)
+
     _last_state_ns: int = -(2**62)
+    loop_outputs: Mapping[str, Any] = _NO_OUTPUTS  # in-loop: this cycle's outputs
+    # in-loop, per signal topic: (tap or None, encoder, the log's block or None, publisher, msg)
+    _signal_sinks: list[tuple[Any, Any, Any, Any, Any]] | None = None
+    _cmd_encoder: Any = None
 
     def command_publishers(self) -> list[Any]:
         """The command's publisher and the outputs' (bridge.publish_every: `commands`)."""
@@ -329,14 +367,20 @@ class ControllerNode(ControllerShell, Node):
         return self.command_publishers() + [pub for _, _, pub, _ in self._states]
 
     def _send_command(self, stamp_ns: int, command: Any) -> None:
-        data = command.tolist() if isinstance(command, np.ndarray) else list(command)
         if self.in_loop:
-            self.loop_command = data
+            self.loop_command = command  # validated by the bridge, as from the topic
             tap = self.taps.get(self._cmd_topic)
             if tap is not None:
-                tap.command(stamp_ns, self.spec.command.label, data)
+                enc = self._cmd_encoder
+                if enc is None:
+                    from rig_common.cycle_log import Float64MultiArrayEncoder
+
+                    enc = self._cmd_encoder = Float64MultiArrayEncoder(
+                        self.spec.command.label, len(command)
+                    )
+                tap.add_flat(stamp_ns, enc, command)
                 return
-        self._cmd.data = data
+        self._cmd.data = command.tolist() if isinstance(command, np.ndarray) else list(command)
         self.pub_cmd.publish(self._cmd)
 
     def close(self) -> None:

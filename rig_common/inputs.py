@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from math import isfinite
 
 import numpy as np
 
@@ -27,12 +28,21 @@ def finite_array(
 ) -> np.ndarray:
     """`values` as a float64 array of length n, all finite and within +-max_abs, or
     InvalidMessage."""
-    if len(values) == n and n <= SMALL:  # plain floats: a fifth of numpy's cost at this size
+    if 0 < len(values) == n <= SMALL:  # plain floats: a fifth of numpy's cost at this size
         try:
-            floats = [float(v) for v in values]
+            if type(values) is np.ndarray and values.dtype == np.float64:
+                floats = values.tolist()
+            else:
+                floats = [float(v) for v in values]
         except (TypeError, ValueError):
             floats = None
-        if floats is not None and all(-max_abs <= v <= max_abs for v in floats):  # NaN fails
+        # (maps of C functions: no bytecode per value; min and max only once all are finite)
+        if (
+            floats is not None
+            and all(map(isfinite, floats))
+            and -max_abs <= min(floats)
+            and max(floats) <= max_abs
+        ):
             return np.array(floats)
     a = np.asarray(values, dtype=float)
     if a.shape != (n,):
