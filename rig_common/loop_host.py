@@ -198,8 +198,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             recorder.time_source = bridge.log_time_ns
         for controller in controllers:
             controller.taps = taps
-        if RT_PRIORITY_ENV in __import__("os").environ:
-            quiet_garbage_collector()
+        if RT_PRIORITY_ENV in __import__("os").environ or not bridge.lockstep:
+            quiet_garbage_collector()  # real time: no full collection stalls a tick
         for node in nodes.values():
             executor.add_node(node)
         for node in nodes.values():  # the bag writers' children are up before the loop starts

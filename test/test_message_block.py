@@ -84,10 +84,12 @@ def test_a_block_goes_out_when_full_and_on_flush_with_copies_of_what_was_added()
     for k in range(10):
         values[:] = (k, -k)  # the caller reuses its array
         block.add_flat(k * 1000, values)
-    assert [len(m) for _, m, _, _ in sink.blocks] == [4, 4]
+    sizes = [len(m) for _, m, _, _ in sink.blocks]
+    assert 2 <= len(sizes) <= 3 and sizes[1:] == [4] * (len(sizes) - 1)  # the first may be early
     block.flush()
     block.flush()  # nothing held: nothing sent
-    assert [len(m) for _, m, _, _ in sink.blocks] == [4, 4, 2]
+    assert sum(len(m) for _, m, _, _ in sink.blocks) == 10
+    assert len(late.blocks) == len(sink.blocks)
     messages = np.concatenate([m for _, m, _, _ in sink.blocks])
     assert [row.tobytes() for row in messages] == [
         enc.encode(k * 1000, np.array([k, -k], float)) for k in range(10)
@@ -96,8 +98,27 @@ def test_a_block_goes_out_when_full_and_on_flush_with_copies_of_what_was_added()
         k * 1000 for k in range(10)
     ]
     assert all(p is not None for *_, p in sink.blocks)  # with publish time: the stamps
-    assert all(p is None for *_, p in late.blocks) and len(late.blocks) == 3
+    assert all(p is None for *_, p in late.blocks)
     assert block.added == 10
+
+
+def test_the_blocks_of_one_loop_flush_at_different_steps():
+    """Blocks made one after another (the taps of a loop, filled in step) do not all encode in
+    the same real-time tick."""
+    enc = JointStateEncoder(["a"], 1)
+    sinks = [_Sink() for _ in range(4)]
+    blocks = [MessageBlock(enc.layout(), [(s, "/s", True)], rows=128) for s in sinks]
+    flushed_at: list[set[int]] = [set() for _ in blocks]
+    for k in range(400):
+        for b, (block, sink) in enumerate(zip(blocks, sinks, strict=True)):
+            before = len(sink.blocks)
+            block.add_flat(k, np.array([float(k)]))
+            if len(sink.blocks) > before:
+                flushed_at[b].add(k)
+    for a in range(4):
+        for b in range(a + 1, 4):
+            assert not flushed_at[a] & flushed_at[b]
+    assert all(sum(len(m) for _, m, _, _ in s.blocks) <= 400 for s in sinks)
 
 
 def test_add_takes_separate_arrays_and_checks_their_shapes():

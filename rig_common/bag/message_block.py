@@ -19,7 +19,9 @@ from typing import Any
 
 import numpy as np
 
-BLOCK_ROWS = 256  # messages per block: 0.26 s of a 1 kHz loop
+BLOCK_ROWS = 128  # messages per block: 0.13 s of a 1 kHz loop
+_STAGGER = 37  # rows by which each new block's first flush comes earlier than the one before
+_blocks_made = 0
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,11 @@ class MessageBlock:
         self._cols = tuple(cols)
         self._k = 0
         self.added = 0
+        # The blocks of one loop fill in step: the first flush of each comes at another step,
+        # so that a real-time tick encodes at most about one block (tens of microseconds).
+        global _blocks_made
+        self._limit = rows - (_blocks_made * _STAGGER) % rows
+        _blocks_made += 1
 
     def add(self, stamp_ns: int, *arrays: Any) -> None:
         k = self._k
@@ -87,7 +94,7 @@ class MessageBlock:
             row[cols] = array
         self._k = k + 1
         self.added += 1
-        if self._k == len(self._stamps):
+        if self._k == self._limit:
             self.flush()
 
     def add_flat(self, stamp_ns: int, values: np.ndarray) -> None:
@@ -97,12 +104,13 @@ class MessageBlock:
         self._values[k] = values
         self._k = k + 1
         self.added += 1
-        if self._k == len(self._stamps):
+        if self._k == self._limit:
             self.flush()
 
     def flush(self) -> None:
         """Encode the rows held and hand them over (nothing if none)."""
         k, self._k = self._k, 0
+        self._limit = len(self._stamps)
         if not k or not self.sinks:
             return
         stamps = self._stamps[:k].copy()
