@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 MISS_FACTOR = 1.5
+FOLD_EVERY = 250  # samples counted at a time: a few tens of microseconds, not a whole window
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,7 @@ class LoopTiming:
         self.periodic = periodic
         self.period_ns = int(round(period_s * 1e9))
         self._size = max(16, int(window_s / period_s))
+        self._fold_every = min(self._size, FOLD_EVERY)
         self._last_start: int | None = None
         self._this_start: int | None = None
         self._cycles = 0  # counted in folds; + the starts pending
@@ -101,7 +103,7 @@ class LoopTiming:
             self._periods.append(t_ns - self._last_start)
         self._last_start = self._this_start = t_ns
         self._starts += 1
-        if self._starts >= self._size:
+        if self._starts >= self._fold_every:
             self._fold()
 
     def end(self, t_ns: int) -> None:
@@ -111,7 +113,7 @@ class LoopTiming:
 
     def latency(self, ns: int) -> None:
         self._lats.append(ns)
-        if len(self._lats) >= self._size:
+        if len(self._lats) >= self._fold_every:
             self._fold()
 
     def _fold(self) -> None:
@@ -127,7 +129,8 @@ class LoopTiming:
                 self._window_misses += late
             # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
             bins = np.clip(np.ceil(ms * 100.0 - 1e-9), 0, self._last_bin).astype(np.intp)
-            np.add.at(self._hist[key], bins, 1)
+            hist = self._hist[key]
+            hist += np.bincount(bins, minlength=len(hist))
             self._max[key] = max(self._max[key], float(ms.max()))
             window = self._window[key]
             window.append(ms)

@@ -66,6 +66,7 @@ PROGRESS_PARTS = 10  # a run with a duration says how far it is this many times
 # In-loop lockstep: /clock for observers every this much sim time (the hosted nodes take their
 # time from the stamps the loop hands them, not from /clock).
 IN_LOOP_CLOCK_PERIOD_NS = 10_000_000
+PROGRESS_CHECK_S = 0.5  # how often the executor says the loop's progress
 
 
 class SimBridgeNode(Node):
@@ -126,6 +127,9 @@ class SimBridgeNode(Node):
             if not self.in_loop:
                 self.create_timer(0.01, self._lockstep_supervise)
         self.diagnostics = NodeDiagnostics(self, self.timing, self._fault_counts)
+        self._progress_steps: int | None = None
+        if self.max_steps is not None:
+            self.create_timer(PROGRESS_CHECK_S, self._say_progress)
         if self.in_loop:
             return  # the loop starts once the host hands over the controllers (host())
         if not self.lockstep:
@@ -261,9 +265,11 @@ class SimBridgeNode(Node):
                 self._js_topic, stamp_ns, js.name, js.position, js.velocity, js.effort
             )
 
-    def _advance(self, command: np.ndarray) -> None:
-        """Apply `command` for one physics step, then publish the new state (or finish)."""
-        self.timing.step(time.monotonic_ns())
+    def _advance(self, command: np.ndarray, tick_ns: int | None = None) -> None:
+        """Apply `command` for one physics step, then publish the new state (or finish).
+        `tick_ns`: when the loop's tick began (in-loop: before the controllers' cycles, so
+        that the step's period is the loop's, not shifted by their work); default now."""
+        self.timing.step(time.monotonic_ns() if tick_ns is None else tick_ns)
         self._step_sim(command)
         self.stats["steps"] += 1
         run_steps = self.sim.step_count - self._start_step
@@ -272,14 +278,21 @@ class SimBridgeNode(Node):
                 self._finish()
                 return
             if run_steps % self._progress_every == 0:
-                self.get_logger().info(
-                    f"progress: {run_steps * self.dt:.1f} of {self.max_steps * self.dt:.1f} s "
-                    f"of sim time ({100 * run_steps // self.max_steps} %)"
-                )
+                self._progress_steps = run_steps  # said by _say_progress, off the loop's thread
         self._publish_state()
         self.timing.end(time.monotonic_ns())
         if self.lockstep and not self.in_loop:  # the supervisor's step timeout
             self._awaiting_since = time.monotonic()
+
+    def _say_progress(self) -> None:
+        """A log line each tenth of the run (a log call costs the loop about a millisecond)."""
+        run_steps, self._progress_steps = self._progress_steps, None
+        if run_steps is None or self.max_steps is None:
+            return
+        self.get_logger().info(
+            f"progress: {run_steps * self.dt:.1f} of {self.max_steps * self.dt:.1f} s "
+            f"of sim time ({100 * run_steps // self.max_steps} %)"
+        )
 
     def _realtime_step(self) -> None:
         """One tick of the physics thread: apply the held command, step, publish."""
@@ -438,6 +451,7 @@ class SimBridgeNode(Node):
         if self.done.done():
             self.loop.stop()
             return
+        tick_ns = time.monotonic_ns()
         try:
             if self.stats["published"] == 0:
                 self._publish_state()
@@ -445,14 +459,14 @@ class SimBridgeNode(Node):
                 if not self._try_start(controller=False):
                     if not self.lockstep:
                         self._before_realtime_step()
-                        self._advance(self.hold.safe)
+                        self._advance(self.hold.safe, tick_ns)
                     else:
                         time.sleep(0.01)
                     return
                 self.get_logger().info("controllers in the loop: the run starts")
             if not self.lockstep:
                 self._before_realtime_step()
-            self._advance(self._in_loop_command())
+            self._advance(self._in_loop_command(), tick_ns)
         except Exception as exc:  # the loop thread must not die silently
             print(f"[{self.get_name()}] physics loop failed: {exc!r}", file=sys.stderr)
             self._finish(code=1)

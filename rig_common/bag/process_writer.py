@@ -43,6 +43,7 @@ from .writer import BagWriteError, BagWriter, WriterStats, _serialize_for, qos_p
 _log = logging.getLogger(__name__)
 _ADD, _RAW, _FLUSH, _CLOSE = range(4)
 CHILD_PRIORITY_BELOW = 10  # a SCHED_FIFO parent's child writes this far below its priority
+CHILD_NICE = 10  # else, the child's niceness above its parent's
 
 
 # A data record in a batch: topic id, payload length, log time, publish time (-1: none).
@@ -437,6 +438,9 @@ def main(argv: Sequence[str]) -> None:
     if os.sched_getscheduler(0) == os.SCHED_FIFO:  # a real-time host's: keep below its loop
         below = max(1, os.sched_getparam(0).sched_priority - CHILD_PRIORITY_BELOW)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(below))
+    else:  # give way to the loop when both want a core (its wake-ups preempt the writer)
+        with contextlib.suppress(OSError):
+            os.nice(CHILD_NICE)
     read_fd, write_fd, path, options = int(argv[0]), int(argv[1]), argv[2], json.loads(argv[3])
     _child(_Duplex(Connection(write_fd, readable=False), Connection(read_fd, writable=False)),
            path, options)  # fmt: skip
