@@ -17,6 +17,7 @@ import numpy as np
 
 MISS_FACTOR = 1.5
 FOLD_EVERY = 250  # samples counted at a time: a few tens of microseconds, not a whole window
+_instances = 0
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,12 @@ class LoopTiming:
         self.periodic = periodic
         self.period_ns = int(round(period_s * 1e9))
         self._size = max(16, int(window_s / period_s))
+        # Two loops' timings in one thread (an in-loop host's bridge and controller) fold at
+        # different cycles: each instance's first fold comes earlier than the one before.
+        global _instances
         self._fold_every = min(self._size, FOLD_EVERY)
+        self._fold_first = self._fold_every - (_instances * 61) % self._fold_every
+        _instances += 1
         self._last_start: int | None = None
         self._this_start: int | None = None
         self._cycles = 0  # counted in folds; + the starts pending
@@ -103,7 +109,8 @@ class LoopTiming:
             self._periods.append(t_ns - self._last_start)
         self._last_start = self._this_start = t_ns
         self._starts += 1
-        if self._starts >= self._fold_every:
+        if self._starts >= self._fold_first:
+            self._fold_first = self._fold_every
             self._fold()
 
     def end(self, t_ns: int) -> None:
@@ -113,7 +120,7 @@ class LoopTiming:
 
     def latency(self, ns: int) -> None:
         self._lats.append(ns)
-        if len(self._lats) >= self._fold_every:
+        if len(self._lats) >= 2 * self._fold_every:  # else counted with the cycles' fold
             self._fold()
 
     def _fold(self) -> None:
@@ -121,21 +128,23 @@ class LoopTiming:
         for key, pending in self._pending.items():
             if not pending:
                 continue
-            ms = np.array(pending, np.float64) * 1e-6
+            ms = np.array(pending) * 1e-6  # int64 first: a list of ints converts fastest so
             pending.clear()  # the same list object: start(), end() hold it
             if key == "p" and self.periodic:
                 late = int(np.count_nonzero(ms * 1e6 > MISS_FACTOR * self.period_ns))
                 self._misses += late
                 self._window_misses += late
             # bin i holds (edges[i-1], edges[i]]: edges are 0.01 ms apart from 0
-            bins = np.clip(np.ceil(ms * 100.0 - 1e-9), 0, self._last_bin).astype(np.intp)
-            hist = self._hist[key]
-            hist += np.bincount(bins, minlength=len(hist))
+            bins = np.ceil(ms * 100.0 - 1e-9).astype(np.intp)
+            np.maximum(bins, 0, out=bins)
+            np.minimum(bins, self._last_bin, out=bins)
+            counts = np.bincount(bins)  # as long as the largest bin: a few hundred at most
+            self._hist[key][: len(counts)] += counts
             self._max[key] = max(self._max[key], float(ms.max()))
             window = self._window[key]
             window.append(ms)
-            while len(window) > 1 and sum(len(w) for w in window[1:]) >= self._size:
-                window.pop(0)  # keep about the last `size` samples
+            if len(window) * self._fold_every > 2 * self._size:
+                del window[0]  # keep about the last `size` samples (drained: the last size)
         self._cycles += self._starts
         self._window_cycles += self._starts
         self._starts = 0

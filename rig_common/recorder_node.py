@@ -458,3 +458,12 @@ class _CountingSink:
     def write_block(self, topic: str, messages: Any, log_ns: Any, pub_ns: Any = None) -> None:
         write_block(self.writer, topic, messages, log_ns, pub_ns)
         self.counts[topic] += len(messages)
+
+    def write_rows(self, topic: str, layout: Any, stamps: Any, values: Any, pub: bool) -> None:
+        """A block as its numbers: to a child process's writer as they are, else encoded here."""
+        if hasattr(self.writer, "write_rows"):
+            self.writer.write_rows(topic, layout, stamps, values, pub)
+        else:
+            messages = layout.encode_rows(stamps, values)
+            write_block(self.writer, topic, messages, stamps, stamps if pub else None)
+        self.counts[topic] += len(stamps)

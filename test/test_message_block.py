@@ -162,3 +162,39 @@ def test_blocks_read_back_complete_and_in_time_order_from_the_bag(tmp_path, writ
     assert s == [(k * 1_000_000, [float(k)]) for k in range(1000)]
     assert len(msgs) == 1010
     assert [t for _, t, _ in msgs] == sorted(t for _, t, _ in msgs)
+
+
+def test_rows_sent_to_a_child_writer_come_back_as_the_encoders_bytes(tmp_path):
+    """ProcessBagWriter takes a block as its numbers (write_rows) and its child encodes them:
+    the bag holds the per-message encoders' bytes, log time (and publish time) = stamp."""
+    from mcap.reader import make_reader
+
+    js, pose = JointStateEncoder(["a", "b"], 3), PoseStampedEncoder("wam_base")
+    rng = np.random.default_rng(3)
+    values = {"/j": rng.normal(size=(300, 6)), "/p": rng.normal(size=(300, 7))}
+    with ProcessBagWriter(tmp_path / "bag") as w:
+        w.add_topic("/j", "sensor_msgs/msg/JointState")
+        w.add_topic("/p", "geometry_msgs/msg/PoseStamped")
+        blocks = {
+            "/j": MessageBlock(js.layout(), [(w, "/j", True)], rows=64),
+            "/p": MessageBlock(pose.layout(), [(w, "/p", False)], rows=50),
+        }
+        for k in range(300):
+            for topic, block in blocks.items():
+                block.add_flat(1_000_000 * k + 7, values[topic][k])
+        for block in blocks.values():
+            block.flush()
+    got: dict[str, list[tuple[bytes, int, int]]] = {"/j": [], "/p": []}
+    for f in sorted((tmp_path / "bag").glob("*.mcap")):
+        with f.open("rb") as stream:
+            for _, channel, message in make_reader(stream).iter_messages():
+                got[channel.topic].append((message.data, message.log_time, message.publish_time))
+    stamps = [1_000_000 * k + 7 for k in range(300)]
+    v = values["/j"]
+    assert got["/j"] == [
+        (js.encode(s, v[k, :2], v[k, 2:4], v[k, 4:]), s, s) for k, s in enumerate(stamps)
+    ]
+    v = values["/p"]
+    assert [(d, t) for d, t, _ in got["/p"]] == [
+        (pose.encode(s, v[k, :3], v[k, 3:]), s) for k, s in enumerate(stamps)
+    ]

@@ -7,8 +7,9 @@ keeps one row of numbers per message and, when full (or flushed), encodes all it
 few numpy operations and hands them to each sink in one call (`write_block`). The bytes are the
 same as the per-message encoders' (rig_common/cycle_log.py), which a test holds.
 
-A sink is a bag writer (ProcessBagWriter writes a block as one batch of records; any writer
-with `write(topic, data, log_ns, pub_ns)` takes it row by row) or anything with `write_block`.
+A sink is a bag writer: ProcessBagWriter takes a block as its numbers (`write_rows`) and its
+child process encodes them; any writer with `write_block`, or `write(topic, data, log_ns,
+pub_ns)` row by row, takes the encoded messages.
 """
 
 from __future__ import annotations
@@ -113,9 +114,15 @@ class MessageBlock:
         self._limit = len(self._stamps)
         if not k or not self.sinks:
             return
-        stamps = self._stamps[:k].copy()
-        messages = self.layout.encode_rows(stamps, self._values[:k])
+        stamps, values = self._stamps[:k].copy(), self._values[:k]
+        messages = None
         for writer, topic, with_publish in self.sinks:
+            rows = getattr(writer, "write_rows", None)
+            if rows is not None:  # a child process writes it: it encodes them too
+                rows(topic, self.layout, stamps, values, with_publish)
+                continue
+            if messages is None:
+                messages = self.layout.encode_rows(stamps, values)
             write_block(writer, topic, messages, stamps, stamps if with_publish else None)
 
 

@@ -38,10 +38,11 @@ from typing import Any
 import numpy as np
 
 from . import msgdefs
+from .message_block import FixedLayout
 from .writer import BagWriteError, BagWriter, WriterStats, _serialize_for, qos_profiles_yaml
 
 _log = logging.getLogger(__name__)
-_ADD, _RAW, _FLUSH, _CLOSE = range(4)
+_ADD, _RAW, _FLUSH, _CLOSE, _LAYOUT, _ROWS = range(6)
 CHILD_PRIORITY_BELOW = 10  # a SCHED_FIFO parent's child writes this far below its priority
 CHILD_NICE = 10  # else, the child's niceness above its parent's
 
@@ -57,6 +58,10 @@ _RECORD_DTYPE = np.dtype(
     }
 )  # fmt: skip  (the same record, packed, for a block of them)
 _DATA, _CONTROL = b"D", b"P"  # a batch's first byte: records, or one pickled control item
+# A block of rows of one fixed layout (rig_common/bag/message_block.py), encoded by the child:
+# b"R", topic id, layout id, with publish time, rows; then the stamps (int64), the values (float64).
+_ROW_BLOCK = b"R"
+_ROWS_HEAD = struct.Struct("<HHBI")
 
 
 def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
@@ -64,6 +69,7 @@ def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
     flush_period = options.get("flush_period_s") or 1.0
     writer = BagWriter(path, **options)
     topics: dict[int, str] = {}
+    layouts: dict[int, FixedLayout] = {}
     written = errors = 0
     failed: str | None = None
     unpack = _RECORD.unpack_from
@@ -91,8 +97,14 @@ def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
                     if failed is None and item[0] == _ADD:
                         topics[item[5]] = item[1]
                         writer.add_topic(item[1], item[2], item[3], **item[4])
+                    elif item[0] == _LAYOUT:
+                        layouts[item[1]] = FixedLayout(*item[2:])
                     elif failed is None and item[0] == _FLUSH:
                         writer.flush()
+                elif failed is None and msg[:1] == _ROW_BLOCK:
+                    done, bad = _write_rows(writer, msg, topics, layouts, path)
+                    written += done
+                    errors += bad
                 elif failed is None:
                     view, pos, end = memoryview(msg), 1, len(msg)
                     while pos < end:
@@ -119,6 +131,33 @@ def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
             failed = failed or str(exc)
         with contextlib.suppress(BrokenPipeError, OSError):
             conn.send((written, errors, failed))
+
+
+def _write_rows(
+    writer: BagWriter,
+    msg: bytes,
+    topics: dict[int, str],
+    layouts: dict[int, FixedLayout],
+    path: str,
+) -> tuple[int, int]:
+    """The child's side of a row block: encode its messages and write them; (written, errors)."""
+    tid, lid, with_publish, rows = _ROWS_HEAD.unpack_from(msg, 1)
+    layout, at = layouts[lid], 1 + _ROWS_HEAD.size
+    stamps = np.frombuffer(msg, "<i8", rows, at)
+    values = np.frombuffer(msg, "<f8", rows * layout.values, at + 8 * rows)
+    messages = layout.encode_rows(stamps, values.reshape(rows, layout.values))
+    topic, written, errors = topics[tid], 0, 0
+    for k, stamp in enumerate(stamps.tolist()):
+        try:
+            writer.write(topic, messages[k].tobytes(), stamp, stamp if with_publish else None)
+            written += 1
+        except BagWriteError:
+            raise
+        except Exception as exc:  # a bad message must not stop the recording
+            errors += 1
+            if errors == 1:
+                _log.error("%s: message not written: %s", path, exc)
+    return written, errors
 
 
 class ProcessBagWriter:
@@ -171,6 +210,7 @@ class ProcessBagWriter:
         self._conn = _Duplex(Connection(to_child, readable=False), Connection(from_child))
         self._items: collections.deque[bytes | tuple[Any, ...]] = collections.deque()
         self._ids: dict[str, int] = {}
+        self._layouts: dict[int, tuple[int, FixedLayout]] = {}
         self._pack = _RECORD.pack
         self._queue_size = queue_size
         self._batch_s = batch_period_s
@@ -287,6 +327,42 @@ class ProcessBagWriter:
         self._items.append(records.tobytes())
         return True
 
+    def write_rows(
+        self,
+        topic: str,
+        layout: FixedLayout,
+        stamps_ns: np.ndarray,
+        values: np.ndarray,
+        with_publish: bool,
+    ) -> bool:
+        """Queue a block of one fixed layout's messages as its numbers (one row each, the log
+        time its stamp, the publish time too if `with_publish`); the child encodes them. False
+        if dropped (all of them)."""
+        tid = self._ids.get(topic)
+        if tid is None:
+            raise KeyError(f"topic {topic!r} was not added (call add_topic first)")
+        if self._closed:
+            raise BagWriteError(f"{self.path}: the writer is closed")
+        rows = len(stamps_ns)
+        if self._failed is not None or len(self._items) >= self._queue_size:
+            self._dropped += rows
+            return False
+        have = self._layouts.get(id(layout))
+        if have is None:
+            have = self._layouts[id(layout)] = (len(self._layouts), layout)  # kept: its id stays
+            self._items.append((_LAYOUT, have[0], layout.template, layout.stamp_at, layout.slots))
+        head = _ROWS_HEAD.pack(tid, have[0], bool(with_publish), rows)
+        block = b"".join(
+            (
+                _ROW_BLOCK,
+                head,
+                np.ascontiguousarray(stamps_ns, "<i8").tobytes(),
+                np.ascontiguousarray(values, "<f8").tobytes(),
+            )
+        )
+        self._items.append((_ROWS, block))
+        return True
+
     def write_msg(
         self, topic: str, msg: object, log_time_ns: int, publish_time_ns: int | None = None
     ) -> bool:
@@ -360,7 +436,10 @@ class ProcessBagWriter:
                 if len(records) > 1:
                     messages.append(b"".join(records))
                     records = [_DATA]
-                messages.append(_CONTROL + pickle.dumps(item))
+                if item[0] == _ROWS:
+                    messages.append(item[1])
+                else:
+                    messages.append(_CONTROL + pickle.dumps(item))
             if len(records) > 1:
                 messages.append(b"".join(records))
             for k, message in enumerate(messages):
@@ -393,6 +472,8 @@ class ProcessBagWriter:
 
 def _records_in(message: bytes) -> int:
     """How many data records a message holds (0 for a control item)."""
+    if message[:1] == _ROW_BLOCK:
+        return _ROWS_HEAD.unpack_from(message, 1)[3]
     if message[:1] != _DATA:
         return 0
     count, pos = 0, 1
