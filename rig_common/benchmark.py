@@ -8,7 +8,8 @@ so that every figure reads as a ratio to the physics on the same host:
      achieved rate, period p50/p99/max, deadline misses, latency p50/p99 (from its /diagnostics
      totals in the bag), and the graph's CPU use;
   2. lockstep with recording: sim seconds per wall second in the loop (every experiment), one
-     process per node and composed (`--hostings`, default chapter 2 planar only);
+     process per node and composed (`--hostings`, default chapter 2 planar only), with the
+     middleware's floor for those (rig_common/middleware_floor.py);
   3. headless (cores + simulator, no ROS): sim seconds per wall second, after a 1 s run that
      loads the compiled kernels;
   4. per-cycle compute time of each controller core;
@@ -92,6 +93,14 @@ def bench_lockstep(
     exp: Experiment, duration: float, work: Path, hostings: Sequence[str] = ("in-loop",)
 ) -> list[str]:
     lines = []
+    if "per-process" in hostings:  # the middleware's own cost of such a step, in this run
+        from rig_common.middleware_floor import describe, middleware_floor
+
+        floor = middleware_floor(steps=2000, listener=True)
+        lines.append(
+            f"  {'rclpy floor':<12} {describe(floor)}: the per-process graph's messages between "
+            "three processes, with no work"
+        )
     for hosting in hostings:
         out = work / f"{exp.name}_lockstep_{hosting}"
         result = _graph(exp, out, "lockstep", duration, hosting)

@@ -26,7 +26,8 @@ def make_executor():
     """The events executor where this rclpy has it (~1 us per callback), else single-threaded.
 
     RIG_EXECUTOR=single selects SingleThreadedExecutor.
-    MultiThreadedExecutor is unusable for control loops in this rclpy (facts/ros2-python.md).
+    MultiThreadedExecutor is unusable for control loops in this rclpy (it runs every callback
+    through a thread pool).
     """
     if os.environ.get("RIG_EXECUTOR", "events") == "events":
         try:
