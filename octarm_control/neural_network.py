@@ -10,8 +10,9 @@ controller, so the class is dimension-generic: n_inputs, n_hidden, n_outputs are
     V_hat' = -alpha_v V_hat + gamma_2 x [sigma_bar'(V_hat^T x) W_hat sat(e)]^T  (3.16)
 
 with e the learning error signal: e_2 + zeta in chapter 3, zeta the dirty derivative of e_2
-(3.17)-(3.18), see DirtyDerivative. sat() is the clamp to [-xi_min, xi_max] (NOTES.md: the
-middle case of the printed definition reads "or" where "and" is meant).
+(3.17)-(3.18), see DirtyDerivative. sat() is the clamp to [-xi_min, xi_max]
+(docs/sources/dissertation_gaps.md: the middle case of the printed definition reads "or" where
+"and" is meant).
 
 Shapes: x (n_inputs,), W_hat (n_hidden, n_outputs), V_hat (n_inputs, n_hidden),
 f_hat and e (n_outputs,). Units are whatever the caller's signals use (chapter 3: cm, psi, s).

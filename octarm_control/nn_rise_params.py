@@ -3,8 +3,9 @@
 Gains are in the rig's units (the dissertation's): lengths cm, pressures psi, time s; the ROS
 interfaces (joint_states, pressure_commands) stay in m and Pa. gamma_1, gamma_2, alpha_w,
 alpha_v, epsilon: the dissertation's values. K_s, lambda_1, lambda_2, beta: its values were lost
-(NOTES.md); these were tuned on the model with the network off (octarm_control/tuning.py,
-sim_bridge/README_octarm.md) and are kept unchanged with the network on.
+(docs/sources/dissertation_gaps.md); these were tuned on the model with the network off
+(octarm_control/tuning.py, sim_bridge/README_octarm.md) and are kept unchanged with the network
+on.
 """
 
 from __future__ import annotations

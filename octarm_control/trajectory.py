@@ -1,6 +1,7 @@
 """The chapter 3 desired actuator-length trajectory and its derivatives up to third order.
 
-Section k = 1, 2, 3, actuator i = 1, 2, 3 (lengths in cm, t in s; NOTES.md):
+Section k = 1, 2, 3, actuator i = 1, 2, 3 (lengths in cm, t in s;
+docs/sources/dissertation_gaps.md):
     q_d,ki = l_min,k + a(t) l_k + A a(t) sin(w_k t + 2 pi i / 3),   a(t) = 1 - exp(-c t)
 with l = (8, 7, 5) cm, A = 3 cm, c = 0.5 1/s, w_1 = 0.03 pi rad/s and w_{k+1} = 2 w_k: the three
 actuators of a section 120 degrees apart in phase, each section twice as fast as the previous.

@@ -1,8 +1,9 @@
 """Tuning the feedback gains K_s, lambda_1, lambda_2, beta on the model, network off (--substeps:
 the plant's physics sub-steps per cycle, to check a candidate on a finer integration).
 
-The dissertation's values were lost (NOTES.md); it tuned the feedback alone "to obtain a fast
-system response while minimizing the overshoot and oscillations", then added the network with
+The dissertation's values were lost (docs/sources/dissertation_gaps.md); it tuned the feedback
+alone "to obtain a fast system response while minimizing the overshoot and oscillations", then
+added the network with
 those gains unchanged. Here the same, by search on the headless model: each candidate runs the
 experiment with the network off and is scored by M_e (3.19) over the run; candidates whose
 error oscillates (sustained sign changes at high frequency) or whose commands sit at the

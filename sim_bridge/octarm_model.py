@@ -4,13 +4,13 @@ Nothing here may reach a controller: octarm_control imports none of it (a test c
 Sources of every number: sim_bridge/README_octarm.md. Units: SI (m, kg, s, N, Pa) except
 where a name ends in _psi (the dissertation's and the regulators' pressure unit).
 
-Actuator placement (facts/octarm.md, Jones and Walker 2006): actuator i of a section sits at
+Actuator placement (docs/sources/octarm.md, Jones and Walker 2006): actuator i of a section sits at
 distance d from the backbone at angle psi_i = 90, 210, 330 deg; with that placement the
 constant-curvature maps below are exact inverses.
 
 Changes of the chapter 3 third pass (octarm_control/README.md), and why:
 - Actuator elasticity halved (1164, 347, 120 -> 582, 173.5, 60 N/m): axial modes of about
-  4 Hz instead of 5.6 ("lightly damped modes of a few Hz", facts/octarm.md). The static
+  4 Hz instead of 5.6 ("lightly damped modes of a few Hz", docs/sources/octarm.md). The static
   compliance is fixed by the published limits (0.11-0.17 cm/psi), so the crossover of the
   law's fixed derivative gain (K_s + I) >= 1 psi s/cm of (3.9) is about that compliance times
   the squared axial frequency; at 5.6 Hz it sat near 20-26 Hz, above the 10 ms regulators,
@@ -20,7 +20,7 @@ Changes of the chapter 3 third pass (octarm_control/README.md), and why:
 - Actuator distance d 8, 9, 9 cm (was 8, 7, 7): with the softer actuators sections 2 and 3
   could not bend the hanging arm through the trajectory's length differences (gravity pulls
   a bent section back) without an actuator held at 0 psi for seconds; the bending moment per
-  psi grows with d. Still "a few cm" (facts/octarm.md).
+  psi grows with d. Still "a few cm" (docs/sources/octarm.md).
 - Internal damping of the segments' non-uniform motion (below; the chain's internal modes).
 """
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PSI = 6894.757293168  # Pa per psi
-P_MAX_PSI = 130.0  # regulator range 0..130 psi (dissertation, facts/octarm.md)
+P_MAX_PSI = 130.0  # regulator range 0..130 psi (dissertation, docs/sources/octarm.md)
 N_SECTIONS = 3
 N_ACTUATORS = 9
 ACTUATOR_ANGLES = np.radians([90.0, 210.0, 330.0])  # psi_i, rad
@@ -87,7 +87,7 @@ class OctarmParameters:
 
 @dataclass(frozen=True)
 class SectionForceLaw:
-    """Per-actuator McKibben extensor force (Chou and Hannaford form, facts/octarm.md).
+    """Per-actuator McKibben extensor force (Chou and Hannaford form, docs/sources/octarm.md).
 
     F_push(P, L) = P a (1 - (L / L_b)^2)   [N, positive extends], P in Pa,
     the ideal extensor law with b = sqrt(3) L_b: it pushes with a force that falls to zero as
@@ -161,7 +161,7 @@ def derive(params: OctarmParameters | None = None) -> DerivedModel:
     )
 
 
-# --- constant-curvature kinematics (facts/octarm.md) -------------------------------------
+# --- constant-curvature kinematics (docs/sources/octarm.md) -------------------------------------
 
 
 def cc_from_lengths(l1: float, l2: float, l3: float, d: float) -> tuple[float, float, float]:

@@ -2,7 +2,7 @@
 
 Nine pressure commands in (psi), nine actuator lengths out (m). The simulator only simulates.
 
-Pseudo-rigid-body chain (facts/octarm.md): each of the three sections is `segments` rigid
+Pseudo-rigid-body chain (docs/sources/octarm.md): each of the three sections is `segments` rigid
 segments; each segment has two revolute joints (bending about its x and y axes) and one
 prismatic joint (its length, along z), in that order, with the segment's mass lumped at its
 distal end. The arm hangs from its base (along the base z axis), so gravity extends the

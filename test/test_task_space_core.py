@@ -242,7 +242,8 @@ def simulate_2_48(seconds, params=None, dt=1e-3):
 
 def test_closed_loop_on_the_exact_model_converges():
     errors, cycle = simulate_2_48(12.0)
-    assert errors[0] == pytest.approx(0.0, abs=1e-3)  # starts on the circle (NOTES.md)
+    # starts on the circle (docs/sources/dissertation_gaps.md)
+    assert errors[0] == pytest.approx(0.0, abs=1e-3)
     late = errors[10000:]
     assert late.max() < 0.004, late.max()  # a few mm after 10 s, as in Fig. 2.9
     assert late.max() < 0.2 * errors[:3000].max()

@@ -431,7 +431,8 @@ def _expm(A: np.ndarray) -> np.ndarray:
 
 
 class TrajectoryFilter:
-    """q_d(s) = 1 / ((s + eps)(s/kappa + 1)^3) sat(RHS of (4.9)) (4.29), read as NOTES.md says.
+    """q_d(s) = 1 / ((s + eps)(s/kappa + 1)^3) sat(RHS of (4.9)) (4.29), read as
+    docs/sources/dissertation_gaps.md says.
 
     Per joint, state z = (x, y1, y2, q_d): the leaky integrator x_dot = u - eps (x - q(0)) turns
     the saturated velocity u into a bounded position (|x - q(0)| <= u_max / eps), then three

@@ -32,7 +32,8 @@ so M w + V_m(theta, theta_dot) v + G + F_d theta_dot is one batch of Newton-Eule
 Which lengths the dynamics use: Y_NE is built with the geometry of the arm's description (the
 frames of the DH table), as a robot-description regressor is; the uncertain lengths phi_j enter
 the controller through J_hat and, multiplied with the inertial parameters, through the
-task-space velocity in d/dt of the error (NOTES.md; wam_control/task_space_adaptive.py).
+task-space velocity in d/dt of the error (docs/sources/dissertation_gaps.md;
+wam_control/task_space_adaptive.py).
 
 Locked joints (for the WAM: J3 at 0, see wam_control/spatial_structure.py) are rows of the DH
 table with a fixed angle: no column, no torque, zero rate.

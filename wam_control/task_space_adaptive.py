@@ -16,8 +16,9 @@ velocity; it is linear in the true link lengths, so
   theta_ddot_r = a + sum_i phi_j[i] b_i,
   a   = J_hat^-1 (p_d'' + k1 p_d' - J_hat' theta_dot_r)      (measurable),
   b_i = -J_hat^-1 k1 W_j[:, i]                                (measurable),
-where J_hat' includes the estimate's own rate phi_j_hat' (2.32). Hence (NOTES.md) phi_y holds the
-dynamic parameters phi_d, then the inertial ones multiplied by each kinematic parameter:
+where J_hat' includes the estimate's own rate phi_j_hat' (2.32). Hence
+(docs/sources/dissertation_gaps.md) phi_y holds the dynamic parameters phi_d, then the inertial
+ones multiplied by each kinematic parameter:
   phi_y = (P1..P4, l1 P1..l1 P4, l2 P1..l2 P4, f_d1, f_d2)     (14 for the planar arm)
   W_y   = -[Y(theta, theta_dot, theta_dot_r, a)[:, P], Y_M(theta, b_1), Y_M(theta, b_2),
             Y(...)[:, f]].
