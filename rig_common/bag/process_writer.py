@@ -112,15 +112,11 @@ def _child(conn: Any, path: str, options: dict[str, Any]) -> None:
                         pos += head
                         data = bytes(view[pos : pos + n])
                         pos += n
-                        try:
-                            writer.write(topics[tid], data, log_ns, None if pub_ns < 0 else pub_ns)
+                        pub = None if pub_ns < 0 else pub_ns
+                        if _write_one(writer, topics[tid], data, log_ns, pub, path, errors):
                             written += 1
-                        except BagWriteError:
-                            raise
-                        except Exception as exc:  # a bad message must not stop the recording
+                        else:
                             errors += 1
-                            if errors == 1:
-                                _log.error("%s: message not written: %s", path, exc)
             except BagWriteError as exc:
                 failed = str(exc)
             conn.send((written, errors, failed))
@@ -148,16 +144,34 @@ def _write_rows(
     messages = layout.encode_rows(stamps, values.reshape(rows, layout.values))
     topic, written, errors = topics[tid], 0, 0
     for k, stamp in enumerate(stamps.tolist()):
-        try:
-            writer.write(topic, messages[k].tobytes(), stamp, stamp if with_publish else None)
+        pub = stamp if with_publish else None
+        if _write_one(writer, topic, messages[k].tobytes(), stamp, pub, path, errors):
             written += 1
-        except BagWriteError:
-            raise
-        except Exception as exc:  # a bad message must not stop the recording
+        else:
             errors += 1
-            if errors == 1:
-                _log.error("%s: message not written: %s", path, exc)
     return written, errors
+
+
+def _write_one(
+    writer: BagWriter,
+    topic: str,
+    data: bytes,
+    log_ns: int,
+    pub_ns: int | None,
+    path: str,
+    errors: int,
+) -> bool:
+    """Write one message; False if it could not be (said once: `errors` so far). A bad message
+    must not stop the recording; a failing bag (BagWriteError) does."""
+    try:
+        writer.write(topic, data, log_ns, pub_ns)
+        return True
+    except BagWriteError:
+        raise
+    except Exception as exc:
+        if errors == 0:
+            _log.error("%s: message not written: %s", path, exc)
+        return False
 
 
 class ProcessBagWriter:
