@@ -337,7 +337,13 @@ class ControllerNode(ControllerShell, Node):
         if sinks is None:
             log, encoders = self.log_, self._signal_encoders
             sinks = self._signal_sinks = [
-                (self.taps.get(topic), enc, log and log.block(topic, enc), pub, msg)
+                (
+                    self.taps.get(topic),
+                    enc,
+                    None if log is None else log.block(topic, enc),
+                    pub,
+                    msg,
+                )
                 for (_, msg, pub, topic), enc in zip(self._states, encoders, strict=True)
             ]
         for (tap, enc, block, pub, msg), values in zip(sinks, signals, strict=True):
