@@ -375,3 +375,14 @@ def test_in_process_main_and_context_cleanup(node: str, capsys: pytest.CaptureFi
     with ros_client() as ros:
         assert ros.context.ok() and ros.node.get_name().startswith("_rig_cli_")
     assert not ros.context.ok()
+
+
+def test_run_overrides_read_yaml_values_and_an_empty_one_as_the_empty_string():
+    from rig_common.cli.main import _parse_overrides
+
+    got = _parse_overrides(["wam_bridge:log.directory:=", "c:kr:=[30, 30]", "c:rate:=500.0"])
+    assert got == {"wam_bridge": {"log.directory": ""}, "c": {"kr": [30, 30], "rate": 500.0}}
+    with pytest.raises(SystemExit, match="null is not a parameter value"):
+        _parse_overrides(["c:kr:=~"])
+    with pytest.raises(SystemExit, match="expected node:parameter:=value"):
+        _parse_overrides(["kr:=1"])

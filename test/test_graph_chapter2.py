@@ -344,3 +344,23 @@ def test_a_diverging_run_is_stopped_homed_and_started_again(
     assert healthy_peak < peak <= limit * 1.05, peak  # logged cycles stay inside the limit
     bridge = (out / "logs" / "wam_bridge.log").read_text()
     assert "'refused': 0" in bridge, bridge[-2000:]
+
+
+def test_a_run_without_the_in_process_logs_records_and_says_why_it_has_no_report(tmp_path):
+    """log.directory empty (`-p node:log.directory:=`): the graph runs and records; the report,
+    which reads the controller's log, is refused with that reason instead of a traceback."""
+    out = tmp_path / "nolog"
+    got = cli(
+        "experiment", "chapter2", "--duration", "1", "--output", str(out),
+        "-p", "wam_bridge:log.directory:=", "-p", "task_space_controller:log.directory:=",
+        timeout=90.0,
+    )  # fmt: skip
+    assert got.returncode == 1, got.stderr[-2000:]
+    assert "its report could not be made" in got.stderr and "log.directory" in got.stderr
+    assert "Traceback" not in got.stderr
+    assert not (out / "task_space_controller").exists() and not (out / "wam_bridge").exists()
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "recording"]) as reader:
+        joint_states = [c for c in reader.connections if c.topic == "/joint_states"]
+        assert sum(1 for _ in reader.messages(connections=joint_states)) == 1000

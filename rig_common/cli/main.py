@@ -63,14 +63,20 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
-    """`node:name:=value` (YAML value) -> {node: {name: value}}."""
+    """`node:name:=value` (YAML value; nothing after := is the empty string, as in ROS) ->
+    {node: {name: value}}."""
     out: dict[str, dict[str, Any]] = {}
     for item in items:
         left, sep, value = item.partition(":=")
         node, sep2, name = left.partition(":")
         if not sep or not sep2 or not node or not name:
             raise SystemExit(f"bad -p {item!r}: expected node:parameter:=value")
-        out.setdefault(node, {})[name] = yaml.safe_load(value)
+        parsed = "" if not value.strip() else yaml.safe_load(value)
+        if parsed is None:
+            raise SystemExit(
+                f"bad -p {item!r}: null is not a parameter value (the empty string is -p {left}:=)"
+            )
+        out.setdefault(node, {})[name] = parsed
     return out
 
 
@@ -161,14 +167,24 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if not result.ok:
         print(f"the graph failed: see {output / 'logs'}", file=sys.stderr)
         return 1
+    from rig_common.bag.reader import BagReadError
     from rig_common.reports import report_run
 
-    report_run(output, wall_time=result.wall_time)
+    try:
+        report_run(output, wall_time=result.wall_time)
+    except (BagReadError, FileNotFoundError, ValueError, KeyError) as exc:
+        print(
+            f"the run finished in {output}, but its report could not be made: {exc} (a report "
+            "reads the nodes' in-process logs: log.directory)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:
     from rig_common.analysis.runs import open_run
+    from rig_common.bag.reader import BagReadError
     from rig_common.reports import report_run
 
     try:
@@ -176,7 +192,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if run.run_dir is None:
             raise FileNotFoundError(f"{args.run}: not inside a run directory (no run.yaml)")
         report_run(run.run_dir)
-    except (FileNotFoundError, ValueError, KeyError) as exc:
+    except (BagReadError, FileNotFoundError, ValueError, KeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     return 0
