@@ -127,7 +127,7 @@ class SimBridgeNode(Node):
             if not self.in_loop:
                 self.create_timer(0.01, self._lockstep_supervise)
         self.diagnostics = NodeDiagnostics(self, self.timing, self._fault_counts)
-        self._progress_steps: int | None = None
+        self._progress_steps: list[int] = []  # appended by the loop, said by the executor
         if self.max_steps is not None:
             self.create_timer(PROGRESS_CHECK_S, self._say_progress)
         if self.in_loop:
@@ -278,7 +278,7 @@ class SimBridgeNode(Node):
                 self._finish()
                 return
             if run_steps % self._progress_every == 0:
-                self._progress_steps = run_steps  # said by _say_progress, off the loop's thread
+                self._progress_steps.append(run_steps)  # said by _say_progress, off the loop
         self._publish_state()
         self.timing.end(time.monotonic_ns())
         if self.lockstep and not self.in_loop:  # the supervisor's step timeout
@@ -286,13 +286,13 @@ class SimBridgeNode(Node):
 
     def _say_progress(self) -> None:
         """A log line each tenth of the run (a log call costs the loop about a millisecond)."""
-        run_steps, self._progress_steps = self._progress_steps, None
-        if run_steps is None or self.max_steps is None:
-            return
-        self.get_logger().info(
-            f"progress: {run_steps * self.dt:.1f} of {self.max_steps * self.dt:.1f} s "
-            f"of sim time ({100 * run_steps // self.max_steps} %)"
-        )
+        pending = self._progress_steps
+        while pending and self.max_steps is not None:
+            run_steps = pending.pop(0)
+            self.get_logger().info(
+                f"progress: {run_steps * self.dt:.1f} of {self.max_steps * self.dt:.1f} s "
+                f"of sim time ({100 * run_steps // self.max_steps} %)"
+            )
 
     def _realtime_step(self) -> None:
         """One tick of the physics thread: apply the held command, step, publish."""
