@@ -12,8 +12,13 @@ is `substeps` physics steps), the median of `batches` batches of `steps` steps:
     physics_model_us  PyBullet's model calls the reference computation makes besides (mass matrix
                       and inverse dynamics: the WAM's armature, the OCTARM's implicit step)
     sim_us            the simulator's own step + reads, as the headless runners call them
-    sim_reference_us  (OCTARM) the same with its numpy reference sub-step (compiled=False)
+    sim_reference_us  the same through the simulator's reference path (compiled=False): the
+                      OCTARM's numpy sub-step, the planar WAM's pybullet Python calls
     ratio             sim_us / physics_io_us
+
+The floor is PyBullet's Python functions; the compiled planar WAM calls PyBullet's C API below
+them (one state request per step where getJointStates and getLinkState make one each), so its
+ratio can be under 1.
 
     python -m sim_bridge.physics_floor [--steps N]
 """
@@ -50,22 +55,31 @@ def _wam(configuration: str, steps: int, batches: int) -> dict[str, float]:
     with_object = configuration == "wam_planar3_object"
     name = "wam_planar3" if with_object else configuration
     q0 = wam_model.DEFAULT_Q0[name]
-    with WamSim(name, grasp_object=Cylinder() if with_object else None) as sim:
+    obj_ = Cylinder() if with_object else None
+    # The simulator as the runners build it (compiled where it has that path), and the Python
+    # reference, whose pybullet client the bare replay drives.
+    with (
+        WamSim(name, grasp_object=obj_) as sim,
+        WamSim(name, grasp_object=obj_, compiled=False) as ref,
+    ):
         hold = sim.gravity(q0)  # holds the start pose (it drifts off slowly: the same each run)
 
-        def sim_loop() -> None:
-            for _ in range(steps):
-                sim.joint_state()
-                sim.end_effector_pose()
-                if with_object:
-                    sim.contacts()
-                sim.step(hold)
+        def loop_of(s) -> Callable[[], None]:
+            def run() -> None:
+                for _ in range(steps):
+                    s.joint_state()
+                    s.end_effector_pose()
+                    if with_object:
+                        s.contacts()
+                    s.step(hold)
 
-        forces = _record(lambda: sim.reset(q0), lambda: sim.step(hold), sim, steps)
-        cid, body, joints, tool = sim._client.client_id, sim._body, sim._joints, sim._tool
-        obj = sim._object
-        model = sim._has_armature
-        zero = [0.0] * sim.n_joints
+            return run
+
+        forces = _record(lambda: ref.reset(q0), lambda: ref.step(hold), ref, steps)
+        cid, body, joints, tool = ref._client.client_id, ref._body, ref._joints, ref._tool
+        obj = ref._object
+        model = ref._has_armature
+        zero = [0.0] * ref.n_joints
 
         def replay() -> tuple[float, float, float]:
             t_step = t_io = t_model = 0
@@ -92,7 +106,12 @@ def _wam(configuration: str, steps: int, batches: int) -> dict[str, float]:
                     t_model += _clock() - t4
             return t_step, t_io, t_model
 
-        return _batches(batches, steps, lambda: sim.reset(q0), sim_loop, replay, None)
+        def reset_both() -> None:
+            sim.reset(q0)
+            ref.reset(q0)
+
+        reference = loop_of(ref) if sim.compiled else None
+        return _batches(batches, steps, reset_both, loop_of(sim), replay, reference)
 
 
 def _octarm(steps: int, batches: int) -> dict[str, float]:

@@ -16,6 +16,12 @@ functions are called directly with the client id, state and pose are read once p
 the same trajectories to the bit: test/test_sim_hot_path.py), and every returned array is a
 fresh one that the caller may keep. `python -m sim_bridge.physics_floor` sets the cost beside
 PyBullet's own.
+
+Two paths for a configuration without armature and object (wam_planar2), the same numbers to
+the bit (test/test_bullet_capi.py): the compiled one (the default; RIG_NUMPY_REFERENCE=1 turns
+it off) drives its own connection through PyBullet's C API and does clamp, friction, torques,
+step and the state and tool-frame read in one compiled call (sim_bridge/bullet_capi.py); the
+reference goes through pybullet's Python functions as every other configuration does.
 """
 
 from __future__ import annotations
@@ -29,8 +35,9 @@ import numpy as np
 import pybullet as p
 from numpy.linalg import _umath_linalg
 
+from rig_common.compiled_path import use_compiled
+from sim_bridge import bullet_capi, wam_model
 from sim_bridge import grasp_object as grasp_object_mod
-from sim_bridge import wam_model
 from sim_bridge.direct_client import DirectClient
 
 # LAPACK gesv for one right-hand side: what np.linalg.solve(M, b) calls for a (n,) b, without its
@@ -119,6 +126,9 @@ class WamSim:
             tau_applied). "free" disables them (zero limit force): the joint moves on past its
             limit. In neither mode does this class clamp positions; the state is reported as
             simulated and ``limit_violation()`` says how far a joint is beyond its limit.
+        compiled: the compiled step (module docstring); None (default): where the configuration
+            allows it (no armature, no object) unless RIG_NUMPY_REFERENCE is set; True where it
+            does not: ValueError.
 
     PyBullet caps joint speeds at 100 rad/s (its btMultiBody default), far above the WAM's.
     """
@@ -133,6 +143,7 @@ class WamSim:
         armature=None,
         joint_limits: str = "stop",
         grasp_object: grasp_object_mod.Cylinder | None = None,
+        compiled: bool | None = None,
     ) -> None:
         path = wam_model.urdf_path(configuration)  # ValueError for an unknown configuration
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
@@ -149,7 +160,12 @@ class WamSim:
         self.grasp_object = grasp_object
         if grasp_object is not None and configuration != "wam_planar3":
             raise ValueError("grasp_object: only the wam_planar3 configuration has link shapes")
-        self._client = DirectClient()
+        a = wam_model.DEFAULT_ARMATURE[configuration] if armature is None else armature
+        allowed = grasp_object is None and not np.any(np.asarray(a, dtype=float) != 0.0)
+        if compiled and not allowed:
+            raise ValueError("compiled: only for a configuration without armature and object")
+        self.compiled = allowed and (use_compiled() if compiled is None else bool(compiled))
+        self._client = bullet_capi.CapiClient() if self.compiled else DirectClient()
         try:
             self._load(path)
             self._object = None
@@ -165,7 +181,6 @@ class WamSim:
             n = self.n_joints
             f = wam_model.DEFAULT_FRICTION[configuration] if friction is None else friction
             self._f_d = _nonnegative("friction", f, n, "N m s/rad")
-            a = wam_model.DEFAULT_ARMATURE[configuration] if armature is None else armature
             self.armature = _nonnegative("armature", a, n, "kg m^2")
             self._has_armature = bool(np.any(self.armature > 0.0))
             self._J_a = np.diag(self.armature)
@@ -225,7 +240,21 @@ class WamSim:
         for arr in (self.joint_lower, self.joint_upper, self.torque_limits, self.armature):
             arr.setflags(write=False)
         self._f_d.setflags(write=False)
-        self._cid = self._client.client_id  # raw pybullet calls: no BulletClient wrapper per call
+        if self.compiled:  # the compiled step's arguments and buffers (bullet_capi.step_and_read)
+            n = self.n_joints
+            c = self._client
+            self._handle = c.handle
+            self._joint_array = np.array(self._joints, dtype=np.int32)
+            self._dofs = np.array([c.joint_info(self._body, j).u_index for j in self._joints])
+            self._dofs = self._dofs.astype(np.int32)
+            self._lo_array, self._hi_array = -self.torque_limits, self.torque_limits.copy()
+            self._out = np.zeros(3 * n + 7)  # q, qd, tau applied, tool p_W, tool xyzw
+            self._forces = np.zeros(n)
+            self._jsbuf = np.zeros(bullet_capi.JOINT_SENSOR_DOUBLES)
+            self._lsbuf = np.zeros(bullet_capi.LINK_STATE_DOUBLES)
+            self._cid = -1
+        else:
+            self._cid = self._client.client_id  # raw pybullet calls: no wrapper per call
         self._shape = (self.n_joints,)
         self._hi = self.torque_limits.tolist()
         self._lo = (-self.torque_limits).tolist()
@@ -258,7 +287,24 @@ class WamSim:
         self._state = None
         self._pose = None
         self._applied = [0.0] * n
-        self.last_forces = [0.0] * n
+        self._last_forces = [0.0] * n
+        if self.compiled:
+            out = self._out
+            out[2 * n : 3 * n] = 0.0
+            self._read(bullet_capi.read_state(
+                self._handle, self._body, self._joint_array, self._tool, out,
+                self._jsbuf, self._lsbuf,
+            ))  # fmt: skip
+
+    @property
+    def last_forces(self) -> list[float]:
+        """The generalised forces handed to PyBullet at the last step (physics_floor replays
+        them)."""
+        return self._forces.tolist() if self.compiled else self._last_forces
+
+    def _read(self, status: int) -> None:
+        if status != bullet_capi.STATE_READ:
+            raise RuntimeError(f"PyBullet's state request failed (status {status})")
 
     def step(self, tau) -> np.ndarray:
         """Apply ``tau`` (n,) N m for one step dt; returns the clamped torque actually applied.
@@ -276,9 +322,22 @@ class WamSim:
         if type(tau) is np.ndarray and tau.dtype == _F64 and tau.shape == self._shape:
             values = tau.tolist()
         else:
-            values = _vector("tau", tau, self.n_joints).tolist()
+            tau = _vector("tau", tau, self.n_joints)
+            values = tau.tolist()
         if not all(map(isfinite, values)):
             raise ValueError(f"tau must be finite, got {values}")
+        if self.compiled:
+            if self._client is None:
+                raise RuntimeError("the simulator is closed")
+            out, n = self._out, self.n_joints
+            self._read(bullet_capi.clamp_step_and_read(
+                self._handle, self._body, self._joint_array, self._dofs, self._tool,
+                tau, self._lo_array, self._hi_array, self._f_d, out, self._forces,
+                self._jsbuf, self._lsbuf,
+            ))  # fmt: skip
+            self._state = None
+            self.step_count += 1
+            return out[2 * n : 3 * n].copy()
         # (element-wise maps of operator functions: no bytecode per element)
         applied = list(map(min, map(max, values, self._lo), self._hi))  # = np.clip
         q, qd = self._q_qd_lists()
@@ -295,7 +354,7 @@ class WamSim:
                 raise np.linalg.LinAlgError(f"(M_rb + J_a) qdd = tau_j - V_m qd - G: qdd {qdd}")
             tau_joint = list(map(sub, tau_joint, map(mul, self._arm_list, qdd)))
         _set_motors(self._body, self._joints, _TORQUE, forces=tau_joint, physicsClientId=self._cid)
-        self.last_forces = tau_joint  # what PyBullet was handed (physics_floor replays it)
+        self._last_forces = tau_joint  # what PyBullet was handed (physics_floor replays it)
         _step_simulation(physicsClientId=self._cid)
         self._state = None
         self._pose = None
@@ -313,6 +372,8 @@ class WamSim:
     def joint_state_flat(self) -> np.ndarray:
         """(q, qd, tau_applied) end to end in one fresh (3n,) array (joint_state() is views
         of it)."""
+        if self.compiled:
+            return self._out[: 3 * self.n_joints].copy()
         q, qd = self._q_qd_lists()
         return np.array(q + qd + self._applied)
 
@@ -324,6 +385,9 @@ class WamSim:
     def end_effector_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position p_W (3,) m and unit quaternion (x, y, z, w) (4,) of ``wam_tool`` in the base.
         Computed once per step (fresh arrays each call: the caller may keep them)."""
+        if self.compiled:
+            flat = self._out[3 * self.n_joints :].copy()
+            return flat[:3], flat[3:]
         pose = self._pose
         if pose is None:
             pose = self._pose = self._link_frame_floats(self._tool)
@@ -408,7 +472,10 @@ class WamSim:
         """(q, qd) of the current step as float lists, read from PyBullet once per step (reset()
         and step() drop it). Internal: callers outside this class get arrays built from them."""
         state = self._state
-        if state is None:
+        if state is None and self.compiled:
+            n = self.n_joints
+            state = self._state = (self._out[:n].tolist(), self._out[n : 2 * n].tolist())
+        elif state is None:
             states = _get_joint_states(self._body, self._joints, physicsClientId=self._cid)
             state = self._state = ([s[0] for s in states], [s[1] for s in states])
         return state
@@ -433,9 +500,13 @@ class WamSim:
         X_WL = X_WC X_LC^-1 is formed here. (Its forward kinematics must be recomputed: after
         stepSimulation the cached link frames are those of the step before.)
         """
-        p_WC, (ax, ay, az, aw), (vx, vy, vz), (bx, by, bz, bw) = _get_link_state(
-            self._body, link, computeForwardKinematics=True, physicsClientId=self._cid
-        )[:4]
+        if self.compiled:
+            state = self._client.getLinkState(self._body, link, computeForwardKinematics=True)
+        else:
+            state = _get_link_state(
+                self._body, link, computeForwardKinematics=True, physicsClientId=self._cid
+            )
+        p_WC, (ax, ay, az, aw), (vx, vy, vz), (bx, by, bz, bw) = state[:4]
         # _quat_mul(q_WC, q_LC^-1) and _quat_rotate(q_WL, p_LC), written out (the same
         # operations in the same order: this runs every step).
         bx, by, bz = -bx, -by, -bz

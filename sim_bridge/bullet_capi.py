@@ -1,0 +1,412 @@
+"""PyBullet's own C API (PhysicsClientC_API.h), for a simulator step without Python in it.
+
+The pybullet extension module exports the C client functions it is built on (b3Connect...,
+b3Submit..., b3Get...); its Python functions are thin wrappers over them, and a step through
+those wrappers costs more in argument parsing and result tuples than in the physics (about 25 us
+of 40 for the planar WAM: `python -m sim_bridge.physics_floor`). Here:
+
+- `CapiClient`: a DIRECT connection opened through the same C calls that `pybullet.connect(
+  pybullet.DIRECT)` makes, with the subset of pybullet's functions that WamSim uses (same names,
+  arguments and return values: built from the same C calls as pybullet.c's wrappers, so a world
+  built here is the same world, to the bit).
+- `clamp_step_and_read`: one compiled (numba) call that clamps the command, adds friction, sets
+  the joint torques, steps, and reads the joint states and the tool's frame from a single state
+  request (pybullet's getJointStates and getLinkState make one request each).
+
+The structs are those of SharedMemoryPublic.h (b3JointInfo, b3JointSensorState, b3LinkState);
+pointer and handle arguments pass as 64-bit integers (the x86-64 and AArch64 ABIs pass both
+alike). Sources: bulletphysics/bullet3, examples/SharedMemory/PhysicsClientC_API.h and
+examples/pybullet/pybullet.c.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pybullet as p
+from llvmlite.binding import load_library_permanently
+from numba import njit, types
+
+_lib = C.CDLL(p.__file__)
+_H = C.c_uint64  # b3PhysicsClientHandle, b3SharedMemoryCommandHandle, ...StatusHandle, pointers
+_I, _D = C.c_int, C.c_double
+
+
+def _fn(name: str, restype, *argtypes):
+    fn = getattr(_lib, name)
+    fn.restype, fn.argtypes = restype, list(argtypes)
+    return fn
+
+
+class JointInfo(C.Structure):
+    """struct b3JointInfo."""
+
+    _fields_ = [
+        ("link_name", C.c_char * 1024),
+        ("joint_name", C.c_char * 1024),
+        ("joint_type", _I),
+        ("q_index", _I),
+        ("u_index", _I),
+        ("joint_index", _I),
+        ("flags", _I),
+        ("damping", _D),
+        ("friction", _D),
+        ("lower", _D),
+        ("upper", _D),
+        ("max_force", _D),
+        ("max_velocity", _D),
+        ("parent_frame", _D * 7),
+        ("child_frame", _D * 7),
+        ("axis", _D * 3),
+        ("parent_index", _I),
+        ("q_size", _I),
+        ("u_size", _I),
+    ]
+
+
+JOINT_SENSOR_DOUBLES = 9  # b3JointSensorState: position, velocity, reaction[6], motor torque
+LINK_STATE_DOUBLES = 33  # b3LinkState: 3 + 4 (COM) + 3 + 4 (inertial) + 3 + 4 (URDF frame) + 12
+CONTROL_MODE_VELOCITY, CONTROL_MODE_TORQUE = 0, 1
+# Status types (SharedMemoryPublic.h, enum EnumSharedMemoryServerStatus; pybullet does not
+# export them, test/test_bullet_capi.py checks them against the server's answers).
+URDF_LOADED, STATE_READ, STEPPED = 6, 21, 26
+MASS_MATRIX_DONE, INVERSE_DYNAMICS_DONE = 37, 33
+
+connect_direct = _fn("b3ConnectPhysicsDirect", _H)
+disconnect = _fn("b3DisconnectSharedMemory", None, _H)
+submit = _fn("b3SubmitClientCommandAndWaitStatus", _H, _H, _H)
+status_type = _fn("b3GetStatusType", _I, _H)
+_sync_bodies = _fn("b3InitSyncBodyInfoCommand", _H, _H)
+_sync_user_data = _fn("b3InitSyncUserDataCommand", _H, _H)
+_param = _fn("b3InitPhysicsParamCommand", _H, _H)
+_gravity = _fn("b3PhysicsParamSetGravity", _I, _H, _D, _D, _D)
+_time_step = _fn("b3PhysicsParamSetTimeStep", _I, _H, _D)
+_sub_steps = _fn("b3PhysicsParamSetNumSubSteps", _I, _H, _I)
+_deterministic = _fn("b3PhysicsParameterSetDeterministicOverlappingPairs", _I, _H, _I)
+_urdf = _fn("b3LoadUrdfCommandInit", _H, _H, C.c_char_p)
+_urdf_flags = _fn("b3LoadUrdfCommandSetFlags", _I, _H, _I)
+_urdf_pos = _fn("b3LoadUrdfCommandSetStartPosition", _I, _H, _D, _D, _D)
+_urdf_orn = _fn("b3LoadUrdfCommandSetStartOrientation", _I, _H, _D, _D, _D, _D)
+_urdf_fixed = _fn("b3LoadUrdfCommandSetUseFixedBase", _I, _H, _I)
+_body_index = _fn("b3GetStatusBodyIndex", _I, _H)
+_num_joints = _fn("b3GetNumJoints", _I, _H, _I)
+_joint_info = _fn("b3GetJointInfo", _I, _H, _I, _I, C.POINTER(JointInfo))
+_dynamics = _fn("b3InitChangeDynamicsInfo", _H, _H)
+_limit_force = _fn("b3ChangeDynamicsInfoSetJointLimitForce", _I, _H, _I, _I, _D)
+_linear_damping = _fn("b3ChangeDynamicsInfoSetLinearDamping", _I, _H, _I, _D)
+_angular_damping = _fn("b3ChangeDynamicsInfoSetAngularDamping", _I, _H, _I, _D)
+_joint_damping = _fn("b3ChangeDynamicsInfoSetJointDamping", _I, _H, _I, _I, _D)
+joint_control = _fn("b3JointControlCommandInit2", _H, _H, _I, _I)
+_desired_velocity = _fn("b3JointControlSetDesiredVelocity", _I, _H, _I, _D)
+_kd = _fn("b3JointControlSetKd", _I, _H, _I, _D)
+_max_force = _fn("b3JointControlSetMaximumForce", _I, _H, _I, _D)
+set_torque = _fn("b3JointControlSetDesiredForceTorque", _I, _H, _I, _D)
+_pose = _fn("b3CreatePoseCommandInit", _H, _H, _I)
+_pose_q = _fn("b3CreatePoseCommandSetJointPosition", _I, _H, _H, _I, _D)
+_pose_qd = _fn("b3CreatePoseCommandSetJointVelocity", _I, _H, _H, _I, _D)
+step_command = _fn("b3InitStepSimulationCommand", _H, _H)
+state_request = _fn("b3RequestActualStateCommandInit", _H, _H, _I)
+compute_kinematics = _fn("b3RequestActualStateCommandComputeForwardKinematics", _I, _H, _I)
+joint_state = _fn("b3GetJointState", _I, _H, _H, _I, _H)
+link_state = _fn("b3GetLinkState", _I, _H, _H, _I, _H)
+_mass_matrix = _fn("b3CalculateMassMatrixCommandInit", _H, _H, _I, _H, _I)
+_mass_matrix_result = _fn("b3GetStatusMassMatrix", _I, _H, _H, _H, _H)
+_inverse_dynamics = _fn("b3CalculateInverseDynamicsCommandInit2", _H, _H, _I, _H, _I, _H, _H, _I)
+_inverse_dynamics_result = _fn("b3GetStatusInverseDynamicsJointForces", _I, _H, _H, _H, _H)
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class CapiClient:
+    """A pybullet DIRECT connection driven through the C API (the functions WamSim uses).
+
+    `handle`: the C client (b3PhysicsClientHandle) for compiled calls; pybullet's Python
+    functions cannot address this connection (it is not in their table of clients)."""
+
+    def __init__(self) -> None:
+        self.handle = int(connect_direct() or 0)
+        if not self.handle:
+            raise RuntimeError("b3ConnectPhysicsDirect failed")
+        for init in (_sync_bodies, _sync_user_data):  # as pybullet.connect does
+            submit(self.handle, init(self.handle))
+        self._jsbuf = np.zeros(JOINT_SENSOR_DOUBLES)
+        self._lsbuf = np.zeros(LINK_STATE_DOUBLES)
+
+    @property
+    def connected(self) -> bool:
+        return self.handle != 0
+
+    def _live(self) -> int:
+        """The handle, or RuntimeError once disconnected (a C call on it would crash)."""
+        if not self.handle:
+            raise RuntimeError("not connected to the physics server (disconnected)")
+        return self.handle
+
+    def _run(self, command: int) -> int:
+        return int(submit(self.handle, command))
+
+    def disconnect(self) -> None:
+        if self.handle:
+            disconnect(self.handle)
+            self.handle = 0
+
+    def setGravity(self, x: float, y: float, z: float) -> None:
+        cmd = _param(self._live())
+        _gravity(cmd, x, y, z)
+        self._run(cmd)
+
+    def setTimeStep(self, dt: float) -> None:
+        cmd = _param(self._live())
+        _time_step(cmd, dt)
+        self._run(cmd)
+
+    def setPhysicsEngineParameter(
+        self,
+        numSubSteps: int = -1,
+        deterministicOverlappingPairs: int = -1,
+    ) -> None:
+        cmd = _param(self._live())
+        if numSubSteps >= 0:
+            _sub_steps(cmd, numSubSteps)
+        if deterministicOverlappingPairs >= 0:
+            _deterministic(cmd, deterministicOverlappingPairs)
+        self._run(cmd)
+
+    def loadURDF(self, path: str, useFixedBase: bool = False, flags: int = 0) -> int:
+        cmd = _urdf(self._live(), str(path).encode())
+        _urdf_flags(cmd, flags)
+        _urdf_pos(cmd, 0.0, 0.0, 0.0)
+        _urdf_orn(cmd, 0.0, 0.0, 0.0, 1.0)
+        if useFixedBase:
+            _urdf_fixed(cmd, 1)
+        status = self._run(cmd)
+        if status_type(status) != URDF_LOADED:
+            raise RuntimeError(f"cannot load URDF file {path}")
+        return _body_index(status)
+
+    def getNumJoints(self, body: int) -> int:
+        return _num_joints(self._live(), body)
+
+    def joint_info(self, body: int, joint: int) -> JointInfo:
+        info = JointInfo()
+        if not _joint_info(self._live(), body, joint, C.byref(info)):
+            raise ValueError(f"no joint {joint} in body {body}")
+        return info
+
+    def getJointInfo(self, body: int, joint: int) -> tuple:
+        """pybullet's 17-tuple."""
+        i = self.joint_info(body, joint)
+        return (
+            i.joint_index, i.joint_name, i.joint_type, i.q_index, i.u_index, i.flags,
+            i.damping, i.friction, i.lower, i.upper, i.max_force, i.max_velocity, i.link_name,
+            tuple(i.axis), tuple(i.parent_frame[:3]), tuple(i.parent_frame[3:]), i.parent_index,
+        )  # fmt: skip
+
+    def changeDynamics(
+        self,
+        body: int,
+        link: int,
+        linearDamping: float = -1.0,
+        angularDamping: float = -1.0,
+        jointDamping: float = -1.0,
+        jointLimitForce: float = -1.0,
+    ) -> None:
+        cmd = _dynamics(self._live())  # the setters in pybullet.c's order
+        if jointLimitForce >= 0:
+            _limit_force(cmd, body, link, jointLimitForce)
+        if linearDamping >= 0:
+            _linear_damping(cmd, body, linearDamping)
+        if angularDamping >= 0:
+            _angular_damping(cmd, body, angularDamping)
+        if jointDamping >= 0:
+            _joint_damping(cmd, body, link, jointDamping)
+        self._run(cmd)
+
+    def setJointMotorControlArray(
+        self, body: int, joints: Sequence[int], mode: int, forces: Sequence[float]
+    ) -> None:
+        """VELOCITY_CONTROL (target velocity 0, kd 1, max force `forces`) or TORQUE_CONTROL."""
+        cmd = joint_control(self._live(), body, mode)
+        for j, force in zip(joints, forces, strict=True):
+            u = self.joint_info(body, j).u_index
+            if mode == CONTROL_MODE_TORQUE:
+                set_torque(cmd, u, force)
+            elif mode == CONTROL_MODE_VELOCITY:
+                _desired_velocity(cmd, u, 0.0)
+                _kd(cmd, u, 1.0)
+                _max_force(cmd, u, force)
+            else:
+                raise ValueError(f"control mode {mode}: only VELOCITY and TORQUE here")
+        self._run(cmd)
+
+    def resetJointState(self, body: int, joint: int, q: float, qd: float = 0.0) -> None:
+        cmd = _pose(self._live(), body)
+        _pose_q(self.handle, cmd, joint, q)
+        _pose_qd(self.handle, cmd, joint, qd)
+        self._run(cmd)
+
+    def stepSimulation(self) -> None:
+        self._run(step_command(self._live()))
+
+    def _state(self, body: int, kinematics: bool) -> int:
+        cmd = state_request(self._live(), body)
+        if kinematics:
+            compute_kinematics(cmd, 1)
+        status = self._run(cmd)
+        if status_type(status) != STATE_READ:
+            raise RuntimeError("state request failed")
+        return status
+
+    def getJointStates(self, body: int, joints: Sequence[int]) -> tuple[tuple, ...]:
+        """pybullet's (position, velocity, reaction wrench 6-tuple, motor torque) per joint."""
+        status, buf, out = self._state(body, False), self._jsbuf, []
+        for j in joints:
+            if not joint_state(self._live(), status, j, _ptr(buf)):
+                raise ValueError(f"getJointState failed for joint {j}")
+            v = buf.tolist()
+            out.append((v[0], v[1], tuple(v[2:8]), v[8]))
+        return tuple(out)
+
+    def getLinkState(self, body: int, link: int, computeForwardKinematics: bool = False):
+        """pybullet's 6-tuple (COM frame, local inertial frame, URDF link frame)."""
+        status, buf = self._state(body, bool(computeForwardKinematics)), self._lsbuf
+        if not link_state(self._live(), status, link, _ptr(buf)):
+            raise ValueError(f"getLinkState failed for link {link}")
+        v = buf.tolist()
+        return (
+            tuple(v[0:3]), tuple(v[3:7]), tuple(v[7:10]),
+            tuple(v[10:14]), tuple(v[14:17]), tuple(v[17:21]),
+        )  # fmt: skip
+
+    def calculateMassMatrix(self, body: int, q: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+        qa = np.ascontiguousarray(q, dtype=np.float64)
+        status = self._run(_mass_matrix(self._live(), body, _ptr(qa), len(qa)))
+        n = C.c_int(0)
+        if (
+            status_type(status) != MASS_MATRIX_DONE
+            or not _mass_matrix_result(self.handle, status, C.addressof(n), 0)
+            or n.value <= 0
+        ):
+            raise RuntimeError("calculateMassMatrix failed")
+        M = np.zeros(n.value * n.value)
+        _mass_matrix_result(self.handle, status, 0, _ptr(M))
+        return tuple(map(tuple, M.reshape(n.value, n.value).tolist()))
+
+    def calculateInverseDynamics(
+        self, body: int, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float]
+    ) -> tuple[float, ...]:
+        qa, qda, qdda = (np.ascontiguousarray(v, dtype=np.float64) for v in (q, qd, qdd))
+        cmd = _inverse_dynamics(
+            self.handle, body, _ptr(qa), len(qa), _ptr(qda), _ptr(qdda), len(qda)
+        )
+        status = self._run(cmd)
+        n = C.c_int(0)
+        if (
+            status_type(status) != INVERSE_DYNAMICS_DONE
+            or not _inverse_dynamics_result(status, 0, C.addressof(n), 0)
+            or n.value <= 0
+        ):
+            raise RuntimeError("calculateInverseDynamics failed")
+        tau = np.zeros(n.value)
+        _inverse_dynamics_result(status, 0, 0, _ptr(tau))
+        return tuple(tau.tolist())
+
+
+# The same functions for the compiled calls, bound by symbol name (so that numba can cache the
+# compiled code: a ctypes function is a run-time pointer to it).
+load_library_permanently(p.__file__)
+_U64, _INT, _F = types.uint64, types.intc, types.float64
+_k_submit = types.ExternalFunction("b3SubmitClientCommandAndWaitStatus", _U64(_U64, _U64))
+_k_status_type = types.ExternalFunction("b3GetStatusType", _INT(_U64))
+_k_joint_control = types.ExternalFunction("b3JointControlCommandInit2", _U64(_U64, _INT, _INT))
+_k_set_torque = types.ExternalFunction("b3JointControlSetDesiredForceTorque", _INT(_U64, _INT, _F))
+_k_step_command = types.ExternalFunction("b3InitStepSimulationCommand", _U64(_U64))
+_k_state_request = types.ExternalFunction("b3RequestActualStateCommandInit", _U64(_U64, _INT))
+_k_compute_kinematics = types.ExternalFunction(
+    "b3RequestActualStateCommandComputeForwardKinematics", _INT(_U64, _INT)
+)
+_k_joint_state = types.ExternalFunction("b3GetJointState", _INT(_U64, _U64, _INT, _U64))
+_k_link_state = types.ExternalFunction("b3GetLinkState", _INT(_U64, _U64, _INT, _U64))
+
+
+@njit(cache=True)
+def _read_state(handle, body, joints, tool, out, jsbuf, lsbuf) -> int:
+    """The state after a step or reset, from one request: out[:n] = q, out[n:2n] = qd,
+    out[3n:3n+3] = p_W of the tool's URDF frame, out[3n+3:] its quaternion xyzw."""
+    cmd = _k_state_request(handle, body)
+    _k_compute_kinematics(cmd, 1)
+    status = _k_submit(handle, cmd)
+    n = len(joints)
+    for i in range(n):
+        _k_joint_state(handle, status, joints[i], jsbuf.ctypes.data)
+        out[i] = jsbuf[0]
+        out[n + i] = jsbuf[1]
+    _k_link_state(handle, status, tool, lsbuf.ctypes.data)
+    # X_WL = X_WC X_LC^-1 from the COM frame X_WC and the local inertial frame X_LC (both
+    # double; getLinkState's own link-frame fields are composed in single precision): the
+    # operations of WamSim._link_frame_floats, in its order.
+    ax, ay, az, aw = lsbuf[3], lsbuf[4], lsbuf[5], lsbuf[6]
+    vx, vy, vz = lsbuf[7], lsbuf[8], lsbuf[9]
+    bx, by, bz, bw = -lsbuf[10], -lsbuf[11], -lsbuf[12], lsbuf[13]
+    x = aw * bx + bw * ax + (ay * bz - az * by)
+    y = aw * by + bw * ay + (az * bx - ax * bz)
+    z = aw * bz + bw * az + (ax * by - ay * bx)
+    w = aw * bw - (ax * bx + ay * by + az * bz)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    ux, uy, uz, w = x / norm, y / norm, z / norm, w / norm
+    tx = uy * vz - uz * vy + w * vx
+    ty = uz * vx - ux * vz + w * vy
+    tz = ux * vy - uy * vx + w * vz
+    r0 = vx + 2.0 * (uy * tz - uz * ty)
+    r1 = vy + 2.0 * (uz * tx - ux * tz)
+    r2 = vz + 2.0 * (ux * ty - uy * tx)
+    k = 3 * n
+    out[k], out[k + 1], out[k + 2] = lsbuf[0] - r0, lsbuf[1] - r1, lsbuf[2] - r2
+    out[k + 3], out[k + 4], out[k + 5], out[k + 6] = ux, uy, uz, w
+    return _k_status_type(status)
+
+
+@njit(cache=True)
+def read_state(handle, body, joints, tool, out, jsbuf, lsbuf) -> int:
+    """_read_state (after a reset); returns the request's status type (STATE_READ)."""
+    return _read_state(handle, body, joints, tool, out, jsbuf, lsbuf)
+
+
+@njit(cache=True)
+def clamp_step_and_read(
+    handle: int,
+    body: int,
+    joints: np.ndarray,
+    dofs: np.ndarray,
+    tool: int,
+    tau: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    f_d: np.ndarray,
+    out: np.ndarray,
+    forces: np.ndarray,
+    jsbuf: np.ndarray,
+    lsbuf: np.ndarray,
+) -> int:
+    """WamSim.step without armature: tau clamped to [lo, hi] (out[2n:3n], the applied torque),
+    friction -f_d qd at the current qd, the joint torques set on `dofs` (forces: what PyBullet
+    is handed), one step, then _read_state. The operations of WamSim's reference step."""
+    n = len(joints)
+    cmd = _k_joint_control(handle, body, CONTROL_MODE_TORQUE)
+    for i in range(n):
+        v = tau[i]
+        if lo[i] > v:  # max(v, lo), then min(., hi), as Python's builtins pick
+            v = lo[i]
+        if hi[i] < v:
+            v = hi[i]
+        out[2 * n + i] = v
+        forces[i] = v - f_d[i] * out[n + i]
+        _k_set_torque(cmd, dofs[i], forces[i])
+    _k_submit(handle, cmd)
+    _k_submit(handle, _k_step_command(handle))
+    return _read_state(handle, body, joints, tool, out, jsbuf, lsbuf)
