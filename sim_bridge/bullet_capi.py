@@ -330,6 +330,18 @@ _k_state_request = types.ExternalFunction("b3RequestActualStateCommandInit", _U6
 _k_compute_kinematics = types.ExternalFunction(
     "b3RequestActualStateCommandComputeForwardKinematics", _INT(_U64, _INT)
 )
+_k_mass_matrix = types.ExternalFunction(
+    "b3CalculateMassMatrixCommandInit", _U64(_U64, _INT, _U64, _INT)
+)
+_k_mass_matrix_result = types.ExternalFunction(
+    "b3GetStatusMassMatrix", _INT(_U64, _U64, _U64, _U64)
+)
+_k_inverse_dynamics = types.ExternalFunction(
+    "b3CalculateInverseDynamicsCommandInit2", _U64(_U64, _INT, _U64, _INT, _U64, _U64, _INT)
+)
+_k_inverse_dynamics_result = types.ExternalFunction(
+    "b3GetStatusInverseDynamicsJointForces", _INT(_U64, _U64, _U64, _U64)
+)
 _k_joint_state = types.ExternalFunction("b3GetJointState", _INT(_U64, _U64, _INT, _U64))
 _k_link_state = types.ExternalFunction("b3GetLinkState", _INT(_U64, _U64, _INT, _U64))
 
@@ -396,8 +408,20 @@ def clamp_step_and_read(
     """WamSim.step without armature: tau clamped to [lo, hi] (out[2n:3n], the applied torque),
     friction -f_d qd at the current qd, the joint torques set on `dofs` (forces: what PyBullet
     is handed), one step, then _read_state. The operations of WamSim's reference step."""
-    n = len(joints)
+    _clamp(tau, lo, hi, f_d, out, forces)
     cmd = _k_joint_control(handle, body, CONTROL_MODE_TORQUE)
+    for i in range(len(dofs)):
+        _k_set_torque(cmd, dofs[i], forces[i])
+    _k_submit(handle, cmd)
+    _k_submit(handle, _k_step_command(handle))
+    return _read_state(handle, body, joints, tool, out, jsbuf, lsbuf)
+
+
+@njit(cache=True)
+def _clamp(tau, lo, hi, f_d, out, forces) -> None:
+    """tau clamped to [lo, hi] into out[2n:3n] (the applied torque); forces = applied - f_d qd
+    at the current qd (out[n:2n])."""
+    n = len(tau)
     for i in range(n):
         v = tau[i]
         if lo[i] > v:  # max(v, lo), then min(., hi), as Python's builtins pick
@@ -406,6 +430,67 @@ def clamp_step_and_read(
             v = hi[i]
         out[2 * n + i] = v
         forces[i] = v - f_d[i] * out[n + i]
+
+
+@njit(cache=True)
+def clamp_and_model(
+    handle: int,
+    body: int,
+    tau: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    f_d: np.ndarray,
+    armature_flat: np.ndarray,
+    zero: np.ndarray,
+    out: np.ndarray,
+    forces: np.ndarray,
+    M: np.ndarray,
+    rhs: np.ndarray,
+) -> int:
+    """The first half of WamSim.step with armature: _clamp, then M = M_rb(q) + J_a (n*n,
+    row-major) and rhs = forces - (V_m qd + G) from PyBullet's mass matrix and inverse dynamics
+    at qdd = 0, for (M_rb + J_a) qdd = rhs (solved by the caller, with numpy's LAPACK as the
+    reference step does). Returns 0, or the failed request's status type."""
+    n = len(tau)
+    _clamp(tau, lo, hi, f_d, out, forces)
+    q_ptr = out.ctypes.data
+    status = _k_submit(handle, _k_mass_matrix(handle, body, q_ptr, n))
+    kind = _k_status_type(status)
+    if kind != MASS_MATRIX_DONE:
+        return kind
+    _k_mass_matrix_result(handle, status, 0, M.ctypes.data)
+    for k in range(n * n):
+        M[k] = M[k] + armature_flat[k]
+    qd_ptr = q_ptr + 8 * n  # out[n:2n]: float64
+    cmd = _k_inverse_dynamics(handle, body, q_ptr, n, qd_ptr, zero.ctypes.data, n)
+    status = _k_submit(handle, cmd)
+    kind = _k_status_type(status)
+    if kind != INVERSE_DYNAMICS_DONE:
+        return kind
+    _k_inverse_dynamics_result(status, 0, 0, rhs.ctypes.data)
+    for i in range(n):
+        rhs[i] = forces[i] - rhs[i]
+    return 0
+
+
+@njit(cache=True)
+def armature_step_and_read(
+    handle: int,
+    body: int,
+    joints: np.ndarray,
+    dofs: np.ndarray,
+    tool: int,
+    armature: np.ndarray,
+    qdd: np.ndarray,
+    out: np.ndarray,
+    forces: np.ndarray,
+    jsbuf: np.ndarray,
+    lsbuf: np.ndarray,
+) -> int:
+    """The second half: forces - J_a qdd set on `dofs`, one step, then _read_state."""
+    cmd = _k_joint_control(handle, body, CONTROL_MODE_TORQUE)
+    for i in range(len(dofs)):
+        forces[i] = forces[i] - armature[i] * qdd[i]
         _k_set_torque(cmd, dofs[i], forces[i])
     _k_submit(handle, cmd)
     _k_submit(handle, _k_step_command(handle))

@@ -17,11 +17,12 @@ the same trajectories to the bit: test/test_sim_hot_path.py), and every returned
 fresh one that the caller may keep. `python -m sim_bridge.physics_floor` sets the cost beside
 PyBullet's own.
 
-Two paths for a configuration without armature and object (wam_planar2), the same numbers to
-the bit (test/test_bullet_capi.py): the compiled one (the default; RIG_NUMPY_REFERENCE=1 turns
-it off) drives its own connection through PyBullet's C API and does clamp, friction, torques,
-step and the state and tool-frame read in one compiled call (sim_bridge/bullet_capi.py); the
-reference goes through pybullet's Python functions as every other configuration does.
+Two paths for a configuration without a grasp object, the same numbers to the bit
+(test/test_bullet_capi.py): the compiled one (the default; RIG_NUMPY_REFERENCE=1 turns it off)
+drives its own connection through PyBullet's C API and does clamp, friction, torques, step and
+the state and tool-frame read in one compiled call (with armature: the model in a first call,
+numpy's LAPACK solve between; sim_bridge/bullet_capi.py); the reference goes through pybullet's
+Python functions, as the chapter 4 world with its object does.
 """
 
 from __future__ import annotations
@@ -126,9 +127,8 @@ class WamSim:
             tau_applied). "free" disables them (zero limit force): the joint moves on past its
             limit. In neither mode does this class clamp positions; the state is reported as
             simulated and ``limit_violation()`` says how far a joint is beyond its limit.
-        compiled: the compiled step (module docstring); None (default): where the configuration
-            allows it (no armature, no object) unless RIG_NUMPY_REFERENCE is set; True where it
-            does not: ValueError.
+        compiled: the compiled step (module docstring); None (default): without a grasp_object,
+            unless RIG_NUMPY_REFERENCE is set; True with a grasp_object: ValueError.
 
     PyBullet caps joint speeds at 100 rad/s (its btMultiBody default), far above the WAM's.
     """
@@ -161,9 +161,9 @@ class WamSim:
         if grasp_object is not None and configuration != "wam_planar3":
             raise ValueError("grasp_object: only the wam_planar3 configuration has link shapes")
         a = wam_model.DEFAULT_ARMATURE[configuration] if armature is None else armature
-        allowed = grasp_object is None and not np.any(np.asarray(a, dtype=float) != 0.0)
+        allowed = grasp_object is None
         if compiled and not allowed:
-            raise ValueError("compiled: only for a configuration without armature and object")
+            raise ValueError("compiled: only for a configuration without a grasp object")
         self.compiled = allowed and (use_compiled() if compiled is None else bool(compiled))
         self._client = bullet_capi.CapiClient() if self.compiled else DirectClient()
         try:
@@ -250,6 +250,8 @@ class WamSim:
             self._lo_array, self._hi_array = -self.torque_limits, self.torque_limits.copy()
             self._out = np.zeros(3 * n + 7)  # q, qd, tau applied, tool p_W, tool xyzw
             self._forces = np.zeros(n)
+            self._M = np.zeros(n * n)  # the armature's model (bullet_capi.clamp_and_model)
+            self._rhs = np.zeros(n)
             self._jsbuf = np.zeros(bullet_capi.JOINT_SENSOR_DOUBLES)
             self._lsbuf = np.zeros(bullet_capi.LINK_STATE_DOUBLES)
             self._cid = -1
@@ -262,6 +264,7 @@ class WamSim:
         self._arm_list = self.armature.tolist()
         self._zero_list = [0.0] * self.n_joints
         self._J_a_flat = self._J_a.ravel().tolist()
+        self._J_a_array = np.ascontiguousarray(self._J_a.ravel())
         self._nn = self.n_joints * self.n_joints
         self._M_shape = (self.n_joints, self.n_joints)
 
@@ -330,11 +333,14 @@ class WamSim:
             if self._client is None:
                 raise RuntimeError("the simulator is closed")
             out, n = self._out, self.n_joints
-            self._read(bullet_capi.clamp_step_and_read(
-                self._handle, self._body, self._joint_array, self._dofs, self._tool,
-                tau, self._lo_array, self._hi_array, self._f_d, out, self._forces,
-                self._jsbuf, self._lsbuf,
-            ))  # fmt: skip
+            if self._has_armature:
+                self._compiled_armature_step(tau)
+            else:
+                self._read(bullet_capi.clamp_step_and_read(
+                    self._handle, self._body, self._joint_array, self._dofs, self._tool,
+                    tau, self._lo_array, self._hi_array, self._f_d, out, self._forces,
+                    self._jsbuf, self._lsbuf,
+                ))  # fmt: skip
             self._state = None
             self.step_count += 1
             return out[2 * n : 3 * n].copy()
@@ -361,6 +367,23 @@ class WamSim:
         self.step_count += 1
         self._applied = applied
         return np.array(applied)
+
+    def _compiled_armature_step(self, tau: np.ndarray) -> None:
+        """step() with armature on the compiled path: the model in one call, qdd by the same
+        LAPACK solve as the reference, the step and the reads in another call."""
+        failed = bullet_capi.clamp_and_model(
+            self._handle, self._body, tau, self._lo_array, self._hi_array, self._f_d,
+            self._J_a_array, self._zero, self._out, self._forces, self._M, self._rhs,
+        )  # fmt: skip
+        if failed:
+            raise RuntimeError(f"PyBullet's model request failed (status {failed})")
+        qdd = _solve1(self._M.reshape(self._M_shape), self._rhs, signature="dd->d")
+        if not all(map(isfinite, qdd.tolist())):
+            raise np.linalg.LinAlgError(f"(M_rb + J_a) qdd = tau_j - V_m qd - G: qdd {qdd}")
+        self._read(bullet_capi.armature_step_and_read(
+            self._handle, self._body, self._joint_array, self._dofs, self._tool,
+            self.armature, qdd, self._out, self._forces, self._jsbuf, self._lsbuf,
+        ))  # fmt: skip
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q rad, qd rad/s, tau_applied N m), each (n,); tau_applied excludes friction.

@@ -80,28 +80,38 @@ def test_a_disconnected_client_refuses_calls_instead_of_crashing() -> None:
         capi.getNumJoints(0)
 
 
-def _pair(**kw) -> tuple[WamSim, WamSim]:
-    return WamSim("wam_planar2", **kw), WamSim("wam_planar2", compiled=False, **kw)
+CASES = [
+    ("wam_planar2", {"joint_limits": "stop", "friction": [0.4, 0.2]}),
+    ("wam_planar2", {"joint_limits": "free"}),
+    ("wam7", {}),  # armature: the model call, numpy's solve, the step call
+    ("wam_planar3", {"joint_limits": "free"}),
+]
 
 
-@pytest.mark.parametrize("joint_limits", ["stop", "free"])
-def test_the_compiled_step_equals_the_reference_step_to_the_bit(joint_limits) -> None:
-    fast, ref = _pair(joint_limits=joint_limits, friction=[0.4, 0.2])
+@pytest.mark.parametrize(("configuration", "kw"), CASES)
+def test_the_compiled_step_equals_the_reference_step_to_the_bit(configuration, kw) -> None:
+    fast = WamSim(configuration, **kw)
+    ref = WamSim(configuration, compiled=False, **kw)
     assert fast.compiled and not ref.compiled
+    n = fast.n_joints
     rng = np.random.default_rng(7)
+    hold = fast.gravity(fast.joint_state()[0])
+    clamped = 0
     try:
-        for k in range(2000):
-            if k == 1200:  # a reset mid-run: time runs on, state and caches start again
+        for k in range(1500):
+            if k == 900:  # a reset mid-run: time runs on, state and caches start again
+                q0, qd0 = rng.uniform(-0.5, 0.5, n), rng.uniform(-1.0, 1.0, n)
                 for s in (fast, ref):
-                    s.reset([0.2, -0.4], [1.0, -2.0])
-            tau = rng.uniform(-120.0, 120.0, 2)  # beyond the limits too: the clamp
+                    s.reset(q0, qd0)
+            # about the holding torque, and beyond the limits at times: the clamp
+            tau = hold + rng.uniform(-1.5, 1.5, n) * fast.torque_limits
             applied = fast.step(tau)
             np.testing.assert_array_equal(applied, ref.step(tau))
             assert fast.last_forces == ref.last_forces
             np.testing.assert_array_equal(fast.joint_state_flat(), ref.joint_state_flat())
             for a, b in zip(fast.end_effector_pose(), ref.end_effector_pose(), strict=True):
                 np.testing.assert_array_equal(a, b)
-        assert np.any(np.abs(applied) == fast.torque_limits)  # the clamp was exercised
+            clamped += bool(np.any(np.abs(applied) == fast.torque_limits))
         for (pa, qa), (pr, qr) in zip(
             fast.link_poses().values(), ref.link_poses().values(), strict=True
         ):
@@ -109,7 +119,8 @@ def test_the_compiled_step_equals_the_reference_step_to_the_bit(joint_limits) ->
             np.testing.assert_array_equal(qa, qr)
         q = fast.joint_state()[0]
         np.testing.assert_array_equal(fast.mass_matrix(q), ref.mass_matrix(q))
-        assert fast.step_count == ref.step_count == 2000
+        assert fast.step_count == ref.step_count == 1500
+        assert clamped > 300  # the clamp was exercised
     finally:
         fast.close()
         ref.close()
@@ -130,10 +141,12 @@ def test_the_compiled_step_refuses_bad_commands_and_a_closed_simulator() -> None
 
 
 def test_where_the_compiled_step_applies(monkeypatch) -> None:
-    with pytest.raises(ValueError, match="without armature"):
-        WamSim("wam7", compiled=True)
-    with WamSim("wam7") as sim:
-        assert not sim.compiled  # armature: the reference path
+    from sim_bridge.grasp_object import Cylinder
+
+    with pytest.raises(ValueError, match="grasp object"):
+        WamSim("wam_planar3", grasp_object=Cylinder(), compiled=True)
+    with WamSim("wam_planar3", grasp_object=Cylinder()) as sim:
+        assert not sim.compiled  # the object's world: the reference path
     monkeypatch.setenv("RIG_NUMPY_REFERENCE", "1")
     with WamSim("wam_planar2") as sim:
         assert not sim.compiled
