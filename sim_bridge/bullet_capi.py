@@ -74,6 +74,35 @@ CONTROL_MODE_VELOCITY, CONTROL_MODE_TORQUE = 0, 1
 # export them, test/test_bullet_capi.py checks them against the server's answers).
 URDF_LOADED, STATE_READ, STEPPED = 6, 21, 26
 MASS_MATRIX_DONE, INVERSE_DYNAMICS_DONE = 37, 33
+CONTACTS_READ, SHAPE_CREATED, BODY_CREATED = 39, 80, 84
+
+
+class ContactPoint(C.Structure):
+    """struct b3ContactPointData."""
+
+    _fields_ = [
+        ("flags", _I),
+        ("body_a", _I),
+        ("body_b", _I),
+        ("link_a", _I),
+        ("link_b", _I),
+        ("position_on_a", _D * 3),
+        ("position_on_b", _D * 3),
+        ("normal_on_b", _D * 3),
+        ("distance", _D),
+        ("normal_force", _D),
+        ("friction_1", _D),
+        ("friction_2", _D),
+        ("friction_direction_1", _D * 3),
+        ("friction_direction_2", _D * 3),
+    ]
+
+
+class ContactInformation(C.Structure):
+    """struct b3ContactInformation."""
+
+    _fields_ = [("count", _I), ("points", C.POINTER(ContactPoint))]
+
 
 connect_direct = _fn("b3ConnectPhysicsDirect", _H)
 disconnect = _fn("b3DisconnectSharedMemory", None, _H)
@@ -112,10 +141,37 @@ state_request = _fn("b3RequestActualStateCommandInit", _H, _H, _I)
 compute_kinematics = _fn("b3RequestActualStateCommandComputeForwardKinematics", _I, _H, _I)
 joint_state = _fn("b3GetJointState", _I, _H, _H, _I, _H)
 link_state = _fn("b3GetLinkState", _I, _H, _H, _I, _H)
+_lateral_friction = _fn("b3ChangeDynamicsInfoSetLateralFriction", _I, _H, _I, _I, _D)
+_shape = _fn("b3CreateCollisionShapeCommandInit", _H, _H)
+_shape_cylinder = _fn("b3CreateCollisionShapeAddCylinder", _I, _H, _D, _D)
+_shape_id = _fn("b3GetStatusCollisionShapeUniqueId", _I, _H)
+_multibody = _fn("b3CreateMultiBodyCommandInit", _H, _H)
+_Vec3, _Vec4 = _D * 3, _D * 4
+_multibody_base = _fn(
+    "b3CreateMultiBodyBase", _I, _H, _D, _I, _I, C.POINTER(_D), C.POINTER(_D), C.POINTER(_D),
+    C.POINTER(_D),
+)  # fmt: skip
+_contacts = _fn("b3InitRequestContactPointInformation", _H, _H)
+_contacts_a = _fn("b3SetContactFilterBodyA", None, _H, _I)
+_contacts_b = _fn("b3SetContactFilterBodyB", None, _H, _I)
+_closest = _fn("b3InitClosestDistanceQuery", _H, _H)
+_closest_a = _fn("b3SetClosestDistanceFilterBodyA", None, _H, _I)
+_closest_b = _fn("b3SetClosestDistanceFilterBodyB", None, _H, _I)
+_closest_threshold = _fn("b3SetClosestDistanceThreshold", None, _H, _D)
+_contacts_read = _fn("b3GetContactPointInformation", None, _H, C.POINTER(ContactInformation))
 _mass_matrix = _fn("b3CalculateMassMatrixCommandInit", _H, _H, _I, _H, _I)
 _mass_matrix_result = _fn("b3GetStatusMassMatrix", _I, _H, _H, _H, _H)
 _inverse_dynamics = _fn("b3CalculateInverseDynamicsCommandInit2", _H, _H, _I, _H, _I, _H, _H, _I)
 _inverse_dynamics_result = _fn("b3GetStatusInverseDynamicsJointForces", _I, _H, _H, _H, _H)
+
+
+def _contact_tuple(c: ContactPoint) -> tuple:
+    """A contact point as pybullet's getContactPoints gives it."""
+    return (
+        c.flags, c.body_a, c.body_b, c.link_a, c.link_b, tuple(c.position_on_a),
+        tuple(c.position_on_b), tuple(c.normal_on_b), c.distance, c.normal_force, c.friction_1,
+        tuple(c.friction_direction_1), c.friction_2, tuple(c.friction_direction_2),
+    )  # fmt: skip
 
 
 def _ptr(a: np.ndarray) -> int:
@@ -136,6 +192,7 @@ class CapiClient:
             submit(self.handle, init(self.handle))
         self._jsbuf = np.zeros(JOINT_SENSOR_DOUBLES)
         self._lsbuf = np.zeros(LINK_STATE_DOUBLES)
+        self._contact_info = ContactInformation()
 
     @property
     def connected(self) -> bool:
@@ -215,8 +272,11 @@ class CapiClient:
         angularDamping: float = -1.0,
         jointDamping: float = -1.0,
         jointLimitForce: float = -1.0,
+        lateralFriction: float = -1.0,
     ) -> None:
         cmd = _dynamics(self._live())  # the setters in pybullet.c's order
+        if lateralFriction >= 0:
+            _lateral_friction(cmd, body, link, lateralFriction)
         if jointLimitForce >= 0:
             _limit_force(cmd, body, link, jointLimitForce)
         if linearDamping >= 0:
@@ -226,6 +286,67 @@ class CapiClient:
         if jointDamping >= 0:
             _joint_damping(cmd, body, link, jointDamping)
         self._run(cmd)
+
+    getQuaternionFromEuler = staticmethod(p.getQuaternionFromEuler)  # pure math, no client
+
+    def createCollisionShape(self, shapeType: int, radius: float, height: float) -> int:
+        """A cylinder (GEOM_CYLINDER) with pybullet's defaults: no flags, identity frame."""
+        if shapeType != p.GEOM_CYLINDER or not (radius > 0 and height >= 0):
+            raise ValueError("createCollisionShape: a cylinder with radius > 0, height >= 0")
+        cmd = _shape(self._live())
+        _shape_cylinder(cmd, radius, height)
+        status = self._run(cmd)
+        if status_type(status) != SHAPE_CREATED:
+            raise RuntimeError("createCollisionShape failed")
+        return _shape_id(status)
+
+    def createMultiBody(
+        self,
+        baseMass: float,
+        baseCollisionShapeIndex: int,
+        basePosition: Sequence[float],
+        baseOrientation: Sequence[float],
+    ) -> int:
+        """A base without links or visual shape, its inertial frame at the base's (pybullet's
+        defaults)."""
+        cmd = _multibody(self._live())
+        _multibody_base(
+            cmd, baseMass, baseCollisionShapeIndex, -1, _Vec3(*basePosition),
+            _Vec4(*baseOrientation), _Vec3(0.0, 0.0, 0.0), _Vec4(0.0, 0.0, 0.0, 1.0),
+        )  # fmt: skip
+        status = self._run(cmd)
+        if status_type(status) != BODY_CREATED:
+            raise RuntimeError("createMultiBody failed")
+        return _body_index(status)
+
+    def contact_points(self, bodyA: int, bodyB: int) -> C.Array:
+        """The contact points of the last step between two bodies, as the C structs (valid
+        until the next request)."""
+        cmd = _contacts(self._live())
+        _contacts_a(cmd, bodyA)
+        _contacts_b(cmd, bodyB)
+        return self._points(cmd, "getContactPoints")
+
+    def getClosestPoints(self, bodyA: int, bodyB: int, distance: float) -> tuple[tuple, ...]:
+        """pybullet's 14-tuples of the closest points within `distance` (m)."""
+        cmd = _closest(self._live())
+        _closest_a(cmd, bodyA)
+        _closest_b(cmd, bodyB)
+        _closest_threshold(cmd, distance)
+        return tuple(map(_contact_tuple, self._points(cmd, "getClosestPoints")))
+
+    def _points(self, cmd: int, what: str) -> C.Array:
+        if status_type(self._run(cmd)) != CONTACTS_READ:
+            raise RuntimeError(f"{what} failed")
+        info = self._contact_info
+        _contacts_read(self.handle, C.byref(info))
+        if info.count == 0:
+            return ()
+        return (ContactPoint * info.count).from_address(C.addressof(info.points.contents))
+
+    def getContactPoints(self, bodyA: int, bodyB: int) -> tuple[tuple, ...]:
+        """pybullet's 14-tuples."""
+        return tuple(map(_contact_tuple, self.contact_points(bodyA, bodyB)))
 
     def setJointMotorControlArray(
         self, body: int, joints: Sequence[int], mode: int, forces: Sequence[float]
@@ -342,6 +463,11 @@ _k_inverse_dynamics = types.ExternalFunction(
 _k_inverse_dynamics_result = types.ExternalFunction(
     "b3GetStatusInverseDynamicsJointForces", _INT(_U64, _U64, _U64, _U64)
 )
+_k_contacts = types.ExternalFunction("b3InitRequestContactPointInformation", _U64(_U64))
+_k_contacts_a = types.ExternalFunction("b3SetContactFilterBodyA", types.void(_U64, _INT))
+_k_contacts_b = types.ExternalFunction("b3SetContactFilterBodyB", types.void(_U64, _INT))
+_k_contacts_read = types.ExternalFunction("b3GetContactPointInformation", types.void(_U64, _U64))
+_k_memcpy = types.ExternalFunction("memcpy", _U64(_U64, _U64, _U64))
 _k_joint_state = types.ExternalFunction("b3GetJointState", _INT(_U64, _U64, _INT, _U64))
 _k_link_state = types.ExternalFunction("b3GetLinkState", _INT(_U64, _U64, _INT, _U64))
 
@@ -495,3 +621,51 @@ def armature_step_and_read(
     _k_submit(handle, cmd)
     _k_submit(handle, _k_step_command(handle))
     return _read_state(handle, body, joints, tool, out, jsbuf, lsbuf)
+
+
+CONTACT_DOUBLES = C.sizeof(ContactPoint) // 8  # 22: five ints (and padding), then doubles
+_LINK_A = 3  # int32 index of link_a in a record
+_DISTANCE = (ContactPoint.distance.offset) // 8  # float64 index of distance (normal force next)
+
+
+@njit(cache=True)
+def read_contacts(
+    handle: int,
+    arm: int,
+    obj: int,
+    planar_of_link: np.ndarray,
+    info: np.ndarray,
+    records: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """The arm-object contact points of the last step reduced per planar link, as
+    grasp_object.contacts_from_triples does: out = (in contact 0/1, penetration, normal force)
+    x 3. `planar_of_link`: the arm's link index -> planar link (-1: none); `info`: int64 (2,)
+    for b3ContactInformation; `records`: float64 (capacity * CONTACT_DOUBLES,). Returns the
+    number of points, or -1 (request failed), -2 (more points than the capacity)."""
+    cmd = _k_contacts(handle)
+    _k_contacts_a(cmd, arm)
+    _k_contacts_b(cmd, obj)
+    if _k_status_type(_k_submit(handle, cmd)) != CONTACTS_READ:
+        return -1
+    _k_contacts_read(handle, info.ctypes.data)
+    count = info[0] & 0xFFFFFFFF  # the struct's int (its padding after it is not zeroed)
+    if count * CONTACT_DOUBLES > len(records):
+        return -2
+    if count > 0:
+        _k_memcpy(records.ctypes.data, info[1], count * CONTACT_DOUBLES * 8)
+    ints = records.view(np.int32)
+    out[:] = 0.0
+    for i in range(count):
+        link = ints[2 * CONTACT_DOUBLES * i + _LINK_A]
+        if link < 0 or link >= len(planar_of_link) or planar_of_link[link] < 0:
+            continue
+        k = planar_of_link[link]
+        distance = records[CONTACT_DOUBLES * i + _DISTANCE]
+        normal_force = records[CONTACT_DOUBLES * i + _DISTANCE + 1]
+        if distance <= 0.0 or normal_force > 0.0:
+            out[k] = 1.0
+            if -distance > out[3 + k]:  # max(depth, -distance), as Python's builtin picks
+                out[3 + k] = -distance
+            out[6 + k] += normal_force
+    return count

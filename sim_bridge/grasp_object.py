@@ -74,14 +74,18 @@ def read_contacts(client, arm: int, obj: int, link_to_planar: dict[int, int]) ->
 def contacts_from_points(points, link_to_planar: dict[int, int]) -> Contacts:
     """read_contacts from getContactPoints' tuples (field 3: the arm's link, 8: signed
     distance, 9: normal force). Fresh arrays: a caller may keep them."""
+    return contacts_from_triples(((c[3], c[8], c[9]) for c in points), link_to_planar)
+
+
+def contacts_from_triples(points, link_to_planar: dict[int, int]) -> Contacts:
+    """contacts_from_points from (the arm's link, signed distance, normal force) per point."""
     in_contact = [False, False, False]
     depth = [0.0, 0.0, 0.0]
     force = [0.0, 0.0, 0.0]
-    for c in points:
-        k = link_to_planar.get(c[3])
+    for link, distance, normal_force in points:
+        k = link_to_planar.get(link)
         if k is None:
             continue
-        distance, normal_force = c[8], c[9]
         if distance <= 0.0 or normal_force > 0.0:
             in_contact[k] = True
             depth[k] = max(depth[k], -distance)

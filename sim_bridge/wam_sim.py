@@ -17,12 +17,12 @@ the same trajectories to the bit: test/test_sim_hot_path.py), and every returned
 fresh one that the caller may keep. `python -m sim_bridge.physics_floor` sets the cost beside
 PyBullet's own.
 
-Two paths for a configuration without a grasp object, the same numbers to the bit
-(test/test_bullet_capi.py): the compiled one (the default; RIG_NUMPY_REFERENCE=1 turns it off)
-drives its own connection through PyBullet's C API and does clamp, friction, torques, step and
-the state and tool-frame read in one compiled call (with armature: the model in a first call,
-numpy's LAPACK solve between; sim_bridge/bullet_capi.py); the reference goes through pybullet's
-Python functions, as the chapter 4 world with its object does.
+Two paths, the same numbers to the bit (test/test_bullet_capi.py): the compiled one (the
+default; RIG_NUMPY_REFERENCE=1 turns it off) drives its own connection through PyBullet's C API
+and does clamp, friction, torques, step and the state and tool-frame read in one compiled call
+(with armature: the model in a first call, numpy's LAPACK solve between; the object's contacts
+read as the C structs; sim_bridge/bullet_capi.py); the reference goes through pybullet's Python
+functions.
 """
 
 from __future__ import annotations
@@ -127,8 +127,8 @@ class WamSim:
             tau_applied). "free" disables them (zero limit force): the joint moves on past its
             limit. In neither mode does this class clamp positions; the state is reported as
             simulated and ``limit_violation()`` says how far a joint is beyond its limit.
-        compiled: the compiled step (module docstring); None (default): without a grasp_object,
-            unless RIG_NUMPY_REFERENCE is set; True with a grasp_object: ValueError.
+        compiled: the compiled step (module docstring); None (default): unless
+            RIG_NUMPY_REFERENCE is set.
 
     PyBullet caps joint speeds at 100 rad/s (its btMultiBody default), far above the WAM's.
     """
@@ -161,10 +161,7 @@ class WamSim:
         if grasp_object is not None and configuration != "wam_planar3":
             raise ValueError("grasp_object: only the wam_planar3 configuration has link shapes")
         a = wam_model.DEFAULT_ARMATURE[configuration] if armature is None else armature
-        allowed = grasp_object is None
-        if compiled and not allowed:
-            raise ValueError("compiled: only for a configuration without a grasp object")
-        self.compiled = allowed and (use_compiled() if compiled is None else bool(compiled))
+        self.compiled = use_compiled() if compiled is None else bool(compiled)
         self._client = bullet_capi.CapiClient() if self.compiled else DirectClient()
         try:
             self._load(path)
@@ -443,8 +440,35 @@ class WamSim:
         """
         if self._object is None:
             raise RuntimeError("contacts(): this simulation has no grasp_object")
+        if self.compiled:
+            return self._compiled_contacts()
         points = p.getContactPoints(bodyA=self._body, bodyB=self._object, physicsClientId=self._cid)
         return grasp_object_mod.contacts_from_points(points, self._link_to_planar)
+
+    def _compiled_contacts(self) -> grasp_object_mod.Contacts:
+        if self._client is None:
+            raise RuntimeError("the simulator is closed")
+        buffers = self._contact_buffers
+        if buffers is None:
+            planar = np.full(self._client.getNumJoints(self._body), -1, dtype=np.int32)
+            for link, k in self._link_to_planar.items():
+                planar[link] = k
+            capacity = 256  # points: more than the three capsules on a cylinder can make
+            buffers = self._contact_buffers = (
+                planar, np.zeros(2, dtype=np.int64),
+                np.zeros(capacity * bullet_capi.CONTACT_DOUBLES), np.zeros(9),
+            )  # fmt: skip
+        planar, info, records, out = buffers
+        count = bullet_capi.read_contacts(
+            self._handle, self._body, self._object, planar, info, records, out
+        )
+        if count < 0:  # the request failed, or points beyond the capacity: the general path
+            points = self._client.contact_points(self._body, self._object)
+            triples = ((c.link_a, c.distance, c.normal_force) for c in points)
+            return grasp_object_mod.contacts_from_triples(triples, self._link_to_planar)
+        return grasp_object_mod.Contacts(out[:3] > 0.0, out[3:6].copy(), out[6:].copy())
+
+    _contact_buffers: tuple[np.ndarray, ...] | None = None
 
     def _link_to_planar_index(self, k: int) -> int:
         """PyBullet link index carrying planar link k's capsule (wam_link_2, _4, _6)."""

@@ -9,6 +9,7 @@ import pytest
 from sim_bridge import bullet_capi as bc
 from sim_bridge import wam_model
 from sim_bridge.direct_client import DirectClient
+from sim_bridge.grasp_object import Cylinder
 from sim_bridge.wam_sim import WamSim
 
 
@@ -85,6 +86,7 @@ CASES = [
     ("wam_planar2", {"joint_limits": "free"}),
     ("wam7", {}),  # armature: the model call, numpy's solve, the step call
     ("wam_planar3", {"joint_limits": "free"}),
+    ("wam_planar3", {"grasp_object": Cylinder()}),  # the object: contacts as C structs
 ]
 
 
@@ -96,7 +98,7 @@ def test_the_compiled_step_equals_the_reference_step_to_the_bit(configuration, k
     n = fast.n_joints
     rng = np.random.default_rng(7)
     hold = fast.gravity(fast.joint_state()[0])
-    clamped = 0
+    clamped = touching = 0
     try:
         for k in range(1500):
             if k == 900:  # a reset mid-run: time runs on, state and caches start again
@@ -112,6 +114,11 @@ def test_the_compiled_step_equals_the_reference_step_to_the_bit(configuration, k
             for a, b in zip(fast.end_effector_pose(), ref.end_effector_pose(), strict=True):
                 np.testing.assert_array_equal(a, b)
             clamped += bool(np.any(np.abs(applied) == fast.torque_limits))
+            if "grasp_object" in kw:
+                c_fast, c_ref = fast.contacts(), ref.contacts()
+                for field in ("in_contact", "penetration", "normal_force"):
+                    np.testing.assert_array_equal(getattr(c_fast, field), getattr(c_ref, field))
+                touching += bool(c_fast.in_contact.any())
         for (pa, qa), (pr, qr) in zip(
             fast.link_poses().values(), ref.link_poses().values(), strict=True
         ):
@@ -121,6 +128,7 @@ def test_the_compiled_step_equals_the_reference_step_to_the_bit(configuration, k
         np.testing.assert_array_equal(fast.mass_matrix(q), ref.mass_matrix(q))
         assert fast.step_count == ref.step_count == 1500
         assert clamped > 300  # the clamp was exercised
+        assert touching > 10 or "grasp_object" not in kw  # and the contacts
     finally:
         fast.close()
         ref.close()
@@ -140,13 +148,33 @@ def test_the_compiled_step_refuses_bad_commands_and_a_closed_simulator() -> None
         sim.step(np.zeros(2))
 
 
-def test_where_the_compiled_step_applies(monkeypatch) -> None:
-    from sim_bridge.grasp_object import Cylinder
-
-    with pytest.raises(ValueError, match="grasp object"):
-        WamSim("wam_planar3", grasp_object=Cylinder(), compiled=True)
-    with WamSim("wam_planar3", grasp_object=Cylinder()) as sim:
-        assert not sim.compiled  # the object's world: the reference path
+def test_the_reference_path_where_asked(monkeypatch) -> None:
     monkeypatch.setenv("RIG_NUMPY_REFERENCE", "1")
     with WamSim("wam_planar2") as sim:
         assert not sim.compiled
+    monkeypatch.delenv("RIG_NUMPY_REFERENCE")
+    with WamSim("wam_planar2") as sim:
+        assert sim.compiled
+
+
+def test_the_compiled_contact_read_is_the_points_reduced() -> None:
+    """A link pushed onto the cylinder: the compiled read finds every point pybullet's
+    getContactPoints gives, and reduces them as contacts_from_points does."""
+    from sim_bridge.grasp_object import contacts_from_points
+
+    with WamSim("wam_planar3", gravity=0.0, grasp_object=Cylinder()) as sim:
+        seen = 0
+        for _ in range(800):
+            sim.step(np.array([10.0, 0.0, 0.0]))  # J2 swings link 1 onto the object
+            got = sim.contacts()
+            planar, info, records, out = sim._contact_buffers
+            count = bc.read_contacts(
+                sim._handle, sim._body, sim._object, planar, info, records, out
+            )
+            points = sim._client.getContactPoints(sim._body, sim._object)
+            assert count == len(points)
+            want = contacts_from_points(points, sim._link_to_planar)
+            for field in ("in_contact", "penetration", "normal_force"):
+                np.testing.assert_array_equal(getattr(got, field), getattr(want, field))
+            seen += count
+        assert seen > 100 and got.in_contact[0] and got.normal_force[0] > 0.0

@@ -341,7 +341,7 @@ def test_physics_floor_reports_every_configuration(capsys) -> None:
         assert 0.0 < r["physics_step_us"] <= r["physics_io_us"]
         assert r["sim_us"] > 0.0 and r["ratio"] == r["sim_us"] / r["physics_io_us"]
         assert (r["physics_model_us"] == 0.0) == (name == "wam_planar2")
-        assert ("sim_reference_us" in r) == (name != "wam_planar3_object")  # compiled paths
+        assert "sim_reference_us" in r  # every simulator has its compiled path
     with pytest.raises(ValueError):
         pf.physics_floor("wam_planar3")
     pf.main(["--steps", "10", "--batches", "1", "--configuration", "wam_planar2"])
