@@ -74,7 +74,32 @@ CONTROL_MODE_VELOCITY, CONTROL_MODE_TORQUE = 0, 1
 # export them, test/test_bullet_capi.py checks them against the server's answers).
 URDF_LOADED, STATE_READ, STEPPED = 6, 21, 26
 MASS_MATRIX_DONE, INVERSE_DYNAMICS_DONE = 37, 33
-CONTACTS_READ, SHAPE_CREATED, BODY_CREATED = 39, 80, 84
+CONTACTS_READ, SHAPE_CREATED, BODY_CREATED, DYNAMICS_READ = 39, 80, 84, 77
+
+
+class DynamicsInfo(C.Structure):
+    """struct b3DynamicsInfo."""
+
+    _fields_ = [
+        ("mass", _D),
+        ("local_inertia_diagonal", _D * 3),
+        ("local_inertial_frame", _D * 7),
+        ("lateral_friction", _D),
+        ("rolling_friction", _D),
+        ("spinning_friction", _D),
+        ("restitution", _D),
+        ("contact_stiffness", _D),
+        ("contact_damping", _D),
+        ("activation_state", _I),
+        ("body_type", _I),
+        ("angular_damping", _D),
+        ("linear_damping", _D),
+        ("ccd_swept_sphere_radius", _D),
+        ("contact_processing_threshold", _D),
+        ("friction_anchor", _I),
+        ("collision_margin", _D),
+        ("dynamic_type", _I),
+    ]
 
 
 class ContactPoint(C.Structure):
@@ -150,6 +175,20 @@ _Vec3, _Vec4 = _D * 3, _D * 4
 _multibody_base = _fn(
     "b3CreateMultiBodyBase", _I, _H, _D, _I, _I, C.POINTER(_D), C.POINTER(_D), C.POINTER(_D),
     C.POINTER(_D),
+)  # fmt: skip
+_multibody_link = _fn(
+    "b3CreateMultiBodyLink", _I, _H, _D, _D, _D, C.POINTER(_D), C.POINTER(_D), C.POINTER(_D),
+    C.POINTER(_D), _I, _I, C.POINTER(_D),
+)  # fmt: skip
+_inertia_diagonal = _fn(
+    "b3ChangeDynamicsInfoSetLocalInertiaDiagonal", _I, _H, _I, _I, C.POINTER(_D)
+)
+_dynamics_info = _fn("b3GetDynamicsInfoCommandInit", _H, _H, _I, _I)
+_dynamics_info_read = _fn("b3GetDynamicsInfo", _I, _H, C.POINTER(DynamicsInfo))
+_PD = C.POINTER(_D)
+_actual_state = _fn(
+    "b3GetStatusActualState", _I, _H, C.POINTER(_I), C.POINTER(_I), C.POINTER(_I),
+    C.POINTER(_PD), C.POINTER(_PD), C.POINTER(_PD), C.POINTER(_PD),
 )  # fmt: skip
 _contacts = _fn("b3InitRequestContactPointInformation", _H, _H)
 _contacts_a = _fn("b3SetContactFilterBodyA", None, _H, _I)
@@ -273,8 +312,11 @@ class CapiClient:
         jointDamping: float = -1.0,
         jointLimitForce: float = -1.0,
         lateralFriction: float = -1.0,
+        localInertiaDiagonal: Sequence[float] | None = None,
     ) -> None:
         cmd = _dynamics(self._live())  # the setters in pybullet.c's order
+        if localInertiaDiagonal is not None:
+            _inertia_diagonal(cmd, body, link, _Vec3(*localInertiaDiagonal))
         if lateralFriction >= 0:
             _lateral_friction(cmd, body, link, lateralFriction)
         if jointLimitForce >= 0:
@@ -306,18 +348,62 @@ class CapiClient:
         baseCollisionShapeIndex: int,
         basePosition: Sequence[float],
         baseOrientation: Sequence[float],
+        baseVisualShapeIndex: int = -1,
+        linkMasses: Sequence[float] = (),
+        linkCollisionShapeIndices: Sequence[int] = (),
+        linkVisualShapeIndices: Sequence[int] = (),
+        linkPositions: Sequence[Sequence[float]] = (),
+        linkOrientations: Sequence[Sequence[float]] = (),
+        linkInertialFramePositions: Sequence[Sequence[float]] = (),
+        linkInertialFrameOrientations: Sequence[Sequence[float]] = (),
+        linkParentIndices: Sequence[int] = (),
+        linkJointTypes: Sequence[int] = (),
+        linkJointAxis: Sequence[Sequence[float]] = (),
     ) -> int:
-        """A base without links or visual shape, its inertial frame at the base's (pybullet's
-        defaults)."""
+        """A base (its inertial frame at the base's, pybullet's default) and its links, each
+        given in full."""
         cmd = _multibody(self._live())
         _multibody_base(
-            cmd, baseMass, baseCollisionShapeIndex, -1, _Vec3(*basePosition),
+            cmd, baseMass, baseCollisionShapeIndex, baseVisualShapeIndex, _Vec3(*basePosition),
             _Vec4(*baseOrientation), _Vec3(0.0, 0.0, 0.0), _Vec4(0.0, 0.0, 0.0, 1.0),
         )  # fmt: skip
+        links = zip(
+            linkMasses, linkCollisionShapeIndices, linkVisualShapeIndices, linkPositions,
+            linkOrientations, linkInertialFramePositions, linkInertialFrameOrientations,
+            linkParentIndices, linkJointTypes, linkJointAxis, strict=True,
+        )  # fmt: skip
+        for mass, shape, visual, pos, orn, ipos, iorn, parent, jtype, axis in links:
+            _multibody_link(
+                cmd, mass, shape, visual, _Vec3(*pos), _Vec4(*orn), _Vec3(*ipos), _Vec4(*iorn),
+                parent, jtype, _Vec3(*axis),
+            )  # fmt: skip
         status = self._run(cmd)
         if status_type(status) != BODY_CREATED:
             raise RuntimeError("createMultiBody failed")
         return _body_index(status)
+
+    def getDynamicsInfo(self, body: int, link: int) -> tuple:
+        """pybullet's tuple, its first three fields (mass, lateral friction, local inertia
+        diagonal) and the local inertial frame (position, orientation)."""
+        status = self._run(_dynamics_info(self._live(), body, link))
+        info = DynamicsInfo()
+        if status_type(status) != DYNAMICS_READ or not _dynamics_info_read(status, C.byref(info)):
+            raise RuntimeError("getDynamicsInfo failed")
+        frame = tuple(info.local_inertial_frame)
+        return (
+            info.mass, info.lateral_friction, tuple(info.local_inertia_diagonal), frame[:3],
+            frame[3:],
+        )  # fmt: skip
+
+    def getBasePositionAndOrientation(self, body: int) -> tuple[tuple, tuple]:
+        """The base's position and quaternion xyzw: the first 7 of the actual state's q."""
+        status = self._state(body, False)
+        q = _PD()
+        _actual_state(status, None, None, None, None, C.byref(q), None, None)
+        return tuple(q[0:3]), tuple(q[3:7])
+
+    invertTransform = staticmethod(p.invertTransform)  # pure math, no client
+    multiplyTransforms = staticmethod(p.multiplyTransforms)
 
     def contact_points(self, bodyA: int, bodyB: int) -> C.Array:
         """The contact points of the last step between two bodies, as the C structs (valid
@@ -470,6 +556,29 @@ _k_contacts_read = types.ExternalFunction("b3GetContactPointInformation", types.
 _k_memcpy = types.ExternalFunction("memcpy", _U64(_U64, _U64, _U64))
 _k_joint_state = types.ExternalFunction("b3GetJointState", _INT(_U64, _U64, _INT, _U64))
 _k_link_state = types.ExternalFunction("b3GetLinkState", _INT(_U64, _U64, _INT, _U64))
+
+
+@njit(cache=True)
+def read_joint_states(handle, body, joints, q, qd, jsbuf) -> int:
+    """q, qd of `joints` from one state request (no forward kinematics); returns its status
+    type (STATE_READ). A building block of compiled steps (octarm_kernels)."""
+    status = _k_submit(handle, _k_state_request(handle, body))
+    for i in range(len(joints)):
+        _k_joint_state(handle, status, joints[i], jsbuf.ctypes.data)
+        q[i] = jsbuf[0]
+        qd[i] = jsbuf[1]
+    return _k_status_type(status)
+
+
+@njit(cache=True)
+def set_torques_and_step(handle, body, dofs, forces) -> int:
+    """The generalised forces on `dofs` (TORQUE_CONTROL), then one step; returns the step's
+    status type (STEPPED)."""
+    cmd = _k_joint_control(handle, body, CONTROL_MODE_TORQUE)
+    for i in range(len(dofs)):
+        _k_set_torque(cmd, dofs[i], forces[i])
+    _k_submit(handle, cmd)
+    return _k_status_type(_k_submit(handle, _k_step_command(handle)))
 
 
 @njit(cache=True)

@@ -28,6 +28,8 @@ import math
 import numpy as np
 from numba import njit
 
+from sim_bridge import bullet_capi
+
 # error_model="numpy": IEEE division (no zero check per division, which blocks vectorising).
 
 REVOLUTE_X, REVOLUTE_Y, PRISMATIC_Z = 0, 1, 2
@@ -395,4 +397,29 @@ def substep(const, state, cmd, div):  # pragma: no cover (compiled)
         for j in range(lo, lo + m):
             s += J[i, j] * dv[j]
         Q[i] += s
+    return OK
+
+
+@njit(cache=True, error_model="numpy")
+def step_through_capi(
+    handle, body, joints, dofs, const, state, cmd, div, substeps, jsbuf
+):  # pragma: no cover
+    """OctarmSim.step on a C API connection (sim_bridge/bullet_capi.py): per sub-step, substep
+    on the state read last, the forces Q handed to PyBullet, one physics step, the new state
+    read into q, qd. Returns OK, or substep's outcome, or -1 (a request failed)."""
+    n = int(const[0])
+    q, qd = state[0:n], state[n : 2 * n]
+    o = 2 * n + 2 * int(const[1])
+    Q = state[o : o + n]
+    for _ in range(substeps):
+        outcome = substep(const, state, cmd, div)
+        if outcome != OK:
+            return outcome
+        if bullet_capi.set_torques_and_step(handle, body, dofs, Q) != bullet_capi.STEPPED:
+            return -1
+        if (
+            bullet_capi.read_joint_states(handle, body, joints, q, qd, jsbuf)
+            != bullet_capi.STATE_READ
+        ):
+            return -1
     return OK

@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from sim_bridge import octarm_kernels
+from sim_bridge import bullet_capi, octarm_kernels
 from sim_bridge.direct_client import DirectClient
 from sim_bridge.octarm_model import (
     ACTUATOR_ANGLES,
@@ -83,6 +83,9 @@ class OctarmSim:
             with PyBullet's mass matrix and inverse dynamics (module docstring). Every runner
             (bridge node, headless, diagnostics) builds its simulator with make_sim, which
             picks the compiled one.
+        capi: (compiled only) drive PyBullet through its C API, each step() one compiled call
+            for all its sub-steps (sim_bridge/bullet_capi.py; the same numbers to the bit as
+            through pybullet's Python functions). Default: when compiled.
     """
 
     def __init__(
@@ -92,6 +95,7 @@ class OctarmSim:
         substeps: int = 1,
         gravity: float = GRAVITY,
         compiled: bool = False,
+        capi: bool | None = None,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be positive, got {dt!r}")
@@ -103,13 +107,16 @@ class OctarmSim:
         self.substeps = int(substeps)
         self.h = self.dt / self.substeps
         self.compiled = bool(compiled)
+        self.capi = self.compiled if capi is None else bool(capi)
+        if self.capi and not self.compiled:
+            raise ValueError("capi: only with the compiled sub-step")
         self.gravity_acceleration = float(gravity)
         self.step_count = 0
         self.actuator_names = ACTUATOR_NAMES
         n = self.params.segments
         self.n_joints = 9 * n
         self._build_maps()
-        self._client = DirectClient()
+        self._client = bullet_capi.CapiClient() if self.capi else DirectClient()
         self._state: tuple[np.ndarray, np.ndarray] | None = None  # see _q_qd
         try:
             self._load(gravity)
@@ -190,8 +197,21 @@ class OctarmSim:
         self.pressure_psi, self.force = v["pressure"], v["force"]  # (9,) views, as before
         self._kd = kd
         self._q_buf, self._qd_buf = v["q"], v["qd"]
-        self._cid = c.client_id
-        self.last_forces: list[float] = [0.0] * n  # what PyBullet was handed (physics_floor)
+        self._last_forces: list[float] = [0.0] * n  # what PyBullet was handed (physics_floor)
+        if self.capi:
+            self._handle = c.handle
+            self._joint_array = np.array(self._joints, dtype=np.int32)
+            dofs = [c.joint_info(self._body, j).u_index for j in self._joints]
+            self._dofs = np.array(dofs, dtype=np.int32)
+            self._jsbuf = np.zeros(bullet_capi.JOINT_SENSOR_DOUBLES)
+            self._cid = -1
+        else:
+            self._cid = c.client_id
+
+    @property
+    def last_forces(self) -> list[float]:
+        """The generalised forces handed to PyBullet at the last sub-step (physics_floor)."""
+        return self._kd.views["Q"].tolist() if self.capi else self._last_forces
 
     def _load(self, gravity: float) -> None:
         c, n, prm = self._client, self.params.segments, self.params
@@ -260,6 +280,12 @@ class OctarmSim:
         for j, qj in zip(self._joints, q, strict=True):
             self._client.resetJointState(self._body, j, float(qj), 0.0)
         self._state = None
+        if self.capi:  # the kernel's q, qd always hold the current state
+            self._read(bullet_capi.read_joint_states(
+                self._handle, self._body, self._joint_array, self._q_buf, self._qd_buf,
+                self._jsbuf,
+            ))  # fmt: skip
+            self._state = (self._q_buf, self._qd_buf)
         self.pressure_psi[:] = 0.0
         self.force[:] = 0.0
         self.step_count = 0
@@ -309,20 +335,39 @@ class OctarmSim:
         if cmd.shape != (N_ACTUATORS,):  # as the arrays' broadcasting (ValueError)
             cmd = np.ascontiguousarray(np.broadcast_to(cmd, (N_ACTUATORS,)))
         const, state, Q = self._kd.const, self._kd.state, self._kd.views["Q"]
+        if self.capi:
+            if self._client is None:
+                raise RuntimeError("the simulator is closed")
+            outcome = octarm_kernels.step_through_capi(
+                self._handle, self._body, self._joint_array, self._dofs, const, state, cmd, div,
+                self.substeps, self._jsbuf,
+            )  # fmt: skip
+            self._outcome(outcome, cmd)
+            self.step_count += 1
+            return
         for _ in range(self.substeps):
             self._q_qd()  # into the kernel's q, qd
-            outcome = _substep(const, state, cmd, div)
-            if outcome == octarm_kernels.NOT_A_NUMBER:
-                raise ValueError(f"command must not be NaN, got {cmd.tolist()}")
-            if outcome != octarm_kernels.OK:
-                raise np.linalg.LinAlgError("M - h J is not positive definite (state diverged)")
+            self._outcome(_substep(const, state, cmd, div), cmd)
             self._physics_step(Q.tolist())
         self.step_count += 1
+
+    @staticmethod
+    def _outcome(outcome: int, cmd: np.ndarray) -> None:
+        if outcome == octarm_kernels.NOT_A_NUMBER:
+            raise ValueError(f"command must not be NaN, got {cmd.tolist()}")
+        if outcome == octarm_kernels.NOT_POSITIVE:
+            raise np.linalg.LinAlgError("M - h J is not positive definite (state diverged)")
+        if outcome != octarm_kernels.OK:
+            raise RuntimeError(f"a PyBullet request failed in the step (outcome {outcome})")
+
+    def _read(self, status: int) -> None:
+        if status != bullet_capi.STATE_READ:
+            raise RuntimeError(f"PyBullet's state request failed (status {status})")
 
     def _physics_step(self, forces: list[float]) -> None:
         """Hand PyBullet the generalised forces and step it (one sub-step, h)."""
         _set_motors(self._body, self._joints, _TORQUE, forces=forces, physicsClientId=self._cid)
-        self.last_forces = forces
+        self._last_forces = forces
         _step_simulation(physicsClientId=self._cid)
         self._state = None
 

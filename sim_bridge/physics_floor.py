@@ -133,8 +133,8 @@ def _octarm(steps: int, batches: int) -> dict[str, float]:
             return run
 
         forces = _record(sim.reset, lambda: sim.step_pa(command), sim, steps)
-        cid, body, joints = sim._client.client_id, sim._body, sim._joints
-        zero = [0.0] * sim.n_joints
+        cid, body, joints = ref._client.client_id, ref._body, ref._joints  # pybullet's own calls
+        zero = [0.0] * ref.n_joints
 
         def replay() -> tuple[float, float, float]:
             t_step = t_io = t_model = 0

@@ -178,3 +178,39 @@ def test_the_compiled_contact_read_is_the_points_reduced() -> None:
                 np.testing.assert_array_equal(getattr(got, field), getattr(want, field))
             seen += count
         assert seen > 100 and got.in_contact[0] and got.normal_force[0] > 0.0
+
+
+def test_the_octarm_step_through_the_c_api_equals_pybullets_python_calls_to_the_bit() -> None:
+    from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
+    from sim_bridge.octarm_model import PSI
+    from sim_bridge.octarm_sim import OctarmSim, make_sim
+
+    fast = make_sim(OCTARM_BRIDGE_PARAMS.snapshot())
+    ref = OctarmSim(fast.dt, fast.params, substeps=fast.substeps, compiled=True, capi=False)
+    assert fast.capi and not ref.capi
+    rng = np.random.default_rng(2)
+    try:
+        for k in range(400):
+            if k == 250:
+                for s in (fast, ref):
+                    s.reset()
+            cmd = rng.uniform(-10.0, 140.0, 9) * PSI  # beyond 0..130 psi too: the clamp
+            fast.step_pa(cmd)
+            ref.step_pa(cmd)
+            np.testing.assert_array_equal(fast.measured_lengths(), ref.measured_lengths())
+            for a, b in zip(fast.joint_q_qd(), ref.joint_q_qd(), strict=True):
+                np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(fast.force, ref.force)
+            assert fast.last_forces == ref.last_forces
+        np.testing.assert_array_equal(fast.tip_position(), ref.tip_position())
+        before = fast.joint_q_qd()[0]
+        with pytest.raises(ValueError, match="NaN"):
+            fast.step_pa(np.full(9, np.nan))
+        np.testing.assert_array_equal(fast.joint_q_qd()[0], before)  # nothing changed
+        with pytest.raises(ValueError, match="capi"):
+            OctarmSim(compiled=False, capi=True)
+    finally:
+        fast.close()
+        ref.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        fast.step_pa(np.zeros(9))
