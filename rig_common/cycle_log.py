@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from rig_common.bag.background_writer import BackgroundBagWriter
 from rig_common.bag.message_block import FixedLayout, MessageBlock
 from rig_common.bag.msgdefs import typestore
-from rig_common.bag.writer import BackgroundBagWriter
 
 SIGNALS_TYPE = "sensor_msgs/msg/JointState"
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"

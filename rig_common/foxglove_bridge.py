@@ -168,7 +168,7 @@ def _make_node_class():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from rig_common.bag.msgdefs import schema_text
-    from rig_common.recorder_node import _msg_class
+    from rig_common.recorder_node import msg_class
     from rig_common.ros_parameters import NodeParameters
 
     class FoxgloveBridgeNode(Node):
@@ -217,7 +217,7 @@ def _make_node_class():
                     continue
                 try:
                     schema = schema_text(types[0]).encode()
-                    cls = _msg_class(types[0])
+                    cls = msg_class(types[0])
                 except Exception as exc:  # no definition installed for this type
                     self.get_logger().warn(f"not streaming {topic}: {exc}", once=True)
                     self.channels[topic] = None

@@ -40,8 +40,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rig_common.bag.background_writer import BackgroundBagWriter
 from rig_common.bag.message_block import write_block
-from rig_common.bag.writer import BackgroundBagWriter
 from rig_common.log_limit import LogLimit
 from rig_common.parameters import Param, ParamTable
 from rig_common.ros_node import clock_ns, default_executor_delivers_message_info, run_node
@@ -247,7 +247,7 @@ class RecorderNode(Node):
             if not self._message_info and _stamp_first(msgtype):
                 self.gaps[topic] = StampGaps(max_gap_s=self.params.snapshot["stall_timeout"])
             self.subscribed[topic] = self.create_subscription(
-                _msg_class(msgtype), topic, self._callback(topic), qos, raw=True
+                msg_class(msgtype), topic, self._callback(topic), qos, raw=True
             )
             self.get_logger().info(f"recording {topic} [{msgtype}]")
 
@@ -424,14 +424,14 @@ def _stamp_first(msgtype: str) -> bool:
     if msgtype in NOT_PERIODIC:
         return False
     try:
-        fields = _msg_class(msgtype).get_fields_and_field_types()
+        fields = msg_class(msgtype).get_fields_and_field_types()
     except (ImportError, AttributeError, ValueError):
         return False
     first = next(iter(fields.values()), "")
     return first in ("std_msgs/Header", "builtin_interfaces/Time")
 
 
-def _msg_class(msgtype: str):
+def msg_class(msgtype: str):
     """'pkg/msg/Type' -> the rclpy message class."""
     pkg, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)

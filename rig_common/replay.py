@@ -191,7 +191,7 @@ def play(bag: str | os.PathLike[str], opts: PlayOptions, *, node: Any = None) ->
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from rig_common.recorder_node import _msg_class
+    from rig_common.recorder_node import msg_class
 
     info = bag_info(bag)
     if info["start_ns"] is None:
@@ -217,7 +217,7 @@ def play(bag: str | os.PathLike[str], opts: PlayOptions, *, node: Any = None) ->
             if q["durability"] == "transient_local"
             else DurabilityPolicy.VOLATILE,
         )
-        pubs[t["name"]] = node.create_publisher(_msg_class(t["type"]), t["name"], qos)
+        pubs[t["name"]] = node.create_publisher(msg_class(t["type"]), t["name"], qos)
     clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, 10) if opts.clock else None
     replies = [0]
     reply_sub = None
@@ -233,7 +233,7 @@ def play(bag: str | os.PathLike[str], opts: PlayOptions, *, node: Any = None) ->
             replies[0] += 1
 
         reply_sub = node.create_subscription(
-            _msg_class(reply_type), opts.wait_for, on_reply, QoSProfile(depth=1000), raw=True
+            msg_class(reply_type), opts.wait_for, on_reply, QoSProfile(depth=1000), raw=True
         )
     keys = _Keyboard()
     published = ngroups = timeouts = 0

@@ -45,9 +45,9 @@ from rig_common.bag import (
     serialize,
     type_hash,
 )
-from rig_common.bag import writer as writer_module
+from rig_common.bag.durable_file import DurableFile
+from rig_common.bag.metadata import qos_profiles_yaml
 from rig_common.bag.msgdefs import search_prefixes
-from rig_common.bag.writer import qos_profiles_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 SHARE = Path(sys.prefix) / "share"
@@ -649,7 +649,7 @@ def test_background_writer_counts_and_reports_drops(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     bag = tmp_path / "tiny"
-    caplog.set_level(logging.WARNING, logger="rig_common.bag.writer")
+    caplog.set_level(logging.WARNING, logger="rig_common.bag.background_writer")
     with BackgroundBagWriter(bag, queue_size=4) as w:
         w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
         msg = _sample("/joint_states", 0, T0)
@@ -691,7 +691,7 @@ def test_disk_full_gives_bag_write_error_and_keeps_flushed_data(
         os.write(self._fd, bytes(data)[: len(data) // 2])  # a partial write, then the error
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(writer_module._DurableFile, "write", disk_full)
+    monkeypatch.setattr(DurableFile, "write", disk_full)
     with pytest.raises(BagWriteError, match=r"No space left on device.*200 messages flushed"):
         for i in range(200, 1000):
             w.write_msg("/joint_states", _sample("/joint_states", i, T0 + i), T0 + i)
@@ -724,7 +724,7 @@ def test_background_writer_disk_error_is_counted_and_raised_on_close(
     def disk_full(self: Any, data: bytes) -> int:
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(writer_module._DurableFile, "write", disk_full)
+    monkeypatch.setattr(DurableFile, "write", disk_full)
     w.write_msg("/clock", _sample("/clock", 1, T0 + 1), T0 + 1)
     with pytest.raises(BagWriteError, match="No space left"):
         w.flush()

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rig_common.bag.background_writer import BackgroundBagWriter
 from rig_common.bag.message_block import MessageBlock, write_block
 from rig_common.bag.msgdefs import typestore
 from rig_common.bag.process_writer import ProcessBagWriter
-from rig_common.bag.writer import BackgroundBagWriter
 from rig_common.cycle_log import (
     Float64MultiArrayEncoder,
     JointStateEncoder,

@@ -29,14 +29,14 @@ def bag_messages(bag: Path) -> dict[str, list[tuple]]:
     from rclpy.serialization import deserialize_message
 
     from rig_common.bag.reader import read_messages
-    from rig_common.recorder_node import _msg_class
+    from rig_common.recorder_node import msg_class
 
     out: dict[str, list[tuple]] = {}
     classes: dict[str, type] = {}
     for topic, msgtype, _log, _pub, data in read_messages(bag):
         if topic in SKIP:
             continue
-        cls = classes.get(msgtype) or classes.setdefault(msgtype, _msg_class(msgtype))
+        cls = classes.get(msgtype) or classes.setdefault(msgtype, msg_class(msgtype))
         out.setdefault(topic, []).append(_plain(deserialize_message(bytes(data), cls)))
     return out
 

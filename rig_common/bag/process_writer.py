@@ -38,8 +38,10 @@ from typing import Any
 import numpy as np
 
 from . import msgdefs
+from .background_writer import WriterStats
 from .message_block import FixedLayout
-from .writer import BagWriteError, BagWriter, WriterStats, _serialize_for, qos_profiles_yaml
+from .metadata import qos_profiles_yaml
+from .writer import BagWriteError, BagWriter, serialize_for
 
 _log = logging.getLogger(__name__)
 _ADD, _RAW, _FLUSH, _CLOSE, _LAYOUT, _ROWS = range(6)
@@ -175,7 +177,7 @@ def _write_one(
 
 
 class ProcessBagWriter:
-    """BackgroundBagWriter's interface (rig_common/bag/writer.py); module docstring."""
+    """BackgroundBagWriter's interface (rig_common/bag/background_writer.py); module docstring."""
 
     def __init__(
         self,
@@ -384,7 +386,7 @@ class ProcessBagWriter:
         if topic not in self._topics:
             raise KeyError(f"topic {topic!r} was not added (call add_topic first)")
         return self.write(
-            topic, _serialize_for(msg, self._topics[topic]), log_time_ns, publish_time_ns
+            topic, serialize_for(msg, self._topics[topic]), log_time_ns, publish_time_ns
         )
 
     def ready(self) -> None:

@@ -30,8 +30,9 @@ from mcap.records import Channel, Chunk, Header, McapRecord, Message, Metadata, 
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from . import msgdefs
+from .metadata import CUSTOM_METADATA_RECORD
 from .reader import MCAP_MAGIC, BagReadError, is_finished_mcap, mcap_files
-from .writer import CUSTOM_METADATA_RECORD, BagWriter
+from .writer import BagWriter
 
 __all__ = ["BROKEN_SUFFIX", "McapScan", "RecoveryReport", "recover", "recover_bag"]
 

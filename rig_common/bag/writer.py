@@ -14,295 +14,44 @@ Crash safety: the MCAP file is written with ``chunk_size``-byte chunks and flush
 closed, ``os.fsync``) every ``flush_period_s`` at a write, so a SIGKILL loses at most the last
 period; :func:`rig_common.bag.recover.recover` turns such a file into a finished bag.
 
-:class:`BagWriter` writes in the caller's thread. :class:`BackgroundBagWriter` has the same
-interface but only enqueues; a daemon thread serializes and writes (for a 1 kHz control loop).
+:class:`BagWriter` writes in the caller's thread.
+:class:`~rig_common.bag.background_writer.BackgroundBagWriter` has the same interface but only
+enqueues; a daemon thread serializes and writes (for a 1 kHz control loop).
 """
 
 from __future__ import annotations
 
 import atexit
-import collections
 import errno
 import logging
 import os
 import struct
-import threading
 import time
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-import yaml
 from mcap.writer import CompressionType, Writer
 
 from . import msgdefs
+from .durable_file import DurableFile, write_atomically
+from .metadata import (
+    CUSTOM_METADATA_RECORD,
+    LIBRARY,
+    METADATA_VERSION,
+    ROS_DISTRO,
+    metadata_yaml,
+    qos_profiles_yaml,
+)
 
 __all__ = [
-    "CUSTOM_METADATA_RECORD",
-    "DEFAULT_QOS_PROFILE",
-    "LIBRARY",
-    "BackgroundBagWriter",
     "BagWriteError",
     "BagWriter",
-    "WriterStats",
-    "qos_profiles_yaml",
 ]
 
 _log = logging.getLogger(__name__)
-
-
-def _library() -> str:
-    from rig_common.version import software
-
-    try:
-        theirs = version("mcap")
-    except PackageNotFoundError:
-        theirs = "unknown"
-    return f"{software()} rig_common.bag (mcap-python {theirs})"
-
-
-#: The MCAP header's library string.
-LIBRARY = _library()
-#: Name of the MCAP metadata record that carries the custom metadata (written at open, so that it
-#: survives a crash; metadata.yaml's ``custom_data`` holds the same on close).
-CUSTOM_METADATA_RECORD = "custom_data"
-ROS_DISTRO = "jazzy"
-METADATA_VERSION = 9
-
-# --- QoS ----------------------------------------------------------------------------------------
-
-#: rmw's "infinite" duration (RMW_DURATION_INFINITE), as rosbag2 writes it.
-_INFINITE = {"sec": 9223372036, "nsec": 854775807}
-#: rmw enum values in order (rmw/types.h), spelled as rmw_qos_*_policy_to_str spells them.
-_ENUMS: dict[str, tuple[str, ...]] = {
-    "history": ("system_default", "keep_last", "keep_all", "unknown"),
-    "reliability": ("system_default", "reliable", "best_effort", "unknown", "best_available"),
-    "durability": ("system_default", "transient_local", "volatile", "unknown", "best_available"),
-    "liveliness": (
-        "system_default",
-        "automatic",
-        "manual_by_node",
-        "manual_by_topic",
-        "unknown",
-        "best_available",
-    ),
-}
-_DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
-_QOS_KEYS = (
-    "history",
-    "depth",
-    "reliability",
-    "durability",
-    "deadline",
-    "lifespan",
-    "liveliness",
-    "liveliness_lease_duration",
-    "avoid_ros_namespace_conventions",
-)
-
-#: What a default rclpy/rclcpp publisher offers (reliable, volatile, keep_last 10).
-DEFAULT_QOS_PROFILE: Mapping[str, Any] = {
-    "history": "keep_last",
-    "depth": 10,
-    "reliability": "reliable",
-    "durability": "volatile",
-    "deadline": dict(_INFINITE),
-    "lifespan": dict(_INFINITE),
-    "liveliness": "automatic",
-    "liveliness_lease_duration": dict(_INFINITE),
-    "avoid_ros_namespace_conventions": False,
-}
-
-
-def _enum_value(key: str, value: Any) -> str:
-    names = _ENUMS[key]
-    if hasattr(value, "name") and not isinstance(value, str):  # rclpy policy enums
-        value = value.name
-    if isinstance(value, bool):
-        raise ValueError(f"QoS {key}: {value!r} is not a policy")
-    if isinstance(value, int):
-        if not 0 <= value < len(names):
-            raise ValueError(f"QoS {key}: no policy with rmw value {value}")
-        return names[value]
-    text = str(value).lower()
-    if text not in names:
-        raise ValueError(f"QoS {key}: {value!r} is not one of {names}")
-    return text
-
-
-def _duration_value(key: str, value: Any) -> dict[str, int]:
-    if value is None:
-        return dict(_INFINITE)
-    if hasattr(value, "nanoseconds"):  # rclpy.duration.Duration
-        ns = int(value.nanoseconds)
-        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-    if isinstance(value, Mapping) and set(value) == {"sec", "nsec"}:
-        return {"sec": int(value["sec"]), "nsec": int(value["nsec"])}
-    raise ValueError(f"QoS {key}: expected {{sec, nsec}} or a Duration, got {value!r}")
-
-
-def _normalize_profile(profile: Any) -> dict[str, Any]:
-    """One QoS profile (dict or rclpy QoSProfile-like object) -> canonical dict, defaults filled."""
-    if isinstance(profile, Mapping):
-        if unknown := set(profile) - set(_QOS_KEYS):
-            raise ValueError(f"unknown QoS key(s) {sorted(unknown)}; known: {_QOS_KEYS}")
-        given = dict(profile)
-    else:
-        given = {k: getattr(profile, k) for k in _QOS_KEYS if hasattr(profile, k)}
-    out = dict(DEFAULT_QOS_PROFILE)
-    out.update(given)
-    for key in _ENUMS:
-        out[key] = _enum_value(key, out[key])
-    for key in _DURATIONS:
-        out[key] = _duration_value(key, out[key])
-    out["depth"] = int(out["depth"])
-    out["avoid_ros_namespace_conventions"] = bool(out["avoid_ros_namespace_conventions"])
-    return {k: out[k] for k in _QOS_KEYS}
-
-
-def qos_profiles_yaml(profiles: Sequence[Any] | str | None = None) -> str:
-    """The ``offered_qos_profiles`` text of rosbag2 version 9 (what yaml-cpp emits).
-
-    Args:
-        profiles: QoS profiles as dicts (keys as in :data:`DEFAULT_QOS_PROFILE`, policies as the
-            strings ``keep_last``/``reliable``/... or rmw integers, durations as ``{sec, nsec}``),
-            rclpy ``QoSProfile`` objects, or an existing YAML text; None: one default profile.
-
-    Returns:
-        A block-style YAML list, one ``- history: ...`` item per profile, no trailing newline,
-        as yaml-cpp dumps it: the channel metadata holds this text, metadata.yaml (version 9)
-        the same profiles as a YAML list.
-    """
-    if profiles is None:
-        profiles = [DEFAULT_QOS_PROFILE]
-    elif isinstance(profiles, str):
-        profiles = yaml.safe_load(profiles) or []
-        if not isinstance(profiles, list):
-            raise ValueError("offered_qos_profiles YAML must be a list")
-    items = [_normalize_profile(p) for p in profiles]
-    if not items:
-        return "[]"
-    lines: list[str] = []
-    for item in items:
-        for index, key in enumerate(_QOS_KEYS):
-            lead = "- " if index == 0 else "  "
-            value = item[key]
-            if key in _DURATIONS:
-                lines += [f"{lead}{key}:", f"    sec: {value['sec']}", f"    nsec: {value['nsec']}"]
-            elif isinstance(value, bool):
-                lines.append(f"{lead}{key}: {'true' if value else 'false'}")
-            else:
-                lines.append(f"{lead}{key}: {value}")
-    return "\n".join(lines)
-
-
-# --- metadata.yaml ------------------------------------------------------------------------------
-
-
-class _MetadataDumper(yaml.SafeDumper):
-    """SafeDumper that indents block sequences under their key, as rosbag2 (yaml-cpp) does."""
-
-    def increase_indent(self, flow: bool = False, indentless: bool = False) -> None:
-        super().increase_indent(flow, False)
-
-
-def metadata_yaml(info: Mapping[str, Any], *, top_key: bool = True) -> str:
-    """The text of metadata.yaml for ``info`` (the ``rosbag2_bagfile_information`` mapping).
-
-    As rosbag2 does from version 9 on, each topic's ``offered_qos_profiles`` is written as a YAML
-    list (parsed from the channel's QoS text, so both hold the same profiles; rosbag2 Jazzy
-    refuses a string there, rosbags compares the parsed profiles).
-
-    Args:
-        info: the mapping (see :meth:`BagWriter.metadata`), QoS as the channel's text.
-        top_key: nest it under ``rosbag2_bagfile_information`` (metadata.yaml) or not (the
-            ``serialized_metadata`` of the MCAP ``rosbag2`` metadata record).
-    """
-    info = dict(info)
-    info["topics_with_message_count"] = [
-        {
-            **t,
-            "topic_metadata": {
-                **t["topic_metadata"],
-                "offered_qos_profiles": yaml.safe_load(t["topic_metadata"]["offered_qos_profiles"])
-                or [],
-            },
-        }
-        for t in info["topics_with_message_count"]
-    ]
-    return yaml.dump(
-        {"rosbag2_bagfile_information": info} if top_key else info,
-        Dumper=_MetadataDumper,
-        sort_keys=False,
-        default_flow_style=False,
-        allow_unicode=True,
-        width=1000,
-    )
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write ``path`` through ``path.tmp``, fsync, rename, fsync the directory."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
-
-
-# --- the file ----------------------------------------------------------------------------------
-
-
-class _DurableFile:
-    """Unbuffered file for mcap's Writer: whole-record writes, fsync, truncation on failure."""
-
-    def __init__(self, path: Path) -> None:
-        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
-        self._fd: int | None = os.open(path, flags, 0o644)
-        self._pos = 0
-        #: End of the last write that completed: everything before it is whole MCAP records.
-        self.complete_end = 0
-
-    def write(self, data: bytes | memoryview) -> int:
-        view = memoryview(data).cast("B")
-        total = len(view)
-        while view:
-            n = os.write(self._fd, view)  # type: ignore[arg-type]
-            self._pos += n
-            view = view[n:]
-        self.complete_end = self._pos
-        return total
-
-    def tell(self) -> int:
-        return self._pos
-
-    def flush(self) -> None:
-        """Nothing is buffered here (mcap's Writer calls this)."""
-
-    def sync(self) -> None:
-        os.fsync(self._fd)  # type: ignore[arg-type]
-
-    def truncate_to_complete(self) -> None:
-        """Cut a partly written tail, so the file ends with whole records (best effort)."""
-        try:
-            os.ftruncate(self._fd, self.complete_end)  # type: ignore[arg-type]
-            os.lseek(self._fd, self.complete_end, os.SEEK_SET)  # type: ignore[arg-type]
-            self._pos = self.complete_end
-        except OSError:
-            pass
-
-    def close(self) -> None:
-        if self._fd is not None:
-            fd, self._fd = self._fd, None
-            os.close(fd)
 
 
 # --- the writer --------------------------------------------------------------------------------
@@ -329,13 +78,13 @@ _COMPRESSION = {
     "": CompressionType.NONE,
     None: CompressionType.NONE,
 }
-_OPEN_WRITERS: weakref.WeakSet[Any] = weakref.WeakSet()
+OPEN_WRITERS: weakref.WeakSet[Any] = weakref.WeakSet()
 
 
 @atexit.register
 def _close_open_writers() -> None:
     """Finish bags still open at interpreter exit (not on SIGKILL; SIGTERM needs a handler)."""
-    for writer in list(_OPEN_WRITERS):
+    for writer in list(OPEN_WRITERS):
         try:
             writer.close()
         except Exception as exc:  # report and go on with the others
@@ -423,12 +172,12 @@ class BagWriter:
         self.path.mkdir(parents=True, exist_ok=True)
         self._open_file()
         self._next_flush = self._deadline()
-        _OPEN_WRITERS.add(self)
+        OPEN_WRITERS.add(self)
 
     def _open_file(self) -> None:
         """Start ``<name>_<index>.mcap`` with the custom metadata and every known topic."""
         self.mcap_path = self.path / f"{self.path.name}_{self._file_index}.mcap"
-        self._file = _DurableFile(self.mcap_path)
+        self._file = DurableFile(self.mcap_path)
         try:
             self._mcap = Writer(
                 self._file,  # type: ignore[arg-type]
@@ -646,7 +395,7 @@ class BagWriter:
             msgtype = self._topics[topic].msgtype
         except KeyError:
             raise KeyError(f"topic {topic!r} was not added (call add_topic first)") from None
-        self.write(topic, _serialize_for(msg, msgtype), log_time_ns, publish_time_ns)
+        self.write(topic, serialize_for(msg, msgtype), log_time_ns, publish_time_ns)
 
     def flush(self) -> None:
         """Close the current chunk, write it and ``fsync``: everything so far survives a crash."""
@@ -671,7 +420,7 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        _OPEN_WRITERS.discard(self)
+        OPEN_WRITERS.discard(self)
         if self._error is not None:
             self._file.close()
             return
@@ -683,7 +432,7 @@ class BagWriter:
             self._file.truncate_to_complete()
             raise self._write_error(exc, "finishing the MCAP file") from exc
         try:
-            _write_atomically(self.path / "metadata.yaml", metadata_yaml(info))
+            write_atomically(self.path / "metadata.yaml", metadata_yaml(info))
         except OSError as exc:
             self._error = exc
             raise BagWriteError(
@@ -764,7 +513,7 @@ class BagWriter:
             _log.error("%s (while handling %r)", close_exc, exc)
 
 
-def _serialize_for(msg: object, msgtype: str) -> bytes:
+def serialize_for(msg: object, msgtype: str) -> bytes:
     have = getattr(msg, "__msgtype__", None)
     if have is not None and msgdefs.normalize_msgtype(have) != msgtype:
         raise TypeError(f"message of type {have} written to a {msgtype} topic")
@@ -775,351 +524,3 @@ def _serialize_for(msg: object, msgtype: str) -> bytes:
             f"cannot serialize {type(msg).__name__} as {msgtype}: {exc} (write_msg takes rosbags "
             "message objects, see msgdefs.new_message; write raw rclpy bytes with write())"
         ) from exc
-
-
-# --- background writer -------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class WriterStats:
-    """Counters of a :class:`BackgroundBagWriter`."""
-
-    written: int
-    """Messages written to the bag."""
-    dropped: int
-    """Messages not written: queue full, or the writer had failed."""
-    errors: int
-    """Messages that could not be serialized or written."""
-    pending: int
-    """Items waiting in the queue."""
-    last_error: BaseException | None
-
-
-_ADD, _RAW, _MSG, _FLUSH, _CLOSE = range(5)
-
-
-class BackgroundBagWriter:
-    """:class:`BagWriter` behind a bounded queue and a daemon thread.
-
-    ``write``/``write_msg`` only put into the queue (never block; when it is full the message is
-    dropped, counted and reported by a warning from the thread at most once a second) and return
-    whether it was queued. The thread serializes, writes and flushes every ``flush_period_s``
-    (also when idle). ``add_topic`` validates in the caller's thread; ``flush`` and ``close``
-    wait for the thread. Messages given to ``write_msg`` are serialized later: do not mutate them
-    (or their numpy arrays) after the call.
-
-    Args:
-        path, chunk_size, flush_period_s, compression, custom_metadata, max_file_duration_s,
-            max_file_size: as for :class:`BagWriter`.
-        queue_size: capacity of the queue, in messages.
-        batch_period_s: the thread takes what is queued, then sleeps this long: one wake-up a
-            batch, not one a message. Logging one JointState a millisecond cost the process
-            87-102 us of CPU a message with a wake-up each, 47-60 us with 10 ms batches
-            (paced at 1 kHz on the project's 2-core machine, 2026-12-21).
-    """
-
-    def __init__(
-        self,
-        path: str | os.PathLike[str],
-        *,
-        queue_size: int = 10_000,
-        chunk_size: int = 256 * 1024,
-        flush_period_s: float | None = 0.5,
-        compression: str | None = "zstd",
-        custom_metadata: Mapping[str, str] | None = None,
-        max_file_duration_s: float | None = None,
-        max_file_size: int | None = None,
-        batch_period_s: float = 0.01,
-    ) -> None:
-        if queue_size < 1:
-            raise ValueError(f"queue_size must be >= 1, got {queue_size}")
-        self._writer = BagWriter(
-            path,
-            chunk_size=chunk_size,
-            flush_period_s=flush_period_s,
-            compression=compression,
-            custom_metadata=custom_metadata,
-            max_file_duration_s=max_file_duration_s,
-            max_file_size=max_file_size,
-        )
-        _OPEN_WRITERS.discard(self._writer)  # closed by our thread, not directly at exit
-        self.path = self._writer.path
-        self._flush_period = flush_period_s
-        # A deque, not a queue.Queue: an append is atomic under the GIL and costs 0.1 us, a
-        # Queue.put (lock, condition) several us, six times a step in an in-loop host.
-        self._queue: collections.deque[tuple[Any, ...]] = collections.deque()
-        self._batch_s = batch_period_s
-        self._queue_size = queue_size
-        self._topics: dict[str, str] = {}
-        self._drop_lock = threading.Lock()
-        self._dropped = 0
-        self._written = 0
-        self._errors = 0
-        self._last_error: BaseException | None = None
-        self._failed = False
-        self._error_reported = False
-        self._closed = False
-        self._thread = threading.Thread(
-            target=self._run, name=f"bag-writer:{self.path.name}", daemon=True
-        )
-        self._thread.start()
-        _OPEN_WRITERS.add(self)
-
-    # -- counters
-
-    @property
-    def mcap_path(self) -> Path:
-        """The file being written now."""
-        return self._writer.mcap_path
-
-    @property
-    def custom_metadata(self) -> dict[str, str]:
-        """What metadata.yaml's custom_data will hold (change it before close)."""
-        return self._writer.custom_metadata
-
-    @property
-    def written(self) -> int:
-        return self._written
-
-    @property
-    def dropped(self) -> int:
-        return self._dropped
-
-    @property
-    def errors(self) -> int:
-        return self._errors
-
-    @property
-    def last_error(self) -> BaseException | None:
-        return self._last_error
-
-    @property
-    def topics(self) -> dict[str, str]:
-        return dict(self._topics)
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
-    def stats(self) -> WriterStats:
-        """A snapshot of the counters."""
-        return WriterStats(
-            self._written, self._dropped, self._errors, len(self._queue), self._last_error
-        )
-
-    # -- interface of BagWriter
-
-    def add_topic(
-        self,
-        topic: str,
-        msgtype: str,
-        qos_profiles: Sequence[Any] | str | None = None,
-        **kwargs: Any,
-    ) -> None:
-        """As :meth:`BagWriter.add_topic`; definitions are looked up here, the write is queued."""
-        self._check_open()
-        full = msgdefs.normalize_msgtype(msgtype)
-        if (have := self._topics.get(topic)) is not None:
-            if have != full:
-                raise ValueError(f"topic {topic!r} already has type {have}, not {full}")
-            return
-        qos = qos_profiles_yaml(qos_profiles)
-        if kwargs.get("schema") is None:
-            kwargs["schema"] = msgdefs.schema_text(full)
-            msgdefs.typestore(full)  # register now, not in the writer thread
-        self._topics[topic] = full
-        self._queue.append((_ADD, topic, full, qos, kwargs))
-
-    def write(
-        self,
-        topic: str,
-        cdr_bytes: bytes | bytearray | memoryview,
-        log_time_ns: int,
-        publish_time_ns: int | None = None,
-    ) -> bool:
-        """Queue serialized bytes (copied if mutable); False if dropped."""
-        if not isinstance(cdr_bytes, bytes):
-            cdr_bytes = bytes(cdr_bytes)
-        return self._put((_RAW, topic, cdr_bytes, log_time_ns, publish_time_ns))
-
-    def write_msg(
-        self, topic: str, msg: object, log_time_ns: int, publish_time_ns: int | None = None
-    ) -> bool:
-        """Queue a message object for serialization in the thread; False if dropped."""
-        return self._put((_MSG, topic, msg, log_time_ns, publish_time_ns))
-
-    def flush(self, timeout: float | None = None) -> None:
-        """Wait until everything queued before is written and fsynced.
-
-        Raises:
-            BagWriteError: the writer thread has failed, or it did not finish in ``timeout`` s.
-        """
-        self._check_open()
-        if not self._thread.is_alive():
-            raise BagWriteError(f"{self.mcap_path}: the writer thread is not running")
-        done = threading.Event()
-        start = time.monotonic()
-        self._queue.append((_FLUSH, done))
-        while not done.wait(0.1):
-            if not self._thread.is_alive():
-                raise BagWriteError(f"{self.mcap_path}: the writer thread stopped")
-            if timeout is not None and time.monotonic() - start > timeout:
-                raise BagWriteError(f"{self.mcap_path}: flush did not finish in {timeout} s")
-        self._raise_if_failed()
-
-    def close(self) -> None:
-        """Drain the queue, finish the bag, join the thread. Idempotent.
-
-        Raises:
-            BagWriteError: the thread failed to write (first report only).
-        """
-        if self._closed:
-            return
-        self._closed = True
-        _OPEN_WRITERS.discard(self)
-        if self._thread.is_alive():
-            self._queue.append((_CLOSE,))
-            self._thread.join()
-        if self._dropped:
-            _log.warning(
-                "%s: %d message(s) dropped (queue of %d full or writer failed)",
-                self.mcap_path,
-                self._dropped,
-                self._queue_size,
-            )
-        self._raise_if_failed()
-
-    def __enter__(self) -> BackgroundBagWriter:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        if exc is None:
-            self.close()
-            return
-        try:
-            self.close()
-        except BagWriteError as close_exc:
-            _log.error("%s (while handling %r)", close_exc, exc)
-
-    # -- internals
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise BagWriteError(f"{self.mcap_path}: the writer is closed")
-
-    def _put(self, item: tuple[Any, ...]) -> bool:
-        if item[1] not in self._topics:
-            raise KeyError(f"topic {item[1]!r} was not added (call add_topic first)")
-        if self._closed:
-            raise BagWriteError(f"{self.mcap_path}: the writer is closed")
-        if not self._failed and len(self._queue) < self._queue_size:
-            self._queue.append(item)
-            return True
-        with self._drop_lock:
-            self._dropped += 1
-        return False
-
-    def _raise_if_failed(self) -> None:
-        if self._failed and not self._error_reported:
-            self._error_reported = True
-            raise BagWriteError(
-                f"{self.mcap_path}: background writing failed: {self._last_error}"
-            ) from self._last_error
-
-    def _run(self) -> None:
-        """Takes what is queued, then sleeps batch_period_s (one wake-up a batch); flushes
-        every flush_period_s when idle."""
-        writer = self._writer
-        items = self._queue
-        reported_drops = 0
-        next_report = 0.0
-        idle_since = time.monotonic()
-        try:
-            while True:
-                if not items:
-                    time.sleep(self._batch_s)
-                    now = time.monotonic()
-                    if self._flush_period and now - idle_since >= self._flush_period:
-                        self._idle_flush(writer)
-                        idle_since = now
-                    continue
-                while items:  # all that is queued, then a pause for the next batch to gather
-                    item = items.popleft()
-                    if item[0] == _CLOSE:
-                        return
-                    self._handle(writer, item)
-                idle_since = time.monotonic()
-                time.sleep(self._batch_s)
-                if self._dropped != reported_drops and time.monotonic() >= next_report:
-                    _log.warning(
-                        "%s: %d message(s) dropped so far (queue of %d full)",
-                        self.mcap_path,
-                        self._dropped,
-                        self._queue_size,
-                    )
-                    reported_drops = self._dropped
-                    next_report = time.monotonic() + 1.0
-        finally:
-            self._finish(writer)
-
-    def _handle(self, writer: BagWriter, item: tuple[Any, ...]) -> None:
-        kind = item[0]
-        if kind == _FLUSH:
-            if not self._failed:
-                try:
-                    writer.flush()
-                except BagWriteError as exc:
-                    self._fatal(exc)
-            item[1].set()
-            return
-        if self._failed:
-            if kind in {_RAW, _MSG}:
-                with self._drop_lock:
-                    self._dropped += 1
-            return
-        try:
-            if kind == _ADD:
-                _, topic, msgtype, qos, kwargs = item
-                writer.add_topic(topic, msgtype, qos, **kwargs)
-            elif kind == _RAW:
-                writer.write(item[1], item[2], item[3], item[4])
-                self._written += 1
-            else:
-                _, topic, msg, log_ns, pub_ns = item
-                writer.write(topic, _serialize_for(msg, self._topics[topic]), log_ns, pub_ns)
-                self._written += 1
-        except BagWriteError as exc:
-            self._fatal(exc)
-        except Exception as exc:  # a bad message must not stop the recording
-            self._errors += 1
-            self._last_error = exc
-            if self._errors == 1 or self._errors % 1000 == 0:
-                _log.error(
-                    "%s: message not written (%d so far): %s", self.mcap_path, self._errors, exc
-                )
-
-    def _idle_flush(self, writer: BagWriter) -> None:
-        if not self._failed and writer.message_count != writer.flushed_message_count:
-            try:
-                writer.flush()
-            except BagWriteError as exc:
-                self._fatal(exc)
-
-    def _fatal(self, exc: BaseException) -> None:
-        self._failed = True
-        self._last_error = exc
-        _log.error("%s", exc)
-
-    def _finish(self, writer: BagWriter) -> None:
-        # Anything left (after a failure) is dropped; flush waiters are released.
-        while self._queue:
-            item = self._queue.popleft()
-            if item[0] == _FLUSH:
-                item[1].set()
-            elif item[0] in {_RAW, _MSG}:
-                with self._drop_lock:
-                    self._dropped += 1
-        try:
-            writer.close()
-        except BagWriteError as exc:
-            self._fatal(exc)
