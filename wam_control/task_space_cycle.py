@@ -134,7 +134,7 @@ class TaskSpaceCycle:
         theta: np.ndarray,
         p: np.ndarray,
         applied: np.ndarray | None = None,
-    ) -> TaskSpaceOutput | None:
+    ) -> TaskSpaceOutput | RowOutput | None:
         """Compute the torque for the measurement taken at stamp_ns; None if not newer.
         `applied`: the efforts that came with the measurement (the torque the bridge applied
         over the last step), for the adaptation hold; None = not known (never held)."""
@@ -166,7 +166,7 @@ class TaskSpaceCycle:
         p: np.ndarray,
         applied: np.ndarray | None,
         dt: float,
-    ) -> TaskSpaceOutput:
+    ) -> RowOutput:
         """update() in one compiled call (planar2_compiled.cycle_step): the same steps."""
         hold = self.hold.judge(applied, stamp_ns, self.params["adaptation_hold.max_age"])
         integrate = self._x[pc.X_COMPUTED] != 0.0 and 0.0 < dt <= self.max_dt
@@ -174,19 +174,13 @@ class TaskSpaceCycle:
         t = (stamp_ns - self.t0_ns) * 1e-9
         pc.cycle_step(self._x, self._g, theta, p, t, dt, integrate, hold, self.hold.logged(), row)
         self._row = row
-        out = TaskSpaceOutput(
-            row[pc.R_TAU : pc.R_TAU + 2],
-            row[pc.R_P_D : pc.R_P_D + 2],
-            row[pc.R_E_P : pc.R_E_P + 2],
-            row[pc.R_ETA : pc.R_ETA + 2],
-            row[pc.R_PHI_J : pc.R_PHI_J + 2],
-            row[pc.R_PHI_Y : pc.R_PHI_Y + 14],
-            row[pc.R_PHI_J_DOT : pc.R_PHI_J_DOT + 2],
-        )
+        out = RowOutput(row)
         self.hold.sent(out.tau, stamp_ns)
         return out
 
-    def signals(self, out: TaskSpaceOutput, theta: np.ndarray, p: np.ndarray) -> np.ndarray:
+    def signals(
+        self, out: TaskSpaceOutput | RowOutput, theta: np.ndarray, p: np.ndarray
+    ) -> np.ndarray:
         """This cycle's named signals (SIGNALS order); the returned buffer is reused."""
         row = self._row
         if row is not None and out.tau.base is row:  # the last compiled cycle's output
@@ -204,6 +198,29 @@ class TaskSpaceCycle:
             tau=out.tau,
             applied_delay=self.hold.logged(),
         )
+
+
+def _view(start: int, size: int) -> property:
+    return property(lambda self: self.row[start : start + size])
+
+
+class RowOutput:
+    """A compiled cycle's TaskSpaceOutput: the same fields, as views of its row (safe to keep),
+    each made when it is read (a cycle reads two or three of them)."""
+
+    __slots__ = ("row", "tau")
+    e_o = e_v = q_d = None  # 6-DOF only
+
+    def __init__(self, row: np.ndarray) -> None:
+        self.row = row
+        self.tau = row[pc.R_TAU : pc.R_TAU + 2]
+
+    p_d = _view(pc.R_P_D, 2)
+    e_p = _view(pc.R_E_P, 2)
+    eta = _view(pc.R_ETA, 2)
+    phi_j_hat = _view(pc.R_PHI_J, 2)
+    phi_y_hat = _view(pc.R_PHI_Y, 14)
+    phi_j_hat_dot = _view(pc.R_PHI_J_DOT, 2)
 
 
 _warm = False
