@@ -558,6 +558,30 @@ _k_joint_state = types.ExternalFunction("b3GetJointState", _INT(_U64, _U64, _INT
 _k_link_state = types.ExternalFunction("b3GetLinkState", _INT(_U64, _U64, _INT, _U64))
 
 
+def link_frame(px, py, pz, ax, ay, az, aw, vx, vy, vz, bx, by, bz, bw) -> tuple[float, ...]:
+    """A link's URDF frame X_WL = X_WC X_LC^-1 from getLinkState's COM frame X_WC (p, xyzw)
+    and local inertial frame X_LC (v, b xyzw), both double (its own link-frame fields are
+    composed in single precision, ~1e-8 m): (x, y, z, qx, qy, qz, qw). Plain float arithmetic:
+    WamSim's reference path calls it as it is, the compiled steps its compiled twin."""
+    bx, by, bz = -bx, -by, -bz  # q_WL = q_WC q_LC^-1
+    x = aw * bx + bw * ax + (ay * bz - az * by)
+    y = aw * by + bw * ay + (az * bx - ax * bz)
+    z = aw * bz + bw * az + (ax * by - ay * bx)
+    w = aw * bw - (ax * bx + ay * by + az * bz)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    ux, uy, uz, w = x / norm, y / norm, z / norm, w / norm
+    tx = uy * vz - uz * vy + w * vx  # q_WL p_LC (rotation of v by the unit quaternion)
+    ty = uz * vx - ux * vz + w * vy
+    tz = ux * vy - uy * vx + w * vz
+    r0 = vx + 2.0 * (uy * tz - uz * ty)
+    r1 = vy + 2.0 * (uz * tx - ux * tz)
+    r2 = vz + 2.0 * (ux * ty - uy * tx)
+    return (px - r0, py - r1, pz - r2, ux, uy, uz, w)
+
+
+_link_frame_compiled = njit(cache=True)(link_frame)
+
+
 @njit(cache=True)
 def read_joint_states(handle, body, joints, q, qd, jsbuf) -> int:
     """q, qd of `joints` from one state request (no forward kinematics); returns its status
@@ -594,27 +618,13 @@ def _read_state(handle, body, joints, tool, out, jsbuf, lsbuf) -> int:
         out[i] = jsbuf[0]
         out[n + i] = jsbuf[1]
     _k_link_state(handle, status, tool, lsbuf.ctypes.data)
-    # X_WL = X_WC X_LC^-1 from the COM frame X_WC and the local inertial frame X_LC (both
-    # double; getLinkState's own link-frame fields are composed in single precision): the
-    # operations of WamSim._link_frame_floats, in its order.
-    ax, ay, az, aw = lsbuf[3], lsbuf[4], lsbuf[5], lsbuf[6]
-    vx, vy, vz = lsbuf[7], lsbuf[8], lsbuf[9]
-    bx, by, bz, bw = -lsbuf[10], -lsbuf[11], -lsbuf[12], lsbuf[13]
-    x = aw * bx + bw * ax + (ay * bz - az * by)
-    y = aw * by + bw * ay + (az * bx - ax * bz)
-    z = aw * bz + bw * az + (ax * by - ay * bx)
-    w = aw * bw - (ax * bx + ay * by + az * bz)
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    ux, uy, uz, w = x / norm, y / norm, z / norm, w / norm
-    tx = uy * vz - uz * vy + w * vx
-    ty = uz * vx - ux * vz + w * vy
-    tz = ux * vy - uy * vx + w * vz
-    r0 = vx + 2.0 * (uy * tz - uz * ty)
-    r1 = vy + 2.0 * (uz * tx - ux * tz)
-    r2 = vz + 2.0 * (ux * ty - uy * tx)
     k = 3 * n
-    out[k], out[k + 1], out[k + 2] = lsbuf[0] - r0, lsbuf[1] - r1, lsbuf[2] - r2
-    out[k + 3], out[k + 4], out[k + 5], out[k + 6] = ux, uy, uz, w
+    frame = _link_frame_compiled(
+        lsbuf[0], lsbuf[1], lsbuf[2], lsbuf[3], lsbuf[4], lsbuf[5], lsbuf[6],
+        lsbuf[7], lsbuf[8], lsbuf[9], lsbuf[10], lsbuf[11], lsbuf[12], lsbuf[13],
+    )  # fmt: skip
+    for i in range(7):
+        out[k + i] = frame[i]
     return _k_status_type(status)
 
 

@@ -553,23 +553,9 @@ class WamSim:
             state = _get_link_state(
                 self._body, link, computeForwardKinematics=True, physicsClientId=self._cid
             )
-        p_WC, (ax, ay, az, aw), (vx, vy, vz), (bx, by, bz, bw) = state[:4]
-        # _quat_mul(q_WC, q_LC^-1) and _quat_rotate(q_WL, p_LC), written out (the same
-        # operations in the same order: this runs every step).
-        bx, by, bz = -bx, -by, -bz
-        x = aw * bx + bw * ax + (ay * bz - az * by)
-        y = aw * by + bw * ay + (az * bx - ax * bz)
-        z = aw * bz + bw * az + (ax * by - ay * bx)
-        w = aw * bw - (ax * bx + ay * by + az * bz)
-        norm = math.sqrt(x * x + y * y + z * z + w * w)
-        ux, uy, uz, w = x / norm, y / norm, z / norm, w / norm
-        tx = uy * vz - uz * vy + w * vx
-        ty = uz * vx - ux * vz + w * vy
-        tz = ux * vy - uy * vx + w * vz
-        r0 = vx + 2.0 * (uy * tz - uz * ty)
-        r1 = vy + 2.0 * (uz * tx - ux * tz)
-        r2 = vz + 2.0 * (ux * ty - uy * tx)
-        return (p_WC[0] - r0, p_WC[1] - r1, p_WC[2] - r2), (ux, uy, uz, w)
+        (px, py, pz), (ax, ay, az, aw), (vx, vy, vz), (bx, by, bz, bw) = state[:4]
+        frame = bullet_capi.link_frame(px, py, pz, ax, ay, az, aw, vx, vy, vz, bx, by, bz, bw)
+        return frame[:3], frame[3:]
 
     def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M_rb(q) + J_a for a valid q."""
