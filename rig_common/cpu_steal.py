@@ -2,8 +2,8 @@
 
 On a virtual machine whose host is oversubscribed, a vCPU that is runnable may not run: the
 kernel counts that time as steal. A real-time graph's missed cycles then come from the host, not
-from the graph, and its figures say nothing about the graph (docs/performance.md: 46 % steal
-during a planar run of 2026-12-20, whose loop diverged 9 times in 15 s).
+from the graph, and its figures say nothing about the graph (a planar run under 46 % steal
+diverged 9 times in 15 s).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Real time: reliable, keep last 1 (only the newest sample matters to a controller). Lockstep:
 reliable, keep last 1000 (no step may be dropped: a reliable keep-last writer drops its oldest
 sample, acknowledged or not, once its history is full, so a recorder that falls more than the
-depth behind loses steps; 100 until 2026-12-18). A lockstep publisher is also transient-local:
+depth behind loses steps). A lockstep publisher is also transient-local:
 a subscriber that matches it late - a recorder on a loaded machine, where the writer already
 counts the reader but the reader has not matched the writer yet - still gets the first samples
 from the writer's history. Volatile subscribers (the controllers) are compatible with it and get

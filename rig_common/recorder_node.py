@@ -20,9 +20,9 @@ jumps of its stamps longer than `stall_timeout` (a pause, of the publisher or of
 A watchdog thread, independent of the executor, reports a topic that has been arriving at
 STALL_MIN_RATE_HZ or more and goes silent for `stall_timeout` while it still has publishers
 (logged, in the close line and in metadata.yaml's custom_data `stalls`: topic -> number of
-silences and their total length). Seen in a starved 30-minute real-time soak (2026-12-17): the
-recorder stopped receiving anything, topics and services alike, 48 s in, while its executor kept
-running, and the bag held 3 % of the run with no word said.
+silences and their total length): a recorder starved in a 30-minute real-time soak once stopped
+receiving anything, topics and services alike, 48 s in, while its executor kept running, and
+its bag held 3 % of the run with no word said.
 The same thread watches the datagrams the kernel dropped on this node's UDP sockets, their
 receive buffers full (rig_common/udp_drops.py): logged as they grow, in the close line and in
 metadata.yaml's custom_data `udp_drops` (none on shared memory, which has no such count).

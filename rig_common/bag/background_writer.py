@@ -64,7 +64,7 @@ class BackgroundBagWriter:
         batch_period_s: the thread takes what is queued, then sleeps this long: one wake-up a
             batch, not one a message. Logging one JointState a millisecond cost the process
             87-102 us of CPU a message with a wake-up each, 47-60 us with 10 ms batches
-            (paced at 1 kHz on the project's 2-core machine, 2026-12-21).
+            (paced at 1 kHz on the project's 2-core machine).
     """
 
     def __init__(
