@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sim_bridge import bullet_capi
+from sim_bridge import bullet_capi, bullet_kernels
 
 # error_model="numpy": IEEE division (no zero check per division, which blocks vectorising).
 
@@ -415,10 +415,10 @@ def step_through_capi(
         outcome = substep(const, state, cmd, div)
         if outcome != OK:
             return outcome
-        if bullet_capi.set_torques_and_step(handle, body, dofs, Q) != bullet_capi.STEPPED:
+        if bullet_kernels.set_torques_and_step(handle, body, dofs, Q) != bullet_capi.STEPPED:
             return -1
         if (
-            bullet_capi.read_joint_states(handle, body, joints, q, qd, jsbuf)
+            bullet_kernels.read_joint_states(handle, body, joints, q, qd, jsbuf)
             != bullet_capi.STATE_READ
         ):
             return -1

@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from sim_bridge import bullet_capi, octarm_kernels
+from sim_bridge import bullet_capi, bullet_kernels, octarm_kernels
 from sim_bridge.direct_client import DirectClient
 from sim_bridge.octarm_model import (
     ACTUATOR_ANGLES,
@@ -281,7 +281,7 @@ class OctarmSim:
             self._client.resetJointState(self._body, j, float(qj), 0.0)
         self._state = None
         if self.capi:  # the kernel's q, qd always hold the current state
-            self._read(bullet_capi.read_joint_states(
+            self._read(bullet_kernels.read_joint_states(
                 self._handle, self._body, self._joint_array, self._q_buf, self._qd_buf,
                 self._jsbuf,
             ))  # fmt: skip

@@ -21,7 +21,7 @@ Two paths, the same numbers to the bit (test/test_bullet_capi.py): the compiled 
 default; RIG_NUMPY_REFERENCE=1 turns it off) drives its own connection through PyBullet's C API
 and does clamp, friction, torques, step and the state and tool-frame read in one compiled call
 (with armature: the model in a first call, numpy's LAPACK solve between; the object's contacts
-read as the C structs; sim_bridge/bullet_capi.py); the reference goes through pybullet's Python
+read as the C structs; sim_bridge/bullet_kernels.py); the reference goes through pybullet's Python
 functions.
 """
 
@@ -37,7 +37,7 @@ import pybullet as p
 from numpy.linalg import _umath_linalg
 
 from rig_common.compiled_path import use_compiled
-from sim_bridge import bullet_capi, wam_model
+from sim_bridge import bullet_capi, bullet_kernels, wam_model
 from sim_bridge import grasp_object as grasp_object_mod
 from sim_bridge.direct_client import DirectClient
 
@@ -237,17 +237,17 @@ class WamSim:
         for arr in (self.joint_lower, self.joint_upper, self.torque_limits, self.armature):
             arr.setflags(write=False)
         self._f_d.setflags(write=False)
-        if self.compiled:  # the compiled step's arguments and buffers (bullet_capi.step_and_read)
+        if self.compiled:  # the compiled step's arguments and buffers (bullet_kernels.py)
             n = self.n_joints
             c = self._client
             self._handle = c.handle
             self._joint_array = np.array(self._joints, dtype=np.int32)
-            self._dofs = np.array([c.joint_info(self._body, j).u_index for j in self._joints])
-            self._dofs = self._dofs.astype(np.int32)
+            dofs = [c.joint_info(self._body, j).u_index for j in self._joints]
+            self._dofs = np.array(dofs, dtype=np.int32)
             self._lo_array, self._hi_array = -self.torque_limits, self.torque_limits.copy()
             self._out = np.zeros(3 * n + 7)  # q, qd, tau applied, tool p_W, tool xyzw
             self._forces = np.zeros(n)
-            self._M = np.zeros(n * n)  # the armature's model (bullet_capi.clamp_and_model)
+            self._M = np.zeros(n * n)  # the armature's model (bullet_kernels.clamp_and_model)
             self._rhs = np.zeros(n)
             self._jsbuf = np.zeros(bullet_capi.JOINT_SENSOR_DOUBLES)
             self._lsbuf = np.zeros(bullet_capi.LINK_STATE_DOUBLES)
@@ -291,7 +291,7 @@ class WamSim:
         if self.compiled:
             out = self._out
             out[2 * n : 3 * n] = 0.0
-            self._read(bullet_capi.read_state(
+            self._read(bullet_kernels.read_state(
                 self._handle, self._body, self._joint_array, self._tool, out,
                 self._jsbuf, self._lsbuf,
             ))  # fmt: skip
@@ -333,7 +333,7 @@ class WamSim:
             if self._has_armature:
                 self._compiled_armature_step(tau)
             else:
-                self._read(bullet_capi.clamp_step_and_read(
+                self._read(bullet_kernels.clamp_step_and_read(
                     self._handle, self._body, self._joint_array, self._dofs, self._tool,
                     tau, self._lo_array, self._hi_array, self._f_d, out, self._forces,
                     self._jsbuf, self._lsbuf,
@@ -368,7 +368,7 @@ class WamSim:
     def _compiled_armature_step(self, tau: np.ndarray) -> None:
         """step() with armature on the compiled path: the model in one call, qdd by the same
         LAPACK solve as the reference, the step and the reads in another call."""
-        failed = bullet_capi.clamp_and_model(
+        failed = bullet_kernels.clamp_and_model(
             self._handle, self._body, tau, self._lo_array, self._hi_array, self._f_d,
             self._J_a_array, self._zero, self._out, self._forces, self._M, self._rhs,
         )  # fmt: skip
@@ -377,7 +377,7 @@ class WamSim:
         qdd = _solve1(self._M.reshape(self._M_shape), self._rhs, signature="dd->d")
         if not all(map(isfinite, qdd.tolist())):
             raise np.linalg.LinAlgError(f"(M_rb + J_a) qdd = tau_j - V_m qd - G: qdd {qdd}")
-        self._read(bullet_capi.armature_step_and_read(
+        self._read(bullet_kernels.armature_step_and_read(
             self._handle, self._body, self._joint_array, self._dofs, self._tool,
             self.armature, qdd, self._out, self._forces, self._jsbuf, self._lsbuf,
         ))  # fmt: skip
@@ -456,10 +456,10 @@ class WamSim:
             capacity = 256  # points: more than the three capsules on a cylinder can make
             buffers = self._contact_buffers = (
                 planar, np.zeros(2, dtype=np.int64),
-                np.zeros(capacity * bullet_capi.CONTACT_DOUBLES), np.zeros(9),
+                np.zeros(capacity * bullet_kernels.CONTACT_DOUBLES), np.zeros(9),
             )  # fmt: skip
         planar, info, records, out = buffers
-        count = bullet_capi.read_contacts(
+        count = bullet_kernels.read_contacts(
             self._handle, self._body, self._object, planar, info, records, out
         )
         if count < 0:  # the request failed, or points beyond the capacity: the general path
@@ -554,7 +554,7 @@ class WamSim:
                 self._body, link, computeForwardKinematics=True, physicsClientId=self._cid
             )
         (px, py, pz), (ax, ay, az, aw), (vx, vy, vz), (bx, by, bz, bw) = state[:4]
-        frame = bullet_capi.link_frame(px, py, pz, ax, ay, az, aw, vx, vy, vz, bx, by, bz, bw)
+        frame = bullet_kernels.link_frame(px, py, pz, ax, ay, az, aw, vx, vy, vz, bx, by, bz, bw)
         return frame[:3], frame[3:]
 
     def _mass_matrix(self, q: np.ndarray) -> np.ndarray:

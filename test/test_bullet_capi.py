@@ -7,7 +7,7 @@ import pybullet as p
 import pytest
 
 from sim_bridge import bullet_capi as bc
-from sim_bridge import wam_model
+from sim_bridge import bullet_kernels, wam_model
 from sim_bridge.direct_client import DirectClient
 from sim_bridge.grasp_object import Cylinder
 from sim_bridge.wam_sim import WamSim
@@ -168,7 +168,7 @@ def test_the_compiled_contact_read_is_the_points_reduced() -> None:
             sim.step(np.array([10.0, 0.0, 0.0]))  # J2 swings link 1 onto the object
             got = sim.contacts()
             planar, info, records, out = sim._contact_buffers
-            count = bc.read_contacts(
+            count = bullet_kernels.read_contacts(
                 sim._handle, sim._body, sim._object, planar, info, records, out
             )
             points = sim._client.getContactPoints(sim._body, sim._object)
