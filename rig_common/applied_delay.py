@@ -125,6 +125,19 @@ class AdaptationHold:
         """The command computed this cycle (AppliedDelay.sent)."""
         self.delay.sent(command, stamp_ns)
 
+    def took_in_place(self, commands: list[list[float]], stamps: list[int], age_s: float) -> None:
+        """Cycles run in place (a compiled loop's): each judged its applied command the last
+        one sent (delay 0, not held), then sent commands[i], computed from the measurement
+        stamped stamps[i]; `age_s`: the age the last one judged."""
+        history = self.delay._history
+        for sent in zip(commands[-history.maxlen :], stamps[-history.maxlen :], strict=True):
+            history.appendleft(sent)
+        if self.delay._size is None and commands:
+            self.delay._size = len(commands[0])
+        self.delay._last = self.measured = 0
+        self.age_s = age_s
+        self.holding = False
+
     def logged(self) -> int:
         """The measurement as a number for the cycle log (None as NOT_FOUND)."""
         return NOT_FOUND if self.measured is None else self.measured

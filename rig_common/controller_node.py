@@ -264,6 +264,27 @@ class ControllerNode(ControllerShell, Node):
         self._timed(self._compute_cycle, stamp_ns, inputs)
         return self.loop_command
 
+    def cycles_done_in_place(
+        self,
+        stamps: list[int],
+        trigger: Any,
+        starts: list[int],
+        ends: list[int],
+        last_state_ns: int,
+        command: np.ndarray,
+    ) -> None:
+        """Cycles ran in place, in the bridge's compiled loop (a spec's `loop_kernel`), with
+        the stamps given: each computed, sent its command and signals, none was held, diverged
+        or refused. `trigger`: the last one's trigger input; starts, ends: monotonic ns."""
+        last = stamps[-1]
+        self._now_ns = self._last_computed_ns = last
+        self._latest[self._trigger] = (last, trigger)
+        self._last_state_ns = last_state_ns
+        self.loop_command = command
+        self.loop_outputs = _NO_OUTPUTS
+        self.stats["cycles"] += len(stamps)
+        self.timing.add_cycles(starts, ends)
+
     # --- the cycle -------------------------------------------------------------------------
     def _compute_cycle(self, stamp_ns: int, values: Mapping[str, Any]) -> None:
         if self._pending_params is not None:

@@ -144,6 +144,10 @@ class ControllerSpec:
     divergence: Callable[[Any, Mapping[str, Any]], str | None] | None = None
     describe: Callable[[Mapping[str, Any]], str] = field(default=lambda snap: "")
     extra_stats: tuple[str, ...] = ()
+    # In-loop lockstep, this controller alone in the loop: (bridge, node) -> an object whose
+    # run() does ticks in place, compiled (returns whether it did any; the Python tick runs
+    # the others), or None where it cannot. rig_common.compiled_path.use_loop_kernel.
+    loop_kernel: Callable[[Any, Any], Any] | None = None
 
     def __post_init__(self) -> None:
         if not self.inputs or self.inputs[0].pairing != "trigger":

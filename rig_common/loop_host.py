@@ -97,6 +97,32 @@ class Tap:
         if self._k <= 0 and self._due():
             self._publish(stamp_ns, values)
 
+    @property
+    def block(self) -> MessageBlock | None:
+        """The rows of the recording (after the first `add`)."""
+        return self._block
+
+    def quiet(self) -> int:
+        """How many more messages go neither on the topic nor past a subscription check: what
+        a compiled loop may add (`passed`) without this tap's per-message decisions."""
+        if self._subscribed or self._block is None:
+            return 0
+        return self._k + (self._checks - 1) * self.every - 1
+
+    def passed(self, messages: int) -> None:
+        """`messages` (at most `quiet()`) were written into the block in place: count them as
+        `add` would have (every `every`-th one due, none published), then advance the block."""
+        if messages <= 0:
+            return
+        k = self._k - messages
+        if k > 0:
+            self._k = k
+        else:  # the first due one, then every `every`-th after it
+            after = -k
+            self._checks -= 1 + after // self.every
+            self._k = self.every - after % self.every
+        self._block.advance(messages)
+
     def _publish(self, stamp_ns: int, values: np.ndarray) -> None:
         row = np.asarray(values, np.float64)[None, :]
         data = self._block.layout.encode_rows(np.array([stamp_ns]), row)[0]

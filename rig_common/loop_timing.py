@@ -12,6 +12,7 @@ previous cycle's start (period > 1.5 T), which includes every skipped tick.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from operator import sub
 
 import numpy as np
 
@@ -118,6 +119,22 @@ class LoopTiming:
             self._execs.append(t_ns - self._this_start)
             self._this_start = None
 
+    def add_cycles(self, starts: list[int], ends: list[int]) -> None:
+        """start(s) then end(e) for each cycle in turn, in one call (a compiled loop's ticks)."""
+        if not starts:
+            return
+        periods = self._periods
+        if self._last_start is not None:
+            periods.append(starts[0] - self._last_start)
+        periods.extend(map(sub, starts[1:], starts))
+        self._execs.extend(map(sub, ends, starts))
+        self._last_start = starts[-1]
+        self._this_start = None
+        self._starts += len(starts)
+        if self._starts >= self._fold_first:
+            self._fold_first = self._fold_every
+            self._fold()
+
     def latency(self, ns: int) -> None:
         self._lats.append(ns)
         if len(self._lats) >= 2 * self._fold_every:  # else counted with the cycles' fold
@@ -211,6 +228,22 @@ class StepTiming(LoopTiming):
         if self._published_ns is not None and not self._answered:
             self.latency(t_ns - self._published_ns)
             self._answered = True
+
+    def add_steps(self, starts: list[int], commands: list[int], ends: list[int]) -> None:
+        """For each step in turn: command(c) (the command that answers the state published
+        before), step(s), published(e), end(e); in one call (a compiled loop's ticks, lockstep:
+        no late commands)."""
+        if not starts:
+            return
+        lats = self._lats
+        if self._published_ns is not None and not self._answered:
+            lats.append(commands[0] - self._published_ns)
+        lats.extend(map(sub, commands[1:], ends))
+        self.add_cycles(starts, ends)
+        self._published_ns = ends[-1]
+        self._answered = False
+        if len(lats) >= 2 * self._fold_every:
+            self._fold()
 
     def step(self, t_ns: int) -> None:
         """A physics step starts at t_ns (monotonic)."""

@@ -46,6 +46,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
+from rig_common.compiled_path import use_loop_kernel
 from rig_common.diagnostics import NodeDiagnostics
 from rig_common.inputs import InvalidMessage
 from rig_common.log_limit import LogLimit
@@ -388,11 +389,16 @@ class SimBridgeNode(Node):
         self.controllers = list(controllers)
         self.taps = dict(taps)
         self._js_encoder = JointStateEncoder(self._joint_names, 3)
+        self._in_place = None  # a compiled loop of these controllers' ticks, where one offers
+        make = controllers[0].spec.loop_kernel if len(controllers) == 1 else None
+        if make is not None and self.lockstep and use_loop_kernel():
+            self._in_place = make(self, controllers[0])
         if self.log_ is not None:  # the log gets the tap's blocks of what it logs
             for topic in self.log_.writer.topics:
                 if topic in self.taps:
                     self.taps[topic].sinks.append((self.log_.writer, topic, False))
 
+    _in_place: Any = None
     _clock_check = 0.0
     _clock_subscribed = False
 
@@ -464,6 +470,8 @@ class SimBridgeNode(Node):
                         time.sleep(0.01)
                     return
                 self.get_logger().info("controllers in the loop: the run starts")
+            if self._in_place is not None and self._in_place.run():
+                return  # ticks run in place (the controller's spec's loop_kernel)
             if not self.lockstep:
                 self._before_realtime_step()
             self._advance(self._in_loop_command(), tick_ns)
@@ -494,6 +502,43 @@ class SimBridgeNode(Node):
             self.say.warn("refused", f"refused command ({exc}); keeping the last good one")
         return self.hold.command
 
+    def ticks_in_place(self) -> int:
+        """How many in-loop ticks a compiled loop may run now before the Python tick must (the
+        run's last step, a progress line): 0 where it may not (before the start, once done,
+        while /clock has subscribers)."""
+        if not (self._started and self.in_loop and self.lockstep) or self.done.done():
+            return 0
+        if self._clock_wanted():
+            return 0
+        if self.max_steps is None:
+            return 1 << 30
+        run = self.sim.step_count - self._start_step
+        every = self._progress_every
+        return max(0, min(self.max_steps - run - 1, every - run % every))
+
+    def ticks_done_in_place(
+        self, starts: list[int], commands: list[int], ends: list[int], command: np.ndarray
+    ) -> None:
+        """In-loop ticks ran in place (the simulator stepped through its kernel_arguments and
+        told so, the measurements and commands written into the taps' blocks), as many as
+        `starts`: take up after them as _in_loop_tick would. `command`: the last applied."""
+        n = len(starts)
+        stats = self.stats
+        stats["steps"] += n
+        stats["published"] += n
+        stats["commands"] += n
+        self.hold.took(command, n, time.monotonic())
+        self.timing.add_steps(starts, commands, ends)
+        self._sample_ns = self.sim_ns()
+        flat = self.sim.joint_state_flat()
+        k = len(flat) // 3
+        self.sample["joint_states"] = self._joint_sample(
+            self._joint_names, flat[:k], flat[k : 2 * k], flat[2 * k :]
+        )
+        run = self.sim.step_count - self._start_step
+        if self.max_steps is not None and run % self._progress_every == 0:
+            self._progress_steps.append(run)
+
     def _finish(self, code: int = 0) -> None:
         if not self.done.done():
             self.get_logger().info(f"finished at sim time {self.sim.time:.3f} s: {self.stats}")
@@ -505,6 +550,9 @@ class SimBridgeNode(Node):
         self.flush_taps()
         self.sim.close()
         totals = self.timing.totals()
+        in_place = self._in_place
+        if in_place is not None:
+            totals = f"{totals}; {in_place.ticks} ticks in place in {in_place.calls} calls"
         print(f"[{self.get_name()}] stopped: {self.stats}; timing {totals}", file=sys.stderr)
         if self.log_ is not None:
             log, self.log_ = self.log_, None

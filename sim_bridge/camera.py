@@ -27,6 +27,11 @@ class VirtualCamera:
         self.noise_std = noise_std
         self.step_ns = int(round(step_dt * 1e9))
 
+    @property
+    def passes_through(self) -> bool:
+        """Every step's pose, as it is (the defaults)."""
+        return self.delay_ns == 0 and self.noise_std <= 0.0 and self.period_ns <= self.step_ns
+
     def sample(
         self, t_ns: int, p: np.ndarray, quat_xyzw: np.ndarray
     ) -> tuple[int, np.ndarray, np.ndarray] | None:
@@ -35,7 +40,7 @@ class VirtualCamera:
         The stamp is the time the pose was true (the measurement time), as a camera driver
         would stamp it; the delay only holds it back.
         """
-        if self.delay_ns == 0 and self.noise_std <= 0.0 and self.period_ns <= self.step_ns:
+        if self.passes_through:
             return t_ns, p, quat_xyzw  # every step, as it is (the caller's arrays are its own)
         if t_ns >= self._next_ns:
             self._next_ns = t_ns + max(self.period_ns, 1)

@@ -63,6 +63,14 @@ class CommandHold:
         self.accepted += 1
         return cmd
 
+    def took(self, command: np.ndarray, commands: int, now: float) -> None:
+        """`commands` commands were checked as accept() checks them and applied in place (a
+        compiled loop's ticks), `command` (n,) the last: hold it as accept() would."""
+        self.command = command
+        self.received_at = now
+        self.steps_held = 0
+        self.accepted += commands
+
     def stale(self, now: float) -> bool:
         return self.received_at is None or now - self.received_at > self.timeout
 

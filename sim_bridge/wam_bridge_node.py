@@ -141,6 +141,16 @@ class WamBridgeNode(SimBridgeNode):
         n = len(flat) // 3
         self.emit_joint_state(stamp_ns, flat[:n], flat[n : 2 * n], flat[2 * n :], flat)
 
+    @property
+    def measures_in_place(self) -> bool:
+        """Whether a compiled loop's ticks can write the measurements (the camera passes the
+        pose through as it is, no contacts): see ticks_done_in_place."""
+        return self.pub_contacts is None and self.camera.passes_through
+
+    def ticks_done_in_place(self, *args: Any) -> None:
+        super().ticks_done_in_place(*args)
+        self.sample["end_effector_pose"] = self.sim.end_effector_pose()
+
     def _publish_measurements(self, stamp_ns: int) -> None:
         if self.in_loop:
             self._emit_measurements(stamp_ns)

@@ -31,6 +31,7 @@ import math
 from itertools import chain
 from math import isfinite
 from operator import add, mul, sub
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -364,6 +365,25 @@ class WamSim:
         self.step_count += 1
         self._applied = applied
         return np.array(applied)
+
+    def kernel_arguments(self) -> tuple[Any, ...] | None:
+        """What bullet_kernels.clamp_step_and_read takes before and after tau (handle, body,
+        joints, dofs, tool; lo, hi, f_d, out, forces, jsbuf, lsbuf), for a compiled loop that
+        steps in place (then `advanced`); None where step() does more (armature, contacts, the
+        Python reference) or the simulator is closed."""
+        closed = self._client is None
+        if not self.compiled or self._has_armature or self._object is not None or closed:
+            return None
+        return (
+            self._handle, self._body, self._joint_array, self._dofs, self._tool,
+            self._lo_array, self._hi_array, self._f_d, self._out, self._forces,
+            self._jsbuf, self._lsbuf,
+        )  # fmt: skip
+
+    def advanced(self, steps: int) -> None:
+        """`steps` steps were taken in place through kernel_arguments()."""
+        self._state = None
+        self.step_count += steps
 
     def _compiled_armature_step(self, tau: np.ndarray) -> None:
         """step() with armature on the compiled path: the model in one call, qdd by the same

@@ -9,6 +9,7 @@ the main job runs too).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,24 @@ def test_planar_in_loop_equals_per_process_bit_for_bit(tmp_path):
 
     log = load_signals(b / "task_space_controller")
     assert len(log.stamps_ns) == 2000 and np.all(np.diff(log.stamps_ns) == 1_000_000)
+
+
+def test_planar_compiled_ticks_equal_the_python_ticks(tmp_path, monkeypatch):
+    """The planar graph's ticks run in place (wam_control/task_space_loop.py) against the
+    Python tick (RIG_LOOP_KERNEL=0), bit for bit, through two restarts of the experiment (a
+    tight safety.max_tracking_error: the compiled loop hands the diverged tick to Python and
+    takes up again once the arm is back at the start and the law has run a cycle)."""
+    overrides = {"task_space_controller": {"safety.max_tracking_error": 0.0247}}
+    monkeypatch.setenv("RIG_LOOP_KERNEL", "0")
+    a = _run("chapter2", tmp_path / "python", "in-loop", 4.0, overrides)
+    monkeypatch.delenv("RIG_LOOP_KERNEL")
+    b = _run("chapter2", tmp_path / "compiled", "in-loop", 4.0, overrides)
+    _assert_same_run(a, b, ("task_space_controller", "wam_bridge"))
+    python, compiled = ((d / "logs" / "host.log").read_text() for d in (a, b))
+    assert "ticks in place" not in python
+    ticks = int(re.search(r"(\d+) ticks in place", compiled).group(1))
+    assert 1000 < ticks < 4000
+    assert compiled.count("'restarts': 2") == 1
 
 
 def test_chapter4_two_controllers_in_loop_equal_their_processes(tmp_path):

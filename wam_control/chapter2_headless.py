@@ -2,7 +2,9 @@
 
 Same order of events as the node graph in lockstep (the bridge publishes step k, the controller
 answers from it, the bridge applies that torque for step k -> k + 1), same inputs (float64), same
-core: so the numbers equal the graph's to the last bit. For batch runs and gain sweeps.
+core: so the numbers equal the graph's to the last bit. For batch runs and gain sweeps. The
+loop below is the reference; where the compiled path is on, most ticks run in place, simulator
+step and cycle in one compiled call (wam_control/planar2_loop.py), with the same numbers.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 from sim_bridge.wam_sim import WamSim
 from wam_control.chapter2_report import SignalLog
+from wam_control.planar2_loop import HeadlessTicks
 from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
 from wam_control.task_space_params import TASK_SPACE_PARAMS
 
@@ -34,12 +37,17 @@ def run_chapter2(
     stamps = np.arange(steps, dtype=np.int64) * dt_ns
     rows = np.empty((steps, len(SIGNALS.names)))
     with WamSim(bparams["configuration"], dt=dt, q0=bparams["initial_positions"]) as sim:
-        for k in range(steps):
+        in_place = HeadlessTicks.offer(sim, cycle, stamps, rows)  # compiled, where it can
+        k = 0
+        while k < steps:
+            if in_place is not None and (k := k + in_place.run(k, steps)) == steps:
+                break
             q, _, applied = sim.joint_state()
             p, _ = sim.end_effector_pose()
             out = cycle.update(int(stamps[k]), q, p[:2], applied)
             rows[k] = cycle.signals(out, q, p[:2])
             sim.step(out.tau)
+            k += 1
     return SignalLog(stamps, tuple(SIGNALS.names), rows)
 
 

@@ -178,6 +178,15 @@ class TaskSpaceCycle:
         self.hold.sent(out.tau, stamp_ns)
         return out
 
+    def cycles_done_in_place(self, stamps: list[int], commands: list[list[float]]) -> None:
+        """Compiled cycles ran in place on this cycle's buffers (wam_control/planar2_loop.py:
+        each as _update_compiled, judged delay 0 and not held), computing commands[i] from the
+        measurement stamped stamps[i]: take up after the last of them."""
+        before = self.last_ns if len(stamps) == 1 else stamps[-2]
+        self.last_ns = stamps[-1]
+        self._row = None
+        self.hold.took_in_place(commands, stamps, (stamps[-1] - before) * 1e-9)
+
     def signals(
         self, out: TaskSpaceOutput | RowOutput, theta: np.ndarray, p: np.ndarray
     ) -> np.ndarray:

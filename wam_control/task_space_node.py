@@ -55,6 +55,13 @@ class PlanarCycle(CycleAdapter):
         return (self.inner.signals(out, self._q, self._p),)
 
 
+def planar_loop(bridge: Any, node: Any) -> Any:
+    """The graph's ticks compiled, where it can run them (wam_control/task_space_loop.py)."""
+    from wam_control.task_space_loop import PlanarLoop
+
+    return PlanarLoop.offer(bridge, node)
+
+
 SPEC = ControllerSpec(
     node_name=NODE_NAME,
     experiment="chapter2_planar",
@@ -77,6 +84,7 @@ SPEC = ControllerSpec(
     homing=Homing,
     divergence=lambda out, snap: divergence(out.e_p, out.tau, snap),
     extra_stats=("adaptation_held", "restarts"),
+    loop_kernel=planar_loop,
 )
 
 

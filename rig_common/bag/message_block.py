@@ -108,6 +108,23 @@ class MessageBlock:
         if self._k == self._limit:
             self.flush()
 
+    @property
+    def room(self) -> int:
+        """Rows that can be added before the block is handed over."""
+        return self._limit - self._k
+
+    def buffers(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(stamps, values, next row): for a compiled loop that writes rows in place, then
+        says how many (`advance`); at most `room` of them."""
+        return self._stamps, self._values, self._k
+
+    def advance(self, rows: int) -> None:
+        """`rows` rows were written in place from the next one on (`buffers`)."""
+        self._k += rows
+        self.added += rows
+        if self._k >= self._limit:
+            self.flush()
+
     def flush(self) -> None:
         """Encode the rows held and hand them over (nothing if none)."""
         k, self._k = self._k, 0
