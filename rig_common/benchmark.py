@@ -142,7 +142,9 @@ def bench_headless(exp: Experiment, duration: float) -> list[str]:
 
 
 def bench_core(exp: Experiment) -> list[str]:
-    per_cycle_s = np.asarray(_resolve(exp.core_benchmark)())
+    run = _resolve(exp.core_benchmark)
+    run()  # the compiled cycle's kernels for these inputs loaded (a one-time cost of a process)
+    per_cycle_s = np.asarray(run())
     us = per_cycle_s * 1e6
     p50, p99 = np.percentile(us, (50, 99))
     return [
