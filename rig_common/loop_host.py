@@ -241,6 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"invalid parameters: {exc}", file=sys.stderr)
         code = 2
     finally:
+        stop.shield()
         code = max(code, close_graph(nodes, experiment))
         rclpy.try_shutdown()
         stop.restore()

@@ -100,25 +100,43 @@ class StopRequest:
     that callback's next publish or log then raises ("publisher's context is invalid"), and
     rclpy 7.1's EventsExecutor can raise from the spin itself. With this handler the callback
     finishes, the loop sees the flag within one spin (0.1 s), and the node closes and shuts the
-    context down in order. A second signal while stopping raises KeyboardInterrupt.
+    context down in order. No signal raises: an exception raised wherever the main thread is
+    could cut a bag's close short and lose its metadata (a terminal's Ctrl-C and ros2 launch's
+    forwarded SIGINT reach a node as two). A second signal sets `hurry` (a recorder's drain
+    ends at once); once the node's close() begins (`shield()`), signals are only counted.
     """
 
     def __init__(self) -> None:
         self.requested: int | None = None
+        self.hurry = False  # a second signal came while stopping
+        self.closing = False
+        self.ignored = 0  # signals that came while closing
         self._previous: dict[int, object] = {}
+
+    def shield(self) -> None:
+        """The close begins: from now on a signal does not interrupt it."""
+        self.closing = True
 
     def install(self) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._previous[sig] = signal.signal(sig, self._on_signal)
 
     def restore(self) -> None:
+        """The handlers from before install(); but a process that closed on a signal, or got
+        one while closing, goes on ignoring them until it exits: the rest of a burst would
+        otherwise end it with the signal's exit code, after its bags were finished."""
+        stopping = self.closing and (self.requested is not None or self.ignored > 0)
         for sig, handler in self._previous.items():
-            signal.signal(sig, handler)  # type: ignore[arg-type]
+            signal.signal(sig, signal.SIG_IGN if stopping else handler)  # type: ignore[arg-type]
         self._previous.clear()
 
     def _on_signal(self, signum: int, _frame: object) -> None:
+        if self.closing:
+            self.ignored += 1
+            return
         if self.requested is not None:
-            raise KeyboardInterrupt
+            self.hurry = True
+            return
         self.requested = signum
 
 
@@ -134,18 +152,20 @@ def init_with_stop_request(args: Sequence[str]) -> StopRequest:
 DRAIN_MAX_S = 1.0  # the longest a stopping node keeps taking what is still in flight
 
 
-def drain(node: Node, executor: Any) -> None:
+def drain(node: Node, executor: Any, stop: StopRequest | None = None) -> None:
     """Before close(): a node with a `drained(since)` method (the recorder) keeps spinning until
     it says nothing is left to take, at most DRAIN_MAX_S. When a graph ends, every process gets
     its SIGINT at once, and a recorder that lags behind the bridge (a loaded machine) would
     otherwise drop the messages still queued for it: a lockstep bag was seen 87 of 2000 joint
-    states short, all at the end. A second signal cuts the drain short."""
+    states short, all at the end. A second signal (`stop.hurry`) cuts the drain short."""
     drained = getattr(node, "drained", None)
     if drained is None:
         return
     start = time.monotonic()
     never = Future()
     while rclpy.ok() and not drained(start) and time.monotonic() < start + DRAIN_MAX_S:
+        if stop is not None and stop.hurry:
+            return
         executor.spin_until_future_complete(never, timeout_sec=0.05)
 
 
@@ -174,13 +194,14 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         while stop.requested is None and rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=0.1)
         code = int(done.result() or 0) if done.done() else 0
-        drain(node, executor)
+        drain(node, executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as exc:
         print(f"invalid parameters: {exc}", file=sys.stderr)
         code = 2
     finally:
+        stop.shield()
         try:
             if node is not None:
                 close = getattr(node, "close", None)

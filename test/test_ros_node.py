@@ -57,7 +57,7 @@ def test_a_signal_during_a_busy_callback_closes_the_node_and_exits_zero(sig):
         assert bad not in err, err[-3000:]
 
 
-def test_a_second_signal_while_stopping_interrupts():
+def test_a_second_signal_while_stopping_hurries_and_none_raises():
     from rig_common.ros_node import StopRequest
 
     # what the process had before (SIG_IGN when pytest runs as a background job)
@@ -67,10 +67,31 @@ def test_a_second_signal_while_stopping_interrupts():
     try:
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(0.01)
-        assert stop.requested == signal.SIGINT
-        with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(0.01)
+        assert stop.requested == signal.SIGINT and not stop.hurry
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+        assert stop.requested == signal.SIGINT and stop.hurry
     finally:
         stop.restore()
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_signals_while_closing_are_ignored_until_exit():
+    """Once the close begins, a signal is only counted; and after it the process goes on
+    ignoring them (the rest of a burst must not end it with the signal's code)."""
+    from rig_common.ros_node import StopRequest
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    stop = StopRequest()
+    stop.install()
+    try:
+        stop.shield()
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+        assert (stop.ignored, stop.requested) == (2, None)
+        stop.restore()
+        assert signal.getsignal(signal.SIGINT) == signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before[0])
+        signal.signal(signal.SIGTERM, before[1])
