@@ -29,6 +29,9 @@
        install them with pip (see README, "ROS 2 workspace"). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- and pip's: the setup.py extra "test" (README, "ROS 2 workspace"). -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -67,6 +67,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/urdf", glob("sim_bridge/urdf/*.urdf")),  # where FindPackageShare looks
         (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
         (f"share/{PACKAGE}/config/fastdds", glob("config/fastdds/*.xml")),
         *_ament_lib_launchers(),

@@ -70,13 +70,19 @@ def one_process_spec_from(argv: Sequence[str], hosting: str) -> dict[str, Any]:
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--output", default="runs/loop_host")
     ap.add_argument("--duration", type=float)
+    ap.add_argument("--no-record", dest="record", action="store_false", help="no recorder")
     args = ap.parse_args(own)
     experiment = ex.get_experiment(args.experiment)
     output = Path(args.output)
     output.mkdir(parents=True, exist_ok=True)
     params_file = ex.config_path(experiment)
     per_node = ex.hosted_overrides(
-        experiment, output, hosting, timing_mode=args.mode, duration=args.duration
+        experiment,
+        output,
+        hosting,
+        timing_mode=args.mode,
+        duration=args.duration,
+        record=args.record,
     )
     ex.write_run_info(
         output,
@@ -170,6 +176,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         executor = make_executor()
         for entry in experiment.nodes:
+            if entry.name not in spec["nodes"]:
+                continue  # not launched (the recorder, with record false)
             overrides = [Parameter(k, value=v) for k, v in spec["nodes"][entry.name].items()]
             extra = {}
             if entry.module == RECORDER:

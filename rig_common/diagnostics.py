@@ -16,6 +16,7 @@ at the old cost: a deadline miss a second, 0.1 % of the cycles.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping
 
@@ -35,9 +36,15 @@ def _fmt(v: float | int) -> str:
 def status_strings(
     window: TimingSummary, total: TimingSummary, counters: Mapping[str, int]
 ) -> dict[str, str]:
-    """The status's key/value pairs, in order."""
-    values = {f"window.{k}": _fmt(v) for k, v in window.as_dict().items()}
-    values.update({f"total.{k}": _fmt(v) for k, v in total.as_dict().items()})
+    """The status's key/value pairs, in order. A summary with no latency sample (a controller's
+    loop measures none; a bridge's before the first command) leaves its latency keys out, so
+    that every value is a number."""
+    values: dict[str, str] = {}
+    for prefix, summary in (("window", window), ("total", total)):
+        latency = not math.isnan(summary.latency_p50_ms)
+        for k, v in summary.as_dict().items():
+            if latency or not k.startswith("latency_"):
+                values[f"{prefix}.{k}"] = _fmt(v)
     values.update({f"count.{k}": str(int(v)) for k, v in counters.items()})
     return values
 

@@ -204,6 +204,12 @@ def realtime_cpu_warning(
     )
 
 
+def launched_nodes(experiment: Experiment, record: bool = True) -> list[Any]:
+    """The experiment's nodes a launch starts: all, or all but the recorder (`record` false:
+    the bridge then waits for the controllers only, the in-process logs still write)."""
+    return [n for n in experiment.nodes if record or n.module != RECORDER]
+
+
 def node_overrides(
     experiment: Experiment,
     output: Path,
@@ -211,11 +217,14 @@ def node_overrides(
     timing_mode: str = "lockstep",
     duration: float | None = None,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    record: bool = True,
 ) -> dict[str, dict[str, Any]]:
-    """Node name -> the parameters the launcher sets on top of the parameters file."""
+    """Node name -> the parameters the launcher sets on top of the parameters file, for the
+    nodes launched (`launched_nodes`: without the recorder unless `record`)."""
     out: dict[str, dict[str, Any]] = {}
     overrides = overrides or {}
-    for node in experiment.nodes:
+    nodes = launched_nodes(experiment, record)
+    for node in nodes:
         table = node.param_table()
         o: dict[str, Any] = {}
         if "timing_mode" in table:
@@ -229,9 +238,8 @@ def node_overrides(
         if node.name == experiment.main_node and duration is not None:
             o["duration"] = float(duration)
         if node.name == experiment.main_node and "start.wait_for_subscribers" in table:
-            o["start.wait_for_subscribers"] = sum(
-                1 for n in experiment.nodes if n.name != experiment.main_node
-            )
+            others = [n for n in nodes if n.name != experiment.main_node]
+            o["start.wait_for_subscribers"] = len(others)
         o.update(overrides.get(node.name, {}))
         out[node.name] = o
     return out
@@ -250,6 +258,7 @@ def build_graph(
     discovery: str | None = None,
     rt_priority: int = 40,
     hosting: str = "per-process",
+    record: bool = True,
 ) -> ProcessGraph:
     """The experiment's processes, writing bags and logs under `output`.
 
@@ -275,7 +284,13 @@ def build_graph(
         raise FileNotFoundError(f"no parameters file {params_file}")
     overrides = overrides or {}
     per_node = hosted_overrides(
-        experiment, output, hosting, timing_mode=timing_mode, duration=duration, overrides=overrides
+        experiment,
+        output,
+        hosting,
+        timing_mode=timing_mode,
+        duration=duration,
+        overrides=overrides,
+        record=record,
     )
     output.mkdir(parents=True, exist_ok=True)
     env = graph_environment(discovery)
@@ -319,7 +334,7 @@ def build_graph(
             per_node[node.name],
             env=rt_env if node.module != RECORDER else recorder_env,
         )
-        for node in experiment.nodes
+        for node in launched_nodes(experiment, record)
     ]
     return ProcessGraph(procs, output / "logs", main=experiment.main_node, echo=echo, env=env)
 

@@ -201,6 +201,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bridge = recorder = None
         controllers = []
         for entry in experiment.nodes:
+            if entry.name not in spec["nodes"]:
+                continue  # not launched (the recorder, with record false)
             overrides = [Parameter(k, value=v) for k, v in spec["nodes"][entry.name].items()]
             cls = node_class(entry.module)
             if entry.module == RECORDER:

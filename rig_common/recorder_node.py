@@ -55,8 +55,11 @@ NODE_NAME = "bag_recorder"
 START_WAIT_S = 3.0
 # Stopping, the recorder takes what is still in flight until nothing has come for this long.
 DRAIN_QUIET_S = 0.2
-# Topics slower than this (diagnostics, parameter events) are not watched for silences.
+# Topics slower than this (diagnostics) are not watched for silences.
 STALL_MIN_RATE_HZ = 5.0
+# Event topics: silent between events, their publishers come and go (every ros2 CLI call makes a
+# node that publishes /parameter_events): a silence there is no hole in the recording.
+EVENT_TOPICS = frozenset({"/parameter_events", "/rosout"})
 
 RECORDER_PARAMS = ParamTable(
     [
@@ -335,7 +338,9 @@ class RecorderNode(Node):
                     self.get_logger().warn(f"{topic}: messages again after {gap:.1f} s of silence")
                 continue
             span = last - self._first[topic]
-            if span <= 0.0 or self.counts[topic] / span < STALL_MIN_RATE_HZ:
+            if topic in EVENT_TOPICS or span <= 0.0:
+                continue
+            if self.counts[topic] / span < STALL_MIN_RATE_HZ:
                 continue
             if now - last > timeout and self.count_publishers(topic) > 0:
                 self._silent_since[topic] = last

@@ -108,9 +108,13 @@ class NodeParameters:
         return SetParametersResult(successful=True)
 
     def _commit(self, params: list[Parameter]) -> None:
+        """Take the accepted values; on_change hears of those that differ from the ones in
+        force (`ros2 param load` sets every parameter of its file, most of them unchanged)."""
         changes = self._changes(params)
         if not changes:
             return
-        self._snapshot = self.table.apply(self._snapshot, changes)
-        if self.on_change is not None:
-            self.on_change(changes, self._snapshot)
+        old = self._snapshot
+        self._snapshot = self.table.apply(old, changes)
+        changed = {k: v for k, v in changes.items() if self._snapshot[k] != old[k]}
+        if changed and self.on_change is not None:
+            self.on_change(changed, self._snapshot)

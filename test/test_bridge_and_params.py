@@ -205,6 +205,29 @@ def test_controller_parameters_atomic_and_refused_with_reason(ros):
         node.destroy_node()
 
 
+def test_only_values_that_change_are_reported_changed(ros):
+    """`ros2 param load` sets every parameter of its file: the node reports (logs, records in
+    its log) only those whose values differ from the ones in force."""
+    from rclpy.parameter import Parameter
+
+    from wam_control.task_space_node import TaskSpaceControllerNode
+
+    node = TaskSpaceControllerNode()
+    heard = []
+    node.params.on_change = lambda changes, snap: heard.append(dict(changes))
+    try:
+        k1, kr = node.params.snapshot["k1"], node.params.snapshot["kr"]
+        same = [Parameter("k1", value=list(k1)), Parameter("kr", value=list(kr))]
+        assert all(r.successful for r in node.set_parameters(same))
+        assert heard == []
+        new_kr = [kr[0] + 1.0, kr[1]]
+        assert node.set_parameters_atomically([same[0], Parameter("kr", value=new_kr)]).successful
+        assert heard == [{"kr": new_kr}]
+    finally:
+        node.close()
+        node.destroy_node()
+
+
 def test_startup_parameters_are_validated_too():
     from rig_common.parameters import ParamTable  # noqa: F401 - the table is the one source
     from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS

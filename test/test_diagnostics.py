@@ -90,3 +90,26 @@ def test_window_percentiles_are_numpy_s():
     assert w.period_p50_ms == pytest.approx(np.percentile(measured, 50), rel=1e-12)
     assert w.period_p99_ms == pytest.approx(np.percentile(measured, 99), rel=1e-12)
     assert w.period_max_ms == pytest.approx(measured.max())
+
+
+def test_every_value_is_a_number_latency_only_where_measured():
+    """A controller's loop measures no latency: no latency keys (not 'nan'); a bridge's gives
+    them as numbers once a command has answered a published state."""
+    from rig_common.loop_timing import StepTiming
+
+    controller = LoopTiming(0.001)
+    bridge = StepTiming(0.001, periodic=False)
+    t = 0
+    for _ in range(50):
+        controller.start(t)
+        controller.end(t + 100_000)
+        bridge.step(t)
+        bridge.published(t + 50_000)
+        bridge.end(t + 50_000)
+        bridge.command(t + 400_000)
+        t += 1_000_000
+    for timing, latency in ((controller, False), (bridge, True)):
+        values = diagnostics.status_strings(timing.window(), timing.totals(), {"restarts": 0})
+        assert all(np.isfinite(float(v)) for v in values.values()), values
+        assert any(k.startswith("total.latency_") for k in values) == latency
+    assert float(values["total.latency_p50_ms"]) == pytest.approx(0.35, abs=0.011)

@@ -273,3 +273,30 @@ def test_a_stopping_recorder_takes_what_is_still_in_flight(ros, tmp_path):
     assert proc.returncode == 0, out.decode(errors="replace")[-2000:]
     recorded = sum(1 for _ in read_messages(bag, topics=["/drain_topic"]))
     assert recorded == sent, f"{sent - recorded} of {sent} sent around the stop are missing"
+
+
+def test_parameter_events_in_bursts_are_not_reported_as_silences(ros, tmp_path):
+    """A ros2 CLI call is a short-lived node that publishes a burst on /parameter_events; its
+    publishers stay (every node has one). The silence after the burst is no hole."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.node import Node
+
+    source = Node("cli_like_source")
+    pub = source.create_publisher(ParameterEvent, "/parameter_events", 10)
+    bag = tmp_path / "bag"
+    recorder, executor = _recorder_on("/parameter_events", bag, stall_timeout=0.4)
+    try:
+        deadline = time.monotonic() + 30
+        while recorder.counts.get("/parameter_events", 0) < 20 and time.monotonic() < deadline:
+            for _ in range(5):
+                pub.publish(ParameterEvent(node="/cli_like_source"))
+            executor.spin_once(timeout_sec=0.01)
+        assert recorder.counts.get("/parameter_events", 0) >= 20, "recorder never subscribed"
+        _spin_until(executor, lambda: False, 1.5)  # the publisher stays, sends nothing
+        assert "/parameter_events" not in recorder.stalls
+    finally:
+        recorder.close()
+        recorder.destroy_node()
+        source.destroy_node()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert "/parameter_events" not in meta["custom_data"]["stalls"]
