@@ -2,6 +2,7 @@
 
     rig sweep chapter2 --grid "kr=[[30,30],[60,60]]" --grid "gamma2=[5.0,20.0]" --duration 10
     rig sweep chapter2 --random 8 --uniform "k1=5:40" --seed 1 --workers 2
+    rig sweep chapter2 --grid "k1=[[2,2],[4,4]]" --scheduler tcp://SCHEDULER:8786   # dask
 
 Each point runs the experiment's headless function (cores + simulator, no ROS; the same numbers
 as the node graph in lockstep) with the controller parameters of the point, validated by the
@@ -56,6 +57,14 @@ def random_points(
     return out
 
 
+def _process_pool(workers: int | None) -> ProcessPoolExecutor:
+    """Worker processes started afresh (spawn): a fork would copy a process that may run DDS
+    threads (a test session, a node) in the middle of whatever they hold."""
+    import multiprocessing
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 def _run_point(ref: str, duration: float, params: dict[str, Any]) -> dict[str, float]:
     module, attr = ref.split(":")
     return getattr(importlib.import_module(module), attr)(duration, params)
@@ -75,7 +84,7 @@ def sweep(
     for p in points:  # refuse a bad point before anything runs
         table.snapshot(p)
     own = executor is None
-    executor = executor or ProcessPoolExecutor(max_workers=os.cpu_count())
+    executor = executor or _process_pool(os.cpu_count())
     try:
         futures = {
             executor.submit(_run_point, experiment.sweep_point, duration, dict(p)): i
@@ -152,6 +161,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--duration", type=float, default=10.0, help="sim seconds per point")
     ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a dask.distributed scheduler (e.g. tcp://10.0.0.5:8786): the points run on its "
+        "workers instead of --workers local processes",
+    )
     ap.add_argument("--output", default="runs/sweep.csv")
     args = ap.parse_args(argv)
     exp = get_experiment(args.experiment)
@@ -178,8 +193,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rig_common.parameters import ParameterError
 
     try:
-        with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            rows = sweep(exp, points, args.duration, pool)
+        if args.scheduler:
+            from distributed import Client
+
+            with Client(args.scheduler) as client:
+                rows = sweep(exp, points, args.duration, client.get_executor())
+        else:
+            with _process_pool(args.workers) as pool:
+                rows = sweep(exp, points, args.duration, pool)
     except ParameterError as exc:
         raise SystemExit(f"error: {exc}") from None
     metric = exp.sweep_metric

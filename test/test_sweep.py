@@ -39,3 +39,30 @@ def test_a_bad_point_is_refused_before_anything_runs():
 def test_a_thread_pool_is_refused():
     with ThreadPoolExecutor(max_workers=1) as ex, pytest.raises(ValueError, match="OpenBLAS"):
         sweep(CHAPTER2, [{"kr": [30.0, 30.0]}], 0.5, ex, progress=False)
+
+
+@pytest.mark.timeout(240)
+def test_rig_sweep_on_a_dask_cluster_equals_the_local_pool(tmp_path, capsys):
+    """`rig sweep --scheduler ADDRESS` on a dask.distributed LocalCluster of two worker
+    processes: the same rows, point by point, as the local process pool."""
+    import csv
+
+    from distributed import LocalCluster
+
+    from rig_common.sweep import main
+
+    grid = ["--grid", "kr=[[30,30],[60,60]]", "--grid", "k1=[[2.5,2.0],[4.0,3.0]]"]
+    common = ["chapter2", *grid, "--duration", "0.5"]
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        assert main([*common, "--scheduler", cluster.scheduler_address,
+                     "--output", str(tmp_path / "dask.csv")]) == 0  # fmt: skip
+    assert main([*common, "--workers", "2", "--output", str(tmp_path / "local.csv")]) == 0
+
+    def rows(name: str) -> list[dict[str, str]]:
+        with open(tmp_path / name, newline="") as f:
+            return list(csv.DictReader(f))
+
+    distributed_rows, local_rows = rows("dask.csv"), rows("local.csv")
+    assert len(distributed_rows) == 4 and distributed_rows == local_rows
