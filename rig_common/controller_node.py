@@ -35,7 +35,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from rig_common.controller_shell import ControllerShell
 from rig_common.controller_spec import ControllerSpec
 from rig_common.cycle_log import JointStateEncoder
-from rig_common.qos import stream_qos, with_history
+from rig_common.qos import publisher_qos, stream_qos, with_history
 from rig_common.ros_node import clock_ns, run_node, set_stamp, stamp_to_ns
 from rig_common.ros_parameters import NodeParameters
 
@@ -84,23 +84,21 @@ class ControllerNode(ControllerShell, Node):
         self.taps: dict[str, Any] = {}  # in-loop: topic -> the host's tap
 
         qos = stream_qos(self.lockstep)
+        pub_qos = publisher_qos(self.lockstep, in_loop)  # in the loop: for observers only
         self._cmd = None
         self.pub_cmd = None
         if spec.command is not None:
             self._cmd = command_message(spec.command.label, spec.command.size)
-            self.pub_cmd = self.create_publisher(
-                Float64MultiArray, spec.command.topic, with_history(qos)
-            )
+            self.pub_cmd = self.create_publisher(Float64MultiArray, spec.command.topic, pub_qos)
         self._outputs = [
-            (o, o.make(), self.create_publisher(o.msg_type, o.topic, with_history(qos)))
-            for o in spec.outputs
+            (o, o.make(), self.create_publisher(o.msg_type, o.topic, pub_qos)) for o in spec.outputs
         ]
         self._output_topics = [pub.topic_name for *_, pub in self._outputs]  # rclpy: a C call
         self._output_encoders = [o.encoder() if o.encoder else None for o in spec.outputs]
         self._cmd_topic = None if self.pub_cmd is None else self.pub_cmd.topic_name
         # Signals: in lockstep kept like the streams (rig_common/qos.py), so that a recorder
         # whose subscription matches a moment after the run starts still gets the first ones.
-        state_qos = with_history(qos) if self.lockstep else 10
+        state_qos = pub_qos if self.lockstep else 10
         self._states = []
         for s in spec.signals:
             msg = JointState()

@@ -8,6 +8,11 @@ a subscriber that matches it late - a recorder on a loaded machine, where the wr
 counts the reader but the reader has not matched the writer yet - still gets the first samples
 from the writer's history. Volatile subscribers (the controllers) are compatible with it and get
 no history; the recorder asks for transient-local when its publishers offer it.
+
+In the loop (rig_common/loop_host.py) the recorder and the controllers get the loop's messages
+in process: its topics are for observers only, and volatile (`publisher_qos(in_loop=True)`), as
+`ros2 topic echo` expects of a sensor stream (a transient-local publisher makes it replay the
+history, and report the samples it cannot keep as lost).
 """
 
 from __future__ import annotations
@@ -36,3 +41,9 @@ def with_history(qos: QoSProfile) -> QoSProfile:
         reliability=qos.reliability,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
+
+
+def publisher_qos(lockstep: bool, in_loop: bool = False) -> QoSProfile:
+    """A stream's publisher: with_history(stream_qos(lockstep)), volatile in the loop."""
+    qos = stream_qos(lockstep)
+    return qos if in_loop else with_history(qos)

@@ -52,7 +52,7 @@ from rig_common.inputs import InvalidMessage
 from rig_common.log_limit import LogLimit
 from rig_common.loop_timing import StepTiming
 from rig_common.parameters import ParamTable
-from rig_common.qos import stream_qos, with_history
+from rig_common.qos import publisher_qos, stream_qos
 from rig_common.ros_node import clock_ns, set_stamp
 from rig_common.ros_parameters import NodeParameters
 from rig_common.rt_loop import FreeRunningThread, PeriodicThread
@@ -102,7 +102,7 @@ class SimBridgeNode(Node):
         )
         self.timing = StepTiming(self.dt, periodic=not self.lockstep)
         self.qos = stream_qos(self.lockstep)  # subscriptions (commands)
-        self.pub_qos = with_history(self.qos)  # measurements (see rig_common.qos)
+        self.pub_qos = publisher_qos(self.lockstep, self.in_loop)  # measurements (rig_common.qos)
         self.hold: CommandHold
         self.sim: Any
         self.loop: PeriodicThread | None = None

@@ -106,3 +106,46 @@ def test_in_loop_decimates_the_topics_but_records_every_message(tmp_path):
     msgs = _messages(out / "recording")
     assert len(msgs["/joint_states"]) == 1000
     assert len(_messages(out / "wam_bridge")["/joint_states"]) == 1000
+
+
+@pytest.mark.parametrize(
+    "hosting, durability", [("in-loop", "VOLATILE"), ("per-process", "TRANSIENT_LOCAL")]
+)
+def test_measurement_topics_offer_what_ros_tools_expect(tmp_path, hosting, durability):
+    """In the loop, the measurement and command topics are for observers only: reliable and
+    volatile, so that `ros2 topic echo` (which copies the publisher's durability) replays no
+    history. Per process the lockstep streams keep their history for a late recorder
+    (rig_common/qos.py). An observer gets messages either way."""
+    import time
+
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    graph = build_graph(
+        get_experiment("chapter2"), tmp_path / "run", duration=30.0, hosting=hosting
+    )
+    graph.start()
+    rclpy.init()
+    node = rclpy.create_node("qos_observer")
+    got = []
+    try:
+        deadline = time.monotonic() + 60
+        topics = ("/joint_states", "/end_effector_pose", "/effort_commands")
+        infos: dict[str, list] = {}
+        while time.monotonic() < deadline and not all(infos.get(t) for t in topics):
+            infos = {t: node.get_publishers_info_by_topic(t) for t in topics}
+            time.sleep(0.1)
+        for topic in topics:
+            assert len(infos[topic]) == 1, (topic, infos[topic])
+            info = infos[topic][0]
+            assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE, topic
+            assert info.qos_profile.durability == getattr(DurabilityPolicy, durability), topic
+        node.create_subscription(JointState, "/joint_states", got.append, 10)
+        while time.monotonic() < deadline and not got:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert got, "the observer got no joint state"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()
