@@ -34,6 +34,7 @@ import importlib
 import sys
 import threading
 import time
+from datetime import datetime, timezone
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -165,6 +166,9 @@ class RecorderNode(Node):
         snap = self.params.snapshot
         meta = {"experiment": snap["experiment"]} if snap["experiment"] else {}
         meta["software"] = software()
+        # A lockstep run's log times are sim time, from 0 at its start (as any bag recorded on
+        # sim time: `ros2 bag info` shows a start in 1970); the wall clock then is kept here.
+        meta["wall_clock_start"] = datetime.now(timezone.utc).isoformat(timespec="milliseconds")
         writer_type = BackgroundBagWriter
         if in_child:
             from rig_common.bag.process_writer import ProcessBagWriter as writer_type
@@ -405,6 +409,10 @@ class RecorderNode(Node):
         stalls = self._stall_summary()
         gaps = {t: f"{g.missing} missing in {g.gaps} gaps" for t, g in self.gaps.items() if g.gaps}
         jumps = {t: f"{g.jumps} jump(s), {g.jump_s:.1f} s" for t, g in self.gaps.items() if g.jumps}
+        sim = self.time_source is not None or self.get_parameter("use_sim_time").value
+        self.writer.custom_metadata["log_time"] = (
+            "sim time, from 0 at the start of the run" if sim else "the wall clock (UTC)"
+        )
         self.writer.custom_metadata["messages_lost"] = str(lost)
         self.writer.custom_metadata["stalls"] = str(stalls)
         self.writer.custom_metadata["udp_drops"] = str(self.drops)

@@ -149,3 +149,30 @@ def test_measurement_topics_offer_what_ros_tools_expect(tmp_path, hosting, durab
         node.destroy_node()
         rclpy.try_shutdown()
         graph.stop()
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_bags_log_time_and_wall_clock_start_are_stated(tmp_path, mode):
+    """Lockstep: log times are sim time from 0 (as any bag on sim time); real time: the wall
+    clock. metadata.yaml says which, and when the run started by the wall clock."""
+    from datetime import datetime, timezone
+
+    import yaml
+
+    before = datetime.now(timezone.utc)
+    graph = build_graph(
+        get_experiment("chapter2"), tmp_path / "run", timing_mode=mode, duration=1.0
+    )
+    graph.start()
+    assert graph.run(timeout_s=120).ok
+    meta = yaml.safe_load((tmp_path / "run" / "recording" / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    custom = info["custom_data"]
+    start = datetime.fromisoformat(custom["wall_clock_start"])
+    assert before.timestamp() - 1.0 < start.timestamp() < before.timestamp() + 60.0
+    first_s = info["starting_time"]["nanoseconds_since_epoch"] * 1e-9
+    if mode == "lockstep":
+        assert custom["log_time"].startswith("sim time") and 0.0 <= first_s < 1.0
+    else:
+        assert custom["log_time"].startswith("the wall clock")
+        assert abs(first_s - start.timestamp()) < 60.0
