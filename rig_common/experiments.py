@@ -333,6 +333,7 @@ def build_graph(
             params_file,
             per_node[node.name],
             env=rt_env if node.module != RECORDER else recorder_env,
+            respawn=node.module == RECORDER,  # into <output>_2 (recorder_node.fresh_output)
         )
         for node in launched_nodes(experiment, record)
     ]

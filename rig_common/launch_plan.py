@@ -10,15 +10,18 @@ from typing import Any
 
 from rig_common.experiments import (
     HOSTINGS,
+    RECORDER,
     config_path,
     get_experiment,
     hosted_overrides,
     launched_nodes,
 )
+from rig_common.launcher import RESPAWN_DELAY_S
 
 # The one-process hostings' executables (setup.py); per-process, each node's executable is its
 # node name.
 HOST_EXECUTABLE = {"in-loop": "loop_host", "composed": "composed"}
+RESPAWN = dict(respawn=True, respawn_delay=RESPAWN_DELAY_S)  # launch_ros Node keywords
 
 
 def launch_plan(
@@ -52,6 +55,8 @@ def launch_plan(
             executable=node.name,
             name=node.name,
             parameters=[config, {k: list(v) if isinstance(v, tuple) else v for k, v in o.items()}],
+            # the launcher's policy: a recorder that dies is started again, into <output>_2
+            **(RESPAWN if node.module == RECORDER else {}),
         )
         for node, o in ((n, per_node[n.name]) for n in launched_nodes(experiment, record))
     ]

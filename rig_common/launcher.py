@@ -36,6 +36,8 @@ RT_PRIORITY_ENV = "RIG_RT_PRIORITY"
 # after the kill. The survivors' port health check (1 s timeout once the dead port fills) has
 # to run first.
 RESTART_DELAY_S = 5.0
+RESPAWN_DELAY_S = RESTART_DELAY_S  # a node with `respawn` (the recorder), for the same reason
+MAX_RESPAWNS = 3
 
 
 def clean_dead_shared_memory() -> bool:
@@ -64,6 +66,9 @@ class NodeProcess:
     args: Sequence[str] = ()  # the module's own arguments, before --ros-args
     prefix: Sequence[str] = ()  # a wrapper, e.g. ("ip", "netns", "exec", "host_a")
     env: Mapping[str, str] = field(default_factory=dict)  # on top of the graph's
+    # Started again when it dies, the graph going on (the recorder: a logger's crash must not
+    # stop the control loop), at most MAX_RESPAWNS times.
+    respawn: bool = False
 
     def command(self) -> list[str]:
         cmd = [*self.prefix, sys.executable, "-m", self.module, *self.args, "--ros-args"]
@@ -148,6 +153,20 @@ class ProcessGraph:
         suffix = "restarted" if n == 1 else f"restarted.{n}"
         return self._spawn(next(x for x in self.nodes if x.name == name), f"{name}.{suffix}.log")
 
+    def _respawned(self, name: str, after_s: float) -> bool:
+        """Whether node `name`, which died, was started again (its `respawn`)."""
+        node = next(x for x in self.nodes if x.name == name)
+        if not node.respawn or self.restarts.get(name, 0) >= MAX_RESPAWNS:
+            return False
+        rc = self.procs[name].returncode
+        self.restart(name, delay_s=RESPAWN_DELAY_S)
+        print(
+            f"[launcher] {name} exited with {rc} after {after_s:.1f} s: respawned "
+            f"({self.restarts[name]} of at most {MAX_RESPAWNS}); the graph goes on",
+            file=sys.stderr,
+        )
+        return True
+
     def _spawn(self, node: NodeProcess, log_name: str) -> subprocess.Popen:
         log = open(self.log_dir / log_name, "wb")  # noqa: SIM115 - closed by the child
         proc = self.procs[node.name] = subprocess.Popen(
@@ -179,6 +198,7 @@ class ProcessGraph:
                     reason = "finished" if rc == 0 else f"{self.main} exited with {rc}"
                     break
                 failed = [n for n, p in self.procs.items() if p.poll() not in (None, 0)]
+                failed = [n for n in failed if not self._respawned(n, time.monotonic() - t0)]
                 if failed:
                     reason = f"{failed[0]} exited with {self.procs[failed[0]].returncode}"
                     break

@@ -35,6 +35,7 @@ import sys
 import threading
 import time
 from datetime import datetime, timezone
+from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -147,6 +148,29 @@ def qos_dict(qos) -> dict[str, Any]:
     }
 
 
+def fresh_output(output: Path, logger: Any = None) -> Path:
+    """Where to record: `output`, unless it holds the unfinished bag of a recorder that was
+    killed (MCAP files, no metadata.yaml: a respawned recorder, ros2 launch's `respawn` or the
+    launcher's). That one is recovered (rig_common/bag/recover.py) and the new recording goes
+    into the first free `<output>_2`, `<output>_3`, ... A finished bag there stays an error."""
+    if (output / "metadata.yaml").exists() or not any(output.glob("*.mcap")):
+        return output
+    from rig_common.bag.recover import recover_bag
+
+    try:
+        report = recover_bag(output)
+        what = f"recovered it ({report})"
+    except Exception as exc:  # what could not be recovered stays as it is, for `rig bag recover`
+        what = f"could not recover it ({exc})"
+    n = 2
+    while (fresh := output.with_name(f"{output.name}_{n}")).exists():
+        n += 1
+    if logger is not None:
+        logger.warn(f"{output} holds the bag of a recorder that was killed: {what}; "
+                    f"recording into {fresh}")  # fmt: skip
+    return fresh
+
+
 class RecorderNode(Node):
     def __init__(
         self, message_info: bool | None = None, in_child: bool = False, **kwargs: Any
@@ -172,8 +196,9 @@ class RecorderNode(Node):
         writer_type = BackgroundBagWriter
         if in_child:
             from rig_common.bag.process_writer import ProcessBagWriter as writer_type
+        self.output = fresh_output(Path(snap["output"]), self.get_logger())
         self.writer = writer_type(
-            snap["output"],
+            self.output,
             flush_period_s=snap["flush_period"],
             custom_metadata=meta,
             max_file_duration_s=snap["max_bag_duration"],

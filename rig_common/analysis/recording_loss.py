@@ -73,15 +73,27 @@ def recording_loss(
     )
 
 
+def recordings(run_dir: Path) -> list[Path]:
+    """The run's finished recordings: `recording`, then those of a respawned recorder
+    (`recording_2`, ...: rig_common/recorder_node.py fresh_output)."""
+    found = [Path(run_dir) / "recording"]
+    n = 2
+    while (Path(run_dir) / f"recording_{n}").is_dir():
+        found.append(Path(run_dir) / f"recording_{n}")
+        n += 1
+    return [bag for bag in found if (bag / "metadata.yaml").is_file()]
+
+
 def run_recording_losses(run_dir: Path, bridge: str) -> list[RecordingLoss]:
-    """For each topic of the bridge's log that the recording has too (joint states first),
-    in a run directory where both bags exist; else none."""
+    """For each topic of the bridge's log that the recordings have too (joint states first),
+    in a run directory where both exist; else none. A respawned recorder's recordings count
+    together: the time it was down is lost between the first's first stamp and the last's last."""
     from rig_common.bag.info import bag_info
 
-    recording, log = Path(run_dir) / "recording", Path(run_dir) / bridge
-    if not (recording / "metadata.yaml").is_file() or not (log / "metadata.yaml").is_file():
+    bags, log = recordings(run_dir), Path(run_dir) / bridge
+    if not bags or not (log / "metadata.yaml").is_file():
         return []
-    recorded_topics = {t["name"] for t in bag_info(recording)["topics"]}
+    recorded_topics = {t["name"] for bag in bags for t in bag_info(bag)["topics"]}
     topics = sorted(
         (t["name"] for t in bag_info(log)["topics"] if t["name"] != PARAM_EVENTS),
         key=lambda name: (name != JOINT_STATES, name),
@@ -89,5 +101,7 @@ def run_recording_losses(run_dir: Path, bridge: str) -> list[RecordingLoss]:
     topics = [t for t in topics if t in recorded_topics]
     if not topics:
         return []
-    recorded, published = topic_stamps(recording, topics), topic_stamps(log, topics)
+    parts = [topic_stamps(bag, topics) for bag in bags]
+    recorded = {t: np.concatenate([p.get(t, np.zeros(0, np.int64)) for p in parts]) for t in topics}
+    published = topic_stamps(log, topics)
     return [recording_loss(recorded[t], published[t], t) for t in topics]
