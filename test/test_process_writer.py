@@ -48,6 +48,31 @@ def test_what_is_written_reads_back_in_order_with_its_log_times(tmp_path):
     assert "set before close" in meta and "experiment" in meta
 
 
+@pytest.mark.timeout(120)
+def test_a_backlog_of_many_blocks_is_handed_over_and_closed(tmp_path):
+    """8000 blocks queued while the sender cannot send (a loop far ahead of its writer), then
+    close(): the child's 8000 answers outgrow their pipe. Read only between sends, they
+    deadlocked parent and child (each blocked writing to the other)."""
+    import threading
+
+    from rig_common.bag.message_block import MessageBlock
+
+    enc = JointStateEncoder(NAMES)
+    block = MessageBlock(enc.layout())
+    w = ProcessBagWriter(tmp_path / "bag")
+    w.add_topic("/s", "sensor_msgs/msg/JointState")
+    w.ready()
+    with w._lock:  # the sender thread waits: everything goes over in one hand-over
+        for k in range(8000):
+            w.write_rows("/s", block.layout, np.array([k]), np.array([[k, -k]], float), True)
+    closer = threading.Thread(target=w.close, daemon=True)
+    closer.start()
+    closer.join(60.0)
+    assert not closer.is_alive(), "close() did not return: parent and child deadlocked"
+    msgs = _read(tmp_path / "bag")
+    assert len(msgs) == 8000 and w.written == 8000 and msgs[-1][2] == [7999, -7999]
+
+
 def test_an_unknown_topic_is_refused_in_the_caller(tmp_path):
     with ProcessBagWriter(tmp_path / "bag") as w, pytest.raises(KeyError):
         w.write("/never_added", b"\x00\x01\x00\x00", 0)

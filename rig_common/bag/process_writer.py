@@ -231,7 +231,10 @@ class ProcessBagWriter:
         self._queue_size = queue_size
         self._batch_s = batch_period_s
         self._topics: dict[str, str] = {}
-        self._sent = 1  # the child's first answer says it is ready
+        self._expected = 1  # answers due: the child's first says it is ready, then one a message
+        self._answered = 0
+        self._answers = threading.Condition()
+        self._child_gone = False
         self._written = 0
         self._errors = 0
         self._dropped = 0
@@ -242,6 +245,8 @@ class ProcessBagWriter:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._send_loop, name="bag-sender", daemon=True)
         self._thread.start()
+        self._reader = threading.Thread(target=self._read_loop, name="bag-answers", daemon=True)
+        self._reader.start()
 
     # -- BackgroundBagWriter's interface
 
@@ -418,6 +423,7 @@ class ProcessBagWriter:
             self._proc.wait(30.0)
         except subprocess.TimeoutExpired:
             self._proc.kill()
+        self._reader.join(5.0)  # the child's end of the pipe is closed: its last answer is in
         self._conn.close()
         if self._dropped:
             _log.warning("%s: %d message(s) dropped", self.path, self._dropped)
@@ -437,9 +443,30 @@ class ProcessBagWriter:
         while not self._stop.wait(self._batch_s):
             self._send(wait=False)
 
+    def _read_loop(self) -> None:
+        """The child's answers (written, errors, failure), read as they come. Nothing else
+        reads them: were they read only between sends, a child whose answers filled their pipe
+        would stop reading, the sender would block on the full data pipe, and both would wait
+        for ever (seen at the close of a long lockstep run)."""
+        while True:
+            try:
+                written, errors, failed = self._conn.recv()
+            except (EOFError, OSError):
+                break
+            with self._answers:
+                self._answered += 1
+                self._written, self._errors = written, errors
+                if failed is not None and self._failed is None:
+                    self._failed = failed
+                    _log.error("%s: %s", self.path, failed)
+                self._answers.notify_all()
+        with self._answers:
+            self._child_gone = True
+            self._answers.notify_all()
+
     def _send(self, wait: bool) -> None:
         """Hand the queued items over (the records in one message, each control item in its
-        own); read the child's answers (all of them if `wait`)."""
+        own); with `wait`, until the child has answered all (at most 30 s)."""
         with self._lock:
             items = self._items
             messages: list[bytes] = []
@@ -461,7 +488,7 @@ class ProcessBagWriter:
             for k, message in enumerate(messages):
                 try:
                     self._conn.send_bytes(message)
-                    self._sent += 1
+                    self._expected += 1
                 except (BrokenPipeError, OSError) as exc:
                     lost = sum(_records_in(m) for m in messages[k:])
                     self._dropped += lost
@@ -469,21 +496,15 @@ class ProcessBagWriter:
                         self._failed = f"the writer process is gone ({exc!r})"
                         _log.error("%s: %s", self.path, self._failed)
                     return
+            if not wait:
+                return
             deadline = time.monotonic() + 30.0
-            while self._sent > 0 and (self._conn.poll(0) or (wait and time.monotonic() < deadline)):
-                if not self._conn.poll(0.1):
-                    if self._proc.poll() is not None:
+            with self._answers:
+                while self._answered < self._expected and not self._child_gone:
+                    left = deadline - time.monotonic()
+                    if left <= 0.0 or self._proc.poll() is not None:
                         break
-                    continue
-                try:
-                    written, errors, failed = self._conn.recv()
-                except (EOFError, OSError):
-                    break
-                self._sent -= 1
-                self._written, self._errors = written, errors
-                if failed is not None and self._failed is None:
-                    self._failed = failed
-                    _log.error("%s: %s", self.path, failed)
+                    self._answers.wait(min(left, 0.1))
 
 
 def _records_in(message: bytes) -> int:
