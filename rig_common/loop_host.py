@@ -235,6 +235,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             for writer in (getattr(node, "writer", None), getattr(log, "writer", None)):
                 if hasattr(writer, "ready"):
                     writer.ready()
+                    # lockstep: the loop waits for a writer far behind (no deadline at stake)
+                    writer.wait_when_behind = bridge.lockstep
         bridge.host(controllers, taps)
         code = spin_graph(executor, bridge.done, stop)
     except (KeyboardInterrupt, ExternalShutdownException):

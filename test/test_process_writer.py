@@ -73,6 +73,43 @@ def test_a_backlog_of_many_blocks_is_handed_over_and_closed(tmp_path):
     assert len(msgs) == 8000 and w.written == 8000 and msgs[-1][2] == [7999, -7999]
 
 
+@pytest.mark.timeout(120)
+def test_a_lockstep_writer_waits_for_its_child_instead_of_piling_up(tmp_path):
+    """wait_when_behind (an in-loop lockstep host's writers): with the child stopped, the
+    writing thread waits once max_backlog blocks are queued, and nothing is dropped; the child
+    resumed, everything is written."""
+    import os
+    import signal
+    import threading
+
+    from rig_common.bag.message_block import MessageBlock
+
+    layout = MessageBlock(JointStateEncoder(NAMES).layout()).layout
+    w = ProcessBagWriter(tmp_path / "bag")
+    w.add_topic("/s", "sensor_msgs/msg/JointState")
+    w.ready()
+    w.wait_when_behind, w.max_backlog = True, 8
+    rows = np.arange(128 * 400, dtype=float).reshape(400, 128, 1).repeat(2, axis=2)
+
+    def write() -> None:
+        for k, block in enumerate(rows):
+            w.write_rows("/s", layout, np.arange(128) + 128 * k, block, True)
+
+    os.kill(w._proc.pid, signal.SIGSTOP)
+    try:
+        writer = threading.Thread(target=write, daemon=True)
+        writer.start()
+        writer.join(2.0)
+        assert writer.is_alive(), "the writes did not wait for the stopped child"
+        assert len(w._items) <= w.max_backlog + 1 and w.dropped == 0
+    finally:
+        os.kill(w._proc.pid, signal.SIGCONT)
+    writer.join(60.0)
+    assert not writer.is_alive()
+    w.close()
+    assert w.dropped == 0 and len(_read(tmp_path / "bag")) == 400 * 128
+
+
 def test_an_unknown_topic_is_refused_in_the_caller(tmp_path):
     with ProcessBagWriter(tmp_path / "bag") as w, pytest.raises(KeyError):
         w.write("/never_added", b"\x00\x01\x00\x00", 0)

@@ -365,6 +365,8 @@ class ProcessBagWriter:
         if self._closed:
             raise BagWriteError(f"{self.path}: the writer is closed")
         rows = len(stamps_ns)
+        if self.wait_when_behind and len(self._items) >= self.max_backlog:
+            self._wait_for_the_child()
         if self._failed is not None or len(self._items) >= self._queue_size:
             self._dropped += rows
             return False
@@ -383,6 +385,19 @@ class ProcessBagWriter:
         )
         self._items.append((_ROWS, block))
         return True
+
+    # A lockstep loop has no deadline: rather than let a backlog grow in memory (the loop can
+    # run several times faster than the child encodes), write_rows waits while more than
+    # max_backlog items are queued, until half of them are handed over (at most 30 s).
+    wait_when_behind = False
+    max_backlog = 256  # blocks: 32768 messages of each topic
+
+    def _wait_for_the_child(self, wait_s: float = 30.0) -> None:
+        deadline = time.monotonic() + wait_s
+        while len(self._items) > self.max_backlog // 2 and time.monotonic() < deadline:
+            if self._failed is not None or self._child_gone:
+                return
+            time.sleep(0.001)
 
     def write_msg(
         self, topic: str, msg: object, log_time_ns: int, publish_time_ns: int | None = None
