@@ -45,6 +45,19 @@ class AppliedDelay:
             self._size = len(values)
         self._history.appendleft((values, stamp_ns))
 
+    def sent_many(self, commands: list[list[float]], stamps: list[int]) -> None:
+        """sent() for each in turn (a compiled loop's cycles); only the newest `depth` stay."""
+        history = self._history
+        for sent in zip(commands[-self.depth :], stamps[-self.depth :], strict=True):
+            history.appendleft(sent)
+        if self._size is None and commands:
+            self._size = len(commands[0])
+
+    @property
+    def empty(self) -> bool:
+        """Nothing sent yet."""
+        return not self._history
+
     def stamp(self, delay: int) -> int:
         """The measurement stamp of the command `delay` cycles before the newest."""
         self._check(delay)
@@ -129,11 +142,7 @@ class AdaptationHold:
         """Cycles run in place (a compiled loop's): each judged its applied command the last
         one sent (delay 0, not held), then sent commands[i], computed from the measurement
         stamped stamps[i]; `age_s`: the age the last one judged."""
-        history = self.delay._history
-        for sent in zip(commands[-history.maxlen :], stamps[-history.maxlen :], strict=True):
-            history.appendleft(sent)
-        if self.delay._size is None and commands:
-            self.delay._size = len(commands[0])
+        self.delay.sent_many(commands, stamps)
         self.delay._last = self.measured = 0
         self.age_s = age_s
         self.holding = False

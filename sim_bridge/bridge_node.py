@@ -445,12 +445,16 @@ class SimBridgeNode(Node):
         """In-loop: joint_states k to the controllers (as arrays), to the recording and the log
         (the tap's sinks), and on the topic for its subscribers. `flat`: q, qd, tau end to end
         in one array, where the simulator has them so (one copy for the recording)."""
-        self.sample["joint_states"] = self._joint_sample(self._joint_names, q, qd, tau)
+        self._set_joint_sample(q, qd, tau)
         tap = self.taps[self._js_topic]
         if flat is None:
             tap.add(stamp_ns, self._js_encoder, q, qd, tau)
         else:
             tap.add_flat(stamp_ns, self._js_encoder, flat)
+
+    def _set_joint_sample(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
+        """joint_states for the controllers in the loop, as arrays."""
+        self.sample["joint_states"] = self._joint_sample(self._joint_names, q, qd, tau)
 
     def _in_loop_tick(self) -> None:
         """Read, update, write, step (one physics step; lockstep back to back)."""
@@ -532,9 +536,7 @@ class SimBridgeNode(Node):
         self._sample_ns = self.sim_ns()
         flat = self.sim.joint_state_flat()
         k = len(flat) // 3
-        self.sample["joint_states"] = self._joint_sample(
-            self._joint_names, flat[:k], flat[k : 2 * k], flat[2 * k :]
-        )
+        self._set_joint_sample(flat[:k], flat[k : 2 * k], flat[2 * k :])
         run = self.sim.step_count - self._start_step
         if self.max_steps is not None and run % self._progress_every == 0:
             self._progress_steps.append(run)

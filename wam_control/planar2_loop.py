@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numba import njit, types
 
+from rig_common.compiled_path import use_loop_kernel
 from sim_bridge.bullet_capi import STATE_READ
 from sim_bridge.bullet_kernels import clamp_step_and_read
 from wam_control import planar2_compiled as pc
@@ -103,11 +104,10 @@ def run_ticks(
         if out[2 * N] != command[0] or out[2 * N + 1] != command[1] or stamp <= last:
             ints[I_REASON] = FOR_PYTHON
             return i
-        age = (stamp - last) * 1e-9
-        if reals[F_MAX_AGE] > 0.0 and age > reals[F_MAX_AGE]:
+        dt = (stamp - last) * 1e-9  # also the applied command's age
+        if reals[F_MAX_AGE] > 0.0 and dt > reals[F_MAX_AGE]:
             ints[I_REASON] = FOR_PYTHON
             return i
-        dt = (stamp - last) * 1e-9
         integrate = x[pc.X_COMPUTED] != 0.0 and 0.0 < dt <= reals[F_MAX_DT]
         t = (stamp - ints[I_T0]) * 1e-9
         x_save[:] = x
@@ -185,21 +185,19 @@ class CompiledTicks:
         self.command = np.zeros(N)
         self.ticks = 0  # run in place so far
         self.calls = 0
+        self.stamps_done: list[int] = []  # the cycles' stamps of the last call
 
     @staticmethod
     def can_run(sim, cycle) -> bool:
-        from rig_common.compiled_path import use_loop_kernel
-
         return (
-            use_loop_kernel()
-            and getattr(cycle, "compiled", False)
+            getattr(cycle, "compiled", False)
             and sim.kernel_arguments() is not None
             and sim.n_joints == N
         )
 
     def ready(self) -> bool:
         """Whether the cycle has made its first update (the Python tick makes it)."""
-        return self.cycle.last_ns is not None and bool(self.cycle.hold.delay._history)
+        return self.cycle.last_ns is not None and not self.cycle.hold.delay.empty
 
     def call(self, n: int, stamp_ns: int, stamps: tuple, rows: tuple) -> int:
         """run_ticks from the sample stamped `stamp_ns` (the simulator's now), `self.command`
@@ -218,11 +216,11 @@ class CompiledTicks:
             cycle._x, self.x_save, cycle._g, self.row, self.command, ints, reals,
             stamps, rows, self.at, self.times, self.ts,
         )  # fmt: skip
+        self.stamps_done = stamps[B_COMMAND][start : start + done].tolist()
         if done:
             self.sim.advanced(done)
             cycle.cycles_done_in_place(
-                stamps[B_COMMAND][start : start + done].tolist(),
-                rows[B_COMMAND][start : start + done].tolist(),
+                self.stamps_done, rows[B_COMMAND][start : start + done].tolist()
             )
             self.ticks += done
             self.calls += 1
@@ -251,14 +249,15 @@ class HeadlessTicks(CompiledTicks):
     @classmethod
     def offer(cls, sim, cycle, stamps: np.ndarray, rows: np.ndarray) -> HeadlessTicks | None:
         """The compiled ticks where the simulator and cycle have them (use_loop_kernel)."""
-        return cls(sim, cycle, stamps, rows) if cls.can_run(sim, cycle) else None
+        ok = use_loop_kernel() and cls.can_run(sim, cycle)
+        return cls(sim, cycle, stamps, rows) if ok else None
 
     def run(self, k: int, stop: int) -> int:
         """Ticks k, k + 1, ... (before `stop`) in place, the simulator at tick k's sample;
         returns how many (0 before the cycle's first update)."""
         if not self.ready():
             return 0
-        self.command[:] = self.cycle.hold.delay._history[0][0]  # the last sent: the applied
+        self.command[:] = self.cycle.hold.delay.command(0)  # the last sent: the one applied
         self.at[:] = (0, 0, 0, k, 0)
         self.ints[I_LAST_STATE] = 0
         n = min(CHUNK, stop - k)

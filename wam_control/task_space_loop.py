@@ -72,7 +72,7 @@ class PlanarLoop(kernel.CompiledTicks):
         start = self.at.copy()
         snap = c.params.snapshot
         ints, reals = self.ints, self.reals
-        ints[kernel.I_LAST_STATE] = max(c._last_state_ns, -(2**62))
+        ints[kernel.I_LAST_STATE] = c._last_state_ns
         reals[kernel.F_MAX_ERROR] = snap["safety.max_tracking_error"]
         reals[kernel.F_MAX_TORQUE] = snap["safety.max_torque"]
         reals[kernel.F_MAX_ABS] = b.hold.max_abs
@@ -83,13 +83,12 @@ class PlanarLoop(kernel.CompiledTicks):
         rows = tuple(v for _, v, _ in buffers)
         done = self.call(n, b._sample_ns, stamps, rows)
         if done:
-            self._book(done, stamps, rows, start, before, taps, log)
+            self._book(done, rows, start, before, taps, log)
         return done > 0
 
-    def _book(self, done, stamps, rows, start, before, taps, log) -> None:
+    def _book(self, done, rows, start, before, taps, log) -> None:
         """The bridge, the controller and the blocks taken up after `done` ticks in place."""
         b, c = self.bridge, self.node
-        k = int(start[kernel.B_COMMAND])
         if done > 1:  # the last cycle's trigger: the sample before the last step
             sample = rows[kernel.B_JOINTS][int(start[kernel.B_JOINTS]) + done - 2]
             trigger = (sample[: kernel.N].copy(), sample[2 * kernel.N :].copy())
@@ -98,8 +97,8 @@ class PlanarLoop(kernel.CompiledTicks):
         starts, commanded, ends = (self.times[:done, j].tolist() for j in range(3))
         command = self.command.copy()
         c.cycles_done_in_place(
-            stamps[kernel.B_COMMAND][k : k + done].tolist(), trigger, starts, commanded,
-            int(self.ints[kernel.I_LAST_STATE]), command,
+            self.stamps_done, trigger, starts, commanded, int(self.ints[kernel.I_LAST_STATE]),
+            command,
         )  # fmt: skip
         b.ticks_done_in_place(starts, commanded, ends, command)
         *measured, state = taps

@@ -16,7 +16,7 @@ from typing import Any
 
 from . import msgdefs
 from .metadata import qos_profiles_yaml
-from .writer import OPEN_WRITERS, BagWriteError, BagWriter, serialize_for
+from .writer import OPEN_WRITERS, BagWriteError, BagWriter, ClosesOnExit, serialize_for
 
 __all__ = [
     "BackgroundBagWriter",
@@ -47,7 +47,7 @@ class WriterStats:
 _ADD, _RAW, _MSG, _FLUSH, _CLOSE = range(5)
 
 
-class BackgroundBagWriter:
+class BackgroundBagWriter(ClosesOnExit):
     """:class:`BagWriter` behind a bounded queue and a daemon thread.
 
     ``write``/``write_msg`` only put into the queue (never block; when it is full the message is
@@ -237,18 +237,6 @@ class BackgroundBagWriter:
                 self._queue_size,
             )
         self._raise_if_failed()
-
-    def __enter__(self) -> BackgroundBagWriter:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        if exc is None:
-            self.close()
-            return
-        try:
-            self.close()
-        except BagWriteError as close_exc:
-            _log.error("%s (while handling %r)", close_exc, exc)
 
     # -- internals
 

@@ -31,7 +31,7 @@ import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from mcap.writer import CompressionType, Writer
 
@@ -98,7 +98,27 @@ def _check_time(name: str, value: int) -> int:
     return value
 
 
-class BagWriter:
+class ClosesOnExit:
+    """`with` closes the writer; a close error while an exception is in flight is logged, so
+    that it does not hide that exception."""
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc is None:
+            self.close()
+            return
+        try:
+            self.close()
+        except BagWriteError as close_exc:
+            _log.error("%s (while handling %r)", close_exc, exc)
+
+
+class BagWriter(ClosesOnExit):
     """Write a rosbag2 (Jazzy, version 9) MCAP bag in the calling thread.
 
     Args:
@@ -499,18 +519,6 @@ class BagWriter:
         self._error = exc
         self._file.truncate_to_complete()
         raise self._write_error(exc, action) from exc
-
-    def __enter__(self) -> BagWriter:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        if exc is None:
-            self.close()
-            return
-        try:
-            self.close()
-        except BagWriteError as close_exc:
-            _log.error("%s (while handling %r)", close_exc, exc)
 
 
 def serialize_for(msg: object, msgtype: str) -> bytes:
