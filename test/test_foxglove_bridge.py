@@ -205,11 +205,17 @@ def test_live_bridge_lists_streams_and_retunes_the_controller(tmp_path):
         cmd = deserialize(data[13:], "std_msgs/msg/Float64MultiArray")  # op, sub id, time
         assert len(cmd.data) == 2 and np.all(np.isfinite(cmd.data))
 
+        # The bridge lists the parameters of the nodes it has discovered so far: ask until both
+        # nodes answer (bounded).
+        both = (k1, "/wam_bridge.physics_rate")
         deadline = time.monotonic() + 30
-        while k1 not in (values := _params(client, "all", [])) and time.monotonic() < deadline:
+        while time.monotonic() < deadline:
+            values = _params(client, "all", [])
+            if all(name in values for name in both):
+                break
             time.sleep(0.2)
+        assert all(name in values for name in both), sorted(values)
         assert values[k1] == [2.5, 2.0]
-        assert "/wam_bridge.physics_rate" in values
 
         client.send(
             {"op": "setParameters", "parameters": [{"name": k1, "value": [6, 5]}], "id": "s1"}

@@ -122,8 +122,10 @@ def test_measurement_topics_offer_what_ros_tools_expect(tmp_path, hosting, durab
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
+    # Long enough that the graph outlives discovery: the in-loop lockstep runs tens of times
+    # faster than real time, so 30 s could be over before the observer sees a publisher.
     graph = build_graph(
-        get_experiment("chapter2"), tmp_path / "run", duration=30.0, hosting=hosting
+        get_experiment("chapter2"), tmp_path / "run", duration=3600.0, hosting=hosting
     )
     graph.start()
     rclpy.init()
