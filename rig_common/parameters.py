@@ -21,6 +21,8 @@ import numpy as np
 
 # Python types a parameter may have; arrays are lists of one scalar type.
 SCALAR_TYPES = (bool, int, float, str)
+# Every node's timing_mode: against the clock, or computing on each new measurement in sim time.
+TIMING_MODES = ("realtime", "lockstep")
 
 
 class ParameterError(ValueError):
