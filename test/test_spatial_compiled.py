@@ -161,9 +161,12 @@ def compare(a, b) -> None:
     assert abs(a.e_o - b.e_o) <= RTOL
 
 
-def test_compiled_cycle_equals_the_numpy_cycle_on_random_states(params):
+@pytest.mark.parametrize("gains", [{}, {"k1": (5.0, 8.0, 12.0), "k2": (3.0, 8.0, 20.0)}])
+def test_compiled_cycle_equals_the_numpy_cycle_on_random_states(gains):
     """Four consecutive cycles from random states (velocity filter, Euler step of both
-    estimates, a held adaptation, J3 off its lock, either quaternion sign)."""
+    estimates, a held adaptation, J3 off its lock, either quaternion sign), with the default
+    gains and with unequal entries of k1 and k2."""
+    params = SPATIAL_TASK_SPACE_PARAMS.snapshot(gains)
     model, _ = stc._shared_model()
     for seed in range(6):
         (fast, ref), rng = pair(params, seed)

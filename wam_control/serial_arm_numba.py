@@ -535,6 +535,7 @@ def spatial_cycle(
     evz = qdo * z - w * qdz + (x * qdy - yq * qdx)
     Rd = _rotation_rows(qdo, qdx, qdy, qdz)  # (2.17)
     rx, ry, rz = _mat_vec(Rd, evx, evy, evz)
+    sx, sy, sz = _mat_vec(Rd, k2[0] * evx, k2[1] * evy, k2[2] * evz)  # R_d k2 e_v (2.29)
     th, td, tdr, eta = s[0:nf], s[6:12], s[12:18], s[18:24]
     lam, jdx, tau = s[24:30], s[30:36], s[36:42]
     for j in range(nf):
@@ -545,9 +546,9 @@ def spatial_cycle(
     b[0, 0] = traj[3] + k1[0] * ex
     b[1, 0] = traj[4] + k1[1] * ey
     b[2, 0] = traj[5] + k1[2] * ez
-    b[3, 0] = traj[13] - k2[0] * rx
-    b[4, 0] = traj[14] - k2[1] * ry
-    b[5, 0] = traj[15] - k2[2] * rz
+    b[3, 0] = traj[13] - sx
+    b[4, 0] = traj[14] - sy
+    b[5, 0] = traj[15] - sz
 
     ufr, uax = ci[5 + nf : 5 + nf + nl], ci[5 + nf + nl : 5 + nf + 2 * nl]
     chain(cf, free, ufr, uax, n1, th, phi_j, R, o, zu, P, zt, jac, jh, grav)
@@ -580,8 +581,8 @@ def spatial_cycle(
     dvx = 0.5 * (e_o * wtx - (evy * wtz - evz * wty))
     dvy = 0.5 * (e_o * wty - (evz * wtx - evx * wtz))
     dvz = 0.5 * (e_o * wtz - (evx * wty - evy * wtx))
-    t0, t1, t2 = wdy * rz - wdz * ry, wdz * rx - wdx * rz, wdx * ry - wdy * rx
-    d0, d1, d2 = _mat_vec(Rd, dvx, dvy, dvz)
+    t0, t1, t2 = wdy * sz - wdz * sy, wdz * sx - wdx * sz, wdx * sy - wdy * sx
+    d0, d1, d2 = _mat_vec(Rd, k2[0] * dvx, k2[1] * dvy, k2[2] * dvz)  # R_d k2 e_v'
 
     # J_hat' theta_dot_r: P_j' = sum_k act (phi_k u_k' + phi_k' u_k), column j of J_hat' is
     # (z_j' x P_j + z_j x P_j'; z_j')
@@ -619,9 +620,9 @@ def spatial_cycle(
     acc[0, 0] = (traj[6] + k1[0] * pd1x) - jdx[0]
     acc[1, 0] = (traj[7] + k1[1] * pd1y) - jdx[1]
     acc[2, 0] = (traj[8] + k1[2] * pd1z) - jdx[2]
-    acc[3, 0] = (traj[16] - k2[0] * (t0 + d0)) - jdx[3]
-    acc[4, 0] = (traj[17] - k2[1] * (t1 + d1)) - jdx[4]
-    acc[5, 0] = (traj[18] - k2[2] * (t2 + d2)) - jdx[5]
+    acc[3, 0] = (traj[16] - (t0 + d0)) - jdx[3]
+    acc[4, 0] = (traj[17] - (t1 + d1)) - jdx[4]
+    acc[5, 0] = (traj[18] - (t2 + d2)) - jdx[5]
     for k in range(n1):
         for r in range(3):
             acc[r, 1 + k] = zd[nf + k, r] * -k1[r]

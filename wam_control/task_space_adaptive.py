@@ -26,13 +26,15 @@ ones multiplied by each kinematic parameter:
 Six degrees of freedom (task_dim 6: position and unit quaternion, wam_control/quaternion.py).
 The same law with Lambda = diag(-I, R_d^T) (2.26) and the quaternion error (2.22):
   (Lambda J_hat)^-1 r = -theta_dot_r, r = (p_d' + k1 e_p, -R_d^T w_d + k2 e_v)        (2.29)
-  theta_dot_r = J_hat^-1 v_r,  v_r = (p_d' + k1 e_p, w_d - k2 R_d e_v),
+  theta_dot_r = J_hat^-1 v_r,  v_r = (p_d' + k1 e_p, w_d - R_d k2 e_v),
   eta = theta_dot - theta_dot_r,
   y = Gamma_1 W_j^T Lambda^T (e_p, e_v),  Lambda^T (e_p, e_v) = (-e_p, R_d e_v)            (2.33)
   tau = -W_y phi_y_hat - k_r eta - J_hat^T Lambda^T (e_p, e_v)                           (2.39)
 J_hat = J_0 + sum_i phi_j_hat[i] J_i, where J_0 (the joint axes in the orientation rows) carries
-no uncertain length (wam_control/serial_arm_regressors.py). In v_r' the orientation part
-  d/dt(w_d - k2 R_d e_v) = w_d' - k2 (w_d x R_d e_v + R_d e_v'),  e_v' from (2.23), (2.24),
+no uncertain length (wam_control/serial_arm_regressors.py). k2 multiplies e_v in the desired
+frame, before R_d (as printed, for any diagonal k2; k2 R_d e_v equals it only for k2 = k I).
+In v_r' the orientation part
+  d/dt(w_d - R_d k2 e_v) = w_d' - (w_d x R_d k2 e_v + R_d k2 e_v'),  e_v' from (2.23), (2.24),
 is measurable (w = J_0[3:] theta_dot, no length), and the position part is as in the plane, so
 a, b_i and W_y keep their form (b_i has zero orientation rows since J_i has).
 """
@@ -276,17 +278,19 @@ class TaskSpaceAdaptiveController:
         (k1x, k1y, k1z), (k2x, k2y, k2z) = gf.k1, gf.k2
         e_o, e_v = quaternion.error4(q.tolist(), qd_f)  # (2.22)
         R_d = quaternion.rotation_rows(qd_f)  # (2.17)
-        Rd_ev = rx, ry, rz = quaternion.mat_vec(R_d, e_v)
+        rx, ry, rz = quaternion.mat_vec(R_d, e_v)
         lam_t_e = np.array((-ex, -ey, -ez, rx, ry, rz))  # Lambda^T (e_p, e_v), (2.26)
-        # (Lambda J_hat)^-1 r = -J_hat^-1 v_r, v_r = (p_d' + k1 e_p, w_d - k2 R_d e_v) (2.29)
+        evx, evy, evz = e_v
+        Rd_kev = sx, sy, sz = quaternion.mat_vec(R_d, (k2x * evx, k2y * evy, k2z * evz))
+        # (Lambda J_hat)^-1 r = -J_hat^-1 v_r, v_r = (p_d' + k1 e_p, w_d - R_d k2 e_v) (2.29)
         v_r = np.array(
             (
                 pd1[0] + k1x * ex,
                 pd1[1] + k1y * ey,
                 pd1[2] + k1z * ez,
-                w_d[0] - k2x * rx,
-                w_d[1] - k2y * ry,
-                w_d[2] - k2z * rz,
+                w_d[0] - sx,
+                w_d[1] - sy,
+                w_d[2] - sz,
             )
         )
 
@@ -306,19 +310,19 @@ class TaskSpaceAdaptiveController:
         phi_j_dot = np.array(_projection(y, st.phi_j_hat.tolist(), gf.lower, gf.upper))
 
         # The measurable part of v_r' (module docstring), omega = J_0[3:] theta_dot:
-        # d/dt(w_d - k2 R_d e_v) = w_d' - k2 (w_d x R_d e_v + R_d e_v')
+        # d/dt(w_d - R_d k2 e_v) = w_d' - (w_d x R_d k2 e_v + R_d k2 e_v'), R_d' = w_d^x R_d
         ox, oy, oz = cyc.omega.tolist()
         w_tilde = quaternion.mat_t_vec(R_d, (ox - w_d[0], oy - w_d[1], oz - w_d[2]))  # (2.24)
-        _, e_v_dot = quaternion.error_rate3(e_o, e_v, w_tilde)  # (2.23)
-        t0, t1, t2 = quaternion.cross3(w_d, Rd_ev)
-        d0, d1, d2 = quaternion.mat_vec(R_d, e_v_dot)
+        _, (dvx, dvy, dvz) = quaternion.error_rate3(e_o, e_v, w_tilde)  # (2.23)
+        t0, t1, t2 = quaternion.cross3(w_d, Rd_kev)
+        d0, d1, d2 = quaternion.mat_vec(R_d, (k2x * dvx, k2y * dvy, k2z * dvz))
         known = (
             pd2[0] + k1x * pd1[0],
             pd2[1] + k1y * pd1[1],
             pd2[2] + k1z * pd1[2],
-            w_d_dot[0] - k2x * (t0 + d0),
-            w_d_dot[1] - k2y * (t1 + d1),
-            w_d_dot[2] - k2z * (t2 + d2),
+            w_d_dot[0] - (t0 + d0),
+            w_d_dot[1] - (t1 + d1),
+            w_d_dot[2] - (t2 + d2),
         )
         # theta_ddot_r = a + sum_i phi_j[i] b_i (module docstring): J_hat^-1 times the columns
         # (v_r' known part - J_hat' theta_dot_r, then -k1 W_j[:, i]; W_j has no orientation rows)
