@@ -28,7 +28,7 @@ RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far bel
 # 44 planar runs and went deaf for good in 7; on UDP, 0 of 13 (docs/reliability.md). rmw_fastrtps
 # ignores transport settings under LOCALHOST, so the profile is loaded with SYSTEM_DEFAULT and
 # keeps to 127.0.0.1 by its interface whitelist. An environment with a profile of its own wins.
-RECORDER_DDS_PROFILE = "fastdds/recorder_udp_loopback.xml"
+UDP_LOOPBACK_PROFILE = "fastdds/udp_loopback.xml"
 
 
 @dataclass(frozen=True)
@@ -300,7 +300,7 @@ def build_graph(
         rt_env = {RT_PRIORITY_ENV: str(int(rt_priority))}
         recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
     if timing_mode == "realtime":
-        recorder_env.update(recorder_transport_env(env))
+        recorder_env.update(udp_loopback_env(env))
         warning = realtime_cpu_warning(experiment, len(os.sched_getaffinity(0)), hosting)
         if warning:
             print(warning, file=sys.stderr)
@@ -333,6 +333,7 @@ def build_graph(
             params_file,
             per_node[node.name],
             env=rt_env if node.module != RECORDER else recorder_env,
+            restart_env=udp_loopback_env(env),
             respawn=node.module == RECORDER,  # into <output>_2 (recorder_node.fresh_output)
         )
         for node in launched_nodes(experiment, record)
@@ -402,16 +403,17 @@ def write_run_info(
     (output / RUN_INFO).write_text(yaml.safe_dump(info, sort_keys=False))
 
 
-def recorder_transport_env(env: Mapping[str, str]) -> dict[str, str]:
-    """What a real-time recorder adds to the graph's environment `env` (RECORDER_DDS_PROFILE):
-    nothing unless discovery is localhost-only and no Fast DDS profile is chosen already."""
+def udp_loopback_env(env: Mapping[str, str]) -> dict[str, str]:
+    """What a node adds to the graph's environment `env` to talk over UDP on the loopback only,
+    without shared memory (UDP_LOOPBACK_PROFILE): the real-time recorder, and every restarted
+    node. Nothing unless discovery is localhost-only and no Fast DDS profile is chosen already."""
     if env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() != "LOCALHOST":
         return {}
     if env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
         return {}
     return {
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT",
-        "FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir() / RECORDER_DDS_PROFILE),
+        "FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir() / UDP_LOOPBACK_PROFILE),
     }
 
 

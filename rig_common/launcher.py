@@ -66,6 +66,9 @@ class NodeProcess:
     args: Sequence[str] = ()  # the module's own arguments, before --ros-args
     prefix: Sequence[str] = ()  # a wrapper, e.g. ("ip", "netns", "exec", "host_a")
     env: Mapping[str, str] = field(default_factory=dict)  # on top of the graph's
+    # On top of env when started again (ProcessGraph.restart): the build gives UDP only, no
+    # shared memory (docs/reliability.md, "controller restarted").
+    restart_env: Mapping[str, str] = field(default_factory=dict)
     # Started again when it dies, the graph going on (the recorder: a logger's crash must not
     # stop the control loop), at most MAX_RESPAWNS times.
     respawn: bool = False
@@ -151,7 +154,8 @@ class ProcessGraph:
         clean_dead_shared_memory()
         n = self.restarts[name] = self.restarts.get(name, 0) + 1
         suffix = "restarted" if n == 1 else f"restarted.{n}"
-        return self._spawn(next(x for x in self.nodes if x.name == name), f"{name}.{suffix}.log")
+        node = next(x for x in self.nodes if x.name == name)
+        return self._spawn(node, f"{name}.{suffix}.log", {**node.env, **node.restart_env})
 
     def _respawned(self, name: str, after_s: float) -> bool:
         """Whether node `name`, which died, was started again (its `respawn`)."""
@@ -167,13 +171,15 @@ class ProcessGraph:
         )
         return True
 
-    def _spawn(self, node: NodeProcess, log_name: str) -> subprocess.Popen:
+    def _spawn(
+        self, node: NodeProcess, log_name: str, env: Mapping[str, str] | None = None
+    ) -> subprocess.Popen:
         log = open(self.log_dir / log_name, "wb")  # noqa: SIM115 - closed by the child
         proc = self.procs[node.name] = subprocess.Popen(
             node.command(),
             stdout=None if self.echo else log,
             stderr=subprocess.STDOUT if not self.echo else None,
-            env={**self.env, **node.env},
+            env={**self.env, **(node.env if env is None else env)},
             start_new_session=True,  # Ctrl-C reaches us only; we forward it in order
         )
         log.close()

@@ -95,15 +95,7 @@ def test_killed_controller_gives_zero_torque_then_restart_resumes(tmp_path):
         graph.procs["task_space_controller"].wait(10)
         time.sleep(2.0)
         graph.restart("task_space_controller")
-        try:
-            _wait_for(bridge_log, "commands arriving", count=2, timeout=20.0)
-        except AssertionError:
-            # A restarted node hears nothing in about 1 restart of 10 (docs/reliability.md,
-            # "controller restarted"): the operator's remedy is to restart it once more.
-            graph.procs["task_space_controller"].kill()
-            graph.procs["task_space_controller"].wait(10)
-            graph.restart("task_space_controller")
-            _wait_for(bridge_log, "commands arriving", count=2)
+        _wait_for(bridge_log, "commands arriving", count=2, timeout=20.0)
         # Homing first (about 1 s, longer on a loaded machine), then the experiment (bounded).
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and not any(
@@ -337,7 +329,7 @@ def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
     """A real-time recorder paused for 3.5 s (SIGSTOP; a starved one is paused too): on Fast
     DDS shared memory both loops then stopped for 2.0 s in 19 of 44 runs (the bridge's watchdog
     took over in 9) and the recorder went deaf for good in 7. On UDP over the loopback
-    (experiments.RECORDER_DDS_PROFILE) the loops run on and the recording resumes."""
+    (experiments.UDP_LOOPBACK_PROFILE) the loops run on and the recording resumes."""
     out = tmp_path / "paused_recorder"
     graph = _recording_realtime_graph(out)
     try:
@@ -379,7 +371,7 @@ def test_a_paused_recorder_stops_neither_the_loops_nor_its_recording(tmp_path):
 
 def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     """The real-time recorder's UDP socket holds about 2 s of the planar graph's streams
-    (receiveBufferSize in config/fastdds/recorder_udp_loopback.xml). With the default buffer
+    (receiveBufferSize in config/fastdds/udp_loopback.xml). With the default buffer
     (208 KiB: 166 datagrams, 50 ms) the kernel dropped the rest whenever the loops kept the
     recorder off the CPU for longer: here 0.55 s of the joint states (1703 datagrams, `ss
     -uampn`), and most likely the 0.28 % a 30-minute planar soak did not record.
@@ -418,7 +410,7 @@ def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, m
     discovery only: not in lockstep, not to the other nodes, not with another discovery range
     (the profile would keep a multi-host graph's recorder on 127.0.0.1), and not over a
     profile the environment chose."""
-    from rig_common.experiments import RECORDER, RECORDER_DDS_PROFILE
+    from rig_common.experiments import RECORDER, UDP_LOOPBACK_PROFILE
 
     profile = "FASTRTPS_DEFAULT_PROFILES_FILE"
 
@@ -429,7 +421,7 @@ def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, m
     monkeypatch.delenv(profile, raising=False)
     monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
     realtime = envs("realtime")
-    assert realtime[RECORDER][profile].endswith(RECORDER_DDS_PROFILE)
+    assert realtime[RECORDER][profile].endswith(UDP_LOOPBACK_PROFILE)
     assert Path(realtime[RECORDER][profile]).is_file()
     assert realtime[RECORDER]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
     others = [env for module, env in realtime.items() if module != RECORDER]

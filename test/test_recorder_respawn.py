@@ -25,10 +25,15 @@ def test_a_killed_recorder_is_respawned_and_the_run_goes_on(tmp_path):
     graph.start()
 
     def kill_the_recorder() -> None:
+        # Once the run is under way: the bridge starts when the recorder listens, which takes
+        # seconds on a loaded machine after the bag file exists.
+        bridge_log = out / "logs" / "wam_bridge.log"
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not list((out / "recording").glob("*.mcap")):
+        while time.monotonic() < deadline and not (
+            bridge_log.is_file() and "lockstep starts" in bridge_log.read_text()
+        ):
             time.sleep(0.1)
-        time.sleep(4.0)  # the run is under way
+        time.sleep(3.0)  # a few flush periods of recording
         os.kill(graph.procs["bag_recorder"].pid, signal.SIGKILL)
 
     killer = threading.Thread(target=kill_the_recorder)
