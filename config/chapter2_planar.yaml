@@ -1,6 +1,6 @@
 # chapter2_planar: chapter 2 task-space adaptive control of the planar 2-link WAM (Figs. 2.8-2.12)
 # Generated from the nodes' parameter tables by `rig config --write`; edit the
-# tables or the experiment definition (rig_common/experiments.py), not this file.
+# tables or the experiment (its chapter's *_experiment.py), not this file.
 bag_recorder:
   ros__parameters:
     topics: [/joint_states, /end_effector_pose, /effort_commands, /task_space_controller/state, /parameter_events,

@@ -1,6 +1,6 @@
 # chapter2_spatial: chapter 2 quaternion task-space adaptive control in 6 DOF, wam7 with J3 locked
 # Generated from the nodes' parameter tables by `rig config --write`; edit the
-# tables or the experiment definition (rig_common/experiments.py), not this file.
+# tables or the experiment (its chapter's *_experiment.py), not this file.
 bag_recorder:
   ros__parameters:
     topics: [/joint_states, /end_effector_pose, /effort_commands, /spatial_task_space_controller/state,

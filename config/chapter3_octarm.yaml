@@ -1,6 +1,6 @@
 # chapter3_octarm: chapter 3 neural-network + RISE control of the OCTARM (Tables 3.1-3.3)
 # Generated from the nodes' parameter tables by `rig config --write`; edit the
-# tables or the experiment definition (rig_common/experiments.py), not this file.
+# tables or the experiment (its chapter's *_experiment.py), not this file.
 bag_recorder:
   ros__parameters:
     topics: [/joint_states, /pressure_commands, /nn_rise_controller/state, /parameter_events, /diagnostics]

@@ -1,6 +1,6 @@
 # chapter4_grasp: chapter 4 whole-arm grasp of a cylinder with the 3-link WAM (Figs. 4.3-4.6)
 # Generated from the nodes' parameter tables by `rig config --write`; edit the
-# tables or the experiment definition (rig_common/experiments.py), not this file.
+# tables or the experiment (its chapter's *_experiment.py), not this file.
 bag_recorder:
   ros__parameters:
     topics: [/joint_states, /end_effector_pose, /effort_commands, /desired_joint_trajectory, /contact_truth,

@@ -6,7 +6,8 @@ The two configurations of Tables 3.1-3.3 differ in one parameter only:
 and `python -m octarm_control.chapter3_compare OFF_RUN ON_RUN` writes the tables and figures.
 """
 
-from rig_common.experiments import RECORDER, Experiment, NodeEntry
+from octarm_control import chapter3_hooks as hooks
+from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
 
 CHAPTER3 = Experiment(
     name="chapter3_octarm",
@@ -45,14 +46,14 @@ CHAPTER3 = Experiment(
     main_node="octarm_bridge",
     physics="octarm",
     duration=60.0,
-    report="octarm_control.chapter3_report:report",
+    report=hooks.report,
     aliases=("chapter3",),
     control_rate=500.0,
-    headless="rig_common.headless_hooks:chapter3_run",
-    core_benchmark="rig_common.headless_hooks:chapter3_core_cycle_times",
+    headless=hooks.headless,
+    core_benchmark=hooks.core_cycle_times,
     realtime_cores=0.89,
     realtime_cores_in_loop=0.52,
-    sweep_point="rig_common.headless_hooks:chapter3_sweep_point",
+    sweep_point=hooks.sweep_point,
     sweep_node="nn_rise_controller",
     sweep_metric="rms_error_after_5s_cm",
 )

@@ -21,24 +21,17 @@ Experiment.physics.
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import os
 import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from rig_common.cpu_steal import describe
 from rig_common.experiments import Experiment, build_graph, experiments
-
-
-def _resolve(ref: str) -> Callable[..., Any]:
-    module, attr = ref.split(":")
-    return getattr(importlib.import_module(module), attr)
 
 
 def final_diagnostics(bag: Path) -> dict[str, dict[str, str]]:
@@ -133,7 +126,7 @@ def bench_floor(exp: Experiment) -> list[str]:
 
 
 def bench_headless(exp: Experiment, duration: float) -> list[str]:
-    run = _resolve(exp.headless)
+    run = exp.headless
     run(min(1.0, duration))  # the compiled kernels loaded (a one-time cost of each process)
     t0 = time.perf_counter()
     run(duration)
@@ -142,7 +135,7 @@ def bench_headless(exp: Experiment, duration: float) -> list[str]:
 
 
 def bench_core(exp: Experiment) -> list[str]:
-    run = _resolve(exp.core_benchmark)
+    run = exp.core_benchmark
     run()  # the compiled cycle's kernels for these inputs loaded (a one-time cost of a process)
     per_cycle_s = np.asarray(run())
     us = per_cycle_s * 1e6

@@ -11,15 +11,20 @@ import importlib
 import os
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from rig_common.experiment_spec import (  # noqa: F401 - the chapters' and tools' names for them
+    RECORDER,
+    RUN_INFO,
+    Experiment,
+    NodeEntry,
+    Report,
+)
 from rig_common.launcher import RT_PRIORITY_ENV, NodeProcess, ProcessGraph
-from rig_common.parameters import ParamTable
 from rig_common.version import PACKAGE, software
 
 RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far below the loops'
@@ -31,89 +36,6 @@ RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far bel
 UDP_LOOPBACK_PROFILE = "fastdds/udp_loopback.xml"
 
 
-@dataclass(frozen=True)
-class NodeEntry:
-    name: str
-    module: str  # python -m target
-    table: str  # "module:ATTRIBUTE" of its ParamTable
-    values: Mapping[str, Any] = field(default_factory=dict)  # experiment's own values
-    sim_time_in_lockstep: bool = True
-    log_in_process: bool = False  # gets log.directory = <output>/<name>
-
-    def param_table(self) -> ParamTable:
-        module, attr = self.table.split(":")
-        return getattr(importlib.import_module(module), attr)
-
-
-@dataclass(frozen=True)
-class Experiment:
-    name: str
-    description: str
-    nodes: tuple[NodeEntry, ...]
-    main_node: str  # its exit ends the graph
-    duration: float  # s of sim time
-    report: str  # "module:function" (run_dir, wall_time) -> Report
-    aliases: tuple[str, ...] = ()
-    control_rate: float = 1000.0  # Hz of the rig's loop (the bridge's step in lockstep)
-    headless: str = ""  # "module:function" (duration_s) -> the run without ROS, for benchmarks
-    core_benchmark: str = ""  # "module:function" () -> per-cycle compute times (s) of the core
-    # Sweeps: "module:function" (duration_s, {param: value} of sweep_node) -> {metric: value}
-    sweep_point: str = ""
-    sweep_node: str = ""
-    sweep_metric: str = ""  # the metric to rank points by (smaller is better)
-    # CPU the whole graph used in real time with recording on the project's 2-core machine
-    # (cores; rig benchmark's section 1); 0: not measured
-    realtime_cores: float = 0.0  # one process per node
-    realtime_cores_in_loop: float = 0.0  # the controllers in the bridge's loop
-    lighter_layout: str = ""  # an experiment that does the same job on less CPU, if any
-    physics: str = ""  # sim_bridge.physics_floor's configuration: PyBullet's own cost per step
-
-    @property
-    def control_period(self) -> float:
-        return 1.0 / self.control_rate
-
-    @property
-    def benchmark(self) -> bool:
-        return bool(self.headless and self.core_benchmark)
-
-    def config_yaml(self) -> str:
-        doc: dict[str, Any] = {}
-        for node in self.nodes:
-            table = node.param_table()
-            params = table.snapshot(node.values)
-            defaults = table.yaml_dict(node.name)[node.name]["ros__parameters"]
-            _set_nested(defaults, params)
-            doc[node.name] = {"ros__parameters": defaults}
-        header = (
-            f"# {self.name}: {self.description}\n"
-            "# Generated from the nodes' parameter tables by `rig config --write`; edit the\n"
-            "# tables or the experiment definition (rig_common/experiments.py), not this file.\n"
-        )
-        return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
-
-
-@dataclass(frozen=True)
-class Report:
-    """What an experiment's report function returns (and has written under the run)."""
-
-    text: str  # the summary, as printed
-    summary: dict[str, Any]  # the same figures, as written to summary.json
-    figures: tuple[Path, ...]
-
-
-RUN_INFO = "run.yaml"
-
-
-def _set_nested(tree: dict, flat: Mapping[str, Any]) -> None:
-    for name, value in flat.items():
-        node = tree
-        *groups, leaf = name.split(".")
-        for g in groups:
-            node = node[g]
-        node[leaf] = list(value) if isinstance(value, tuple) else value
-
-
-RECORDER = "rig_common.recorder_node"
 # How the nodes are hosted (build_graph): one process each, all in one process on one executor,
 # or the controllers inside the bridge's loop.
 HOSTINGS = ("in-loop", "per-process", "composed")
@@ -155,8 +77,7 @@ def run_report(run_dir: Path, wall_time: float | None = None) -> Report:
     if not info.is_file():
         raise FileNotFoundError(f"{run_dir}: no {RUN_INFO} (not a run directory of `rig launch`)")
     exp = get_experiment(yaml.safe_load(info.read_text())["experiment"])
-    module, attr = exp.report.split(":")
-    return getattr(importlib.import_module(module), attr)(run_dir, wall_time)
+    return exp.report(run_dir, wall_time)
 
 
 def config_dir() -> Path:

@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import itertools
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -65,9 +64,12 @@ def _process_pool(workers: int | None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-def _run_point(ref: str, duration: float, params: dict[str, Any]) -> dict[str, float]:
-    module, attr = ref.split(":")
-    return getattr(importlib.import_module(module), attr)(duration, params)
+def _run_point(
+    point: Callable[[float, Mapping[str, Any]], dict[str, float]],
+    duration: float,
+    params: dict[str, Any],
+) -> dict[str, float]:
+    return point(duration, params)
 
 
 def sweep(
@@ -170,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--output", default="runs/sweep.csv")
     args = ap.parse_args(argv)
     exp = get_experiment(args.experiment)
-    if not exp.sweep_point:
+    if exp.sweep_point is None:
         raise SystemExit(f"{exp.name} has no headless sweep function")
     if args.grid:
         grid = {}

@@ -5,23 +5,23 @@ every compiled path its nodes take (rig_common/compiled_path.py); the runs share
 
 from __future__ import annotations
 
-import importlib
 import os
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 
-def _run(ref: str, duration_s: float) -> None:
-    module, attr = ref.split(":")
-    getattr(importlib.import_module(module), attr)(duration_s)
+def _run(headless: Callable[[float], Any], duration_s: float) -> None:
+    headless(duration_s)
 
 
 def warm_up_all(duration_s: float = 0.01) -> list[str]:
     """The module's docstring; returns the experiments run."""
     from rig_common.experiments import experiments
 
-    refs: dict[str, str] = {}
+    refs: dict[str, Callable[[float], Any]] = {}
     for exp in experiments().values():  # one run per runner: several experiments share one
-        if exp.headless and exp.headless not in refs.values():
+        if exp.headless is not None and exp.headless not in refs.values():
             refs[exp.name] = exp.headless
     with ProcessPoolExecutor(max_workers=min(len(refs), os.cpu_count() or 1)) as pool:
         for future in [pool.submit(_run, ref, duration_s) for ref in refs.values()]:

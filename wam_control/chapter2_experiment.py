@@ -1,6 +1,7 @@
 """The chapter 2 planar experiment as a node graph: recorder, controller, WAM bridge."""
 
-from rig_common.experiments import RECORDER, Experiment, NodeEntry
+from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from wam_control import chapter2_hooks as hooks
 
 CHAPTER2 = Experiment(
     name="chapter2_planar",
@@ -43,13 +44,14 @@ CHAPTER2 = Experiment(
     main_node="wam_bridge",
     physics="wam_planar2",
     duration=40.0,
-    report="wam_control.chapter2_report:report",
+    report=hooks.report,
     aliases=("chapter2",),
-    headless="wam_control.chapter2_headless:run_chapter2",
-    core_benchmark="wam_control.chapter2_headless:core_cycle_times",
+    headless=hooks.headless,
+    core_benchmark=hooks.core_cycle_times,
     realtime_cores=1.55,
     realtime_cores_in_loop=0.61,
-    sweep_point="wam_control.chapter2_headless:sweep_point",
+    sweep_point=hooks.sweep_point,
     sweep_node="task_space_controller",
     sweep_metric="rms_error_after_10s_mm",
+    rerun=hooks.rerun_adapter,
 )

@@ -159,7 +159,7 @@ def figures(log: SignalLog, out_dir: Path) -> list[Path]:
 
 def report(run_dir: Path, wall_time: float | None = None):
     """The experiment's report function (see rig_common.experiments.Experiment.report)."""
-    from rig_common.experiments import Report
+    from rig_common.experiment_spec import Report
 
     log = load_signals(Path(run_dir) / "task_space_controller")
     summary = summarize(log)

@@ -13,7 +13,8 @@ The bridge holds the arm at its start pose until the first command (realtime.hol
 under gravity it would otherwise fall while the controller starts.
 """
 
-from rig_common.experiments import RECORDER, Experiment, NodeEntry
+from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from wam_control import chapter2_spatial_hooks as hooks
 from wam_control.spatial_task_space_params import SPATIAL_START
 
 DURATION_S = 40.0
@@ -61,13 +62,13 @@ CHAPTER2_SPATIAL = Experiment(
     main_node="wam_bridge",
     physics="wam7",
     duration=DURATION_S,
-    report="wam_control.chapter2_spatial_report:report",
+    report=hooks.report,
     aliases=("chapter2_6dof",),
-    headless="rig_common.headless_hooks:spatial_run",
-    core_benchmark="rig_common.headless_hooks:spatial_core_cycle_times",
+    headless=hooks.headless,
+    core_benchmark=hooks.core_cycle_times,
     realtime_cores=1.87,
     realtime_cores_in_loop=0.72,
-    sweep_point="rig_common.headless_hooks:spatial_sweep_point",
+    sweep_point=hooks.sweep_point,
     sweep_node="spatial_task_space_controller",
     sweep_metric="rms_position_error_after_10s_mm",
 )

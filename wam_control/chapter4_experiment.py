@@ -66,7 +66,8 @@ parameter tables; the dissertation's gains everywhere it gives them):
 
 from dataclasses import replace
 
-from rig_common.experiments import RECORDER, Experiment, NodeEntry
+from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from wam_control import chapter4_hooks as hooks
 from wam_control.chapter4_headless import CHAPTER4_BRIDGE
 
 DURATION_S = 36.0  # s of sim time: the grasp (stop rule ~30.7 s), the settling of the arm
@@ -125,14 +126,14 @@ CHAPTER4 = Experiment(
     main_node="wam_bridge",
     physics="wam_planar3_object",
     duration=DURATION_S,
-    report="wam_control.chapter4_report:report",
+    report=hooks.report,
     aliases=("chapter4",),
-    headless="rig_common.headless_hooks:chapter4_run",
-    core_benchmark="rig_common.headless_hooks:chapter4_core_cycle_times",
+    headless=hooks.headless,
+    core_benchmark=hooks.core_cycle_times,
     realtime_cores=1.90,  # three 1 kHz loops
     realtime_cores_in_loop=0.78,
     lighter_layout="chapter4_one_node",
-    sweep_point="rig_common.headless_hooks:chapter4_sweep_point",
+    sweep_point=hooks.sweep_point,
     sweep_node="rise_joint_controller",
     sweep_metric="max_joint_error_deg",
 )

@@ -7,15 +7,14 @@ answers "what would this controller have computed on these measurements", not "w
 arm have done". With the recorded parameters (and their recorded changes) a re-run reproduces the
 recorded signals exactly, since the cores are deterministic given their inputs.
 
-The hook, for each experiment: a :class:`RerunAdapter` registered under the experiment's name,
-either in :data:`ADAPTERS` ("module:ATTRIBUTE", imported on use) or at run time with
-:func:`register`. An adapter says which node it re-runs, its named-signal topic, how to validate a
-parameter snapshot, and how to compute the cycles (see :class:`RerunAdapter`).
+The hook, for each experiment: the :class:`RerunAdapter` its Experiment.rerun returns (chapter
+2's: wam_control/chapter2_rerun.py). An adapter says which node it re-runs, its named-signal
+topic, how to validate a parameter snapshot, and how to compute the cycles (see
+:class:`RerunAdapter`).
 """
 
 from __future__ import annotations
 
-import importlib
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -52,28 +51,15 @@ class RerunAdapter:
     compare_groups: tuple[str, ...] = ("tau",)
 
 
-#: experiment name -> "module:ATTRIBUTE" of its RerunAdapter (chapters add one line each).
-ADAPTERS: dict[str, str | RerunAdapter] = {
-    "chapter2_planar": "rig_common.analysis.rerun_chapter2:ADAPTER",
-}
-
-
-def register(experiment: str, adapter: str | RerunAdapter) -> None:
-    """Register (or replace) the re-run adapter of an experiment."""
-    ADAPTERS[experiment] = adapter
-
-
 def adapter_for(experiment: str) -> RerunAdapter:
-    entry = ADAPTERS.get(experiment)
-    if entry is None:
-        raise KeyError(
-            f"no re-run adapter for experiment {experiment!r} (have: {sorted(ADAPTERS)}); "
-            "register one in rig_common.analysis.rerun.ADAPTERS"
-        )
-    if isinstance(entry, str):
-        module, attr = entry.split(":")
-        entry = getattr(importlib.import_module(module), attr)
-    return entry
+    """The re-run adapter that the experiment declares (Experiment.rerun)."""
+    from rig_common.experiments import experiments, get_experiment
+
+    hook = get_experiment(experiment).rerun
+    if hook is None:
+        have = sorted(e.name for e in experiments().values() if e.rerun is not None)
+        raise KeyError(f"no re-run adapter for experiment {experiment!r} (have: {have})")
+    return hook()
 
 
 @dataclass(frozen=True)
