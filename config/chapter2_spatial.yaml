@@ -21,7 +21,7 @@ spatial_task_space_controller:
     k2: [8.0, 8.0, 8.0]
     kr: [80.0, 80.0, 30.0, 1.0, 1.0, 0.15]
     gamma1: [100.0, 100.0, 100.0, 100.0, 100.0]
-    gamma2: {inertial: 0.5, products: 0.05, friction: 0.5}
+    gamma2: {inertial: 0.5, products: 0.05, per_length: 0.1, friction: 0.5}
     phi_j_initial: [0.4125, 0.03375, -0.03375, 0.225, 0.045]
     phi_j_lower: [0.275, 0.0225, -0.0675, 0.15, 0.03]
     phi_j_upper: [0.825, 0.0675, -0.0225, 0.45, 0.09]

@@ -148,7 +148,9 @@ def pair(params, seed: int):
         SpatialTaskSpaceCycle(params, compiled=False),
     )
     phi_j = WAM6.phi_j() * rng.uniform(0.6, 1.4, 5)
-    phi_y = cycles[0].core.state.phi_y_hat * rng.uniform(0.5, 1.5, 462)
+    phi_y = cycles[0].core.state.phi_y_hat * rng.uniform(
+        0.5, 1.5, cycles[0].core.state.phi_y_hat.size
+    )
     for c in cycles:
         c.core.state.phi_j_hat[:] = phi_j
         c.core.state.phi_y_hat[:] = phi_y

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from wam_control import quaternion as Q
+from wam_control.length_free_regressor import base_layout
 from wam_control.spatial_structure import FREE, WAM6, spatial_structure, wam6_model
 from wam_control.spatial_task_space_cycle import (
     SpatialTaskSpaceCycle,
@@ -91,7 +92,7 @@ def test_torque_2_39_and_dynamic_update_2_40_are_linear_in_the_estimates():
     t0 = tau(np.zeros(n2))[0].tau
     np.testing.assert_allclose(tab.tau - t0, (ta.tau - t0) + (tb.tau - t0), atol=1e-9)
     np.testing.assert_array_equal(ya, yb)  # (2.40) does not depend on phi_y_hat
-    assert ya.shape == (n2,) and n2 == 76 + 5 * 76 + 6
+    assert ya.shape == (n2,) and n2 == base_layout(WAM6).size  # the length-free base
 
 
 def test_projection_keeps_estimates_in_bounds_in_the_loop():

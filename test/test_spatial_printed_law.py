@@ -1,7 +1,9 @@
 """The 6-DOF chapter 2 law with an anisotropic k2 against the printed equations, written out
 here: eta (2.29), the kinematic error system (2.30), phi_j_hat' (2.33), and tau (2.39) with
 phi_y_hat' (2.40) for an arbitrary phi_y_hat, W_y built from (2.38) by finite differences of
-(2.29) along the motion. Both the numpy reference and the compiled cycle are checked.
+(2.29) along the motion and, as the controller's phi_y holds the length-free base parameters,
+its columns read off (2.38) as a polynomial in the true lengths (printed_w_y). Both the numpy
+reference and the compiled cycle are checked.
 
 k2 multiplies e_v, the error in the desired frame (2.29); a gain applied after R_d (k2 R_d e_v)
 agrees with it only for k2 = k I, so the gains here have unequal entries.
@@ -9,10 +11,14 @@ agrees with it only for k2 = k I, so the gains here have unequal entries.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 from wam_control import quaternion as Q
+from wam_control.length_free_regressor import base_layout, length_free_arm
+from wam_control.serial_arm_regressors import SerialArmModel
 from wam_control.spatial_structure import FREE, WAM6, spatial_structure, wam6_model
 from wam_control.spatial_task_space_cycle import (
     TORQUE_LIMITS,
@@ -79,12 +85,45 @@ def printed_law(model, gains: TaskSpaceGains, traj, t, theta, theta_dot, p, phi_
 
     a = rate(np.zeros(n1))
     b = np.array([rate(L) - a for L in np.eye(n1)])
-    y, y_m = model.dynamic_batch(kin, theta_dot, theta_dot_r(0.0, np.zeros(n1)), a, b)
-    n_in = y_m.shape[2]
-    W_y = -np.hstack([y[:, :n_in], *y_m, y[:, n_in:]])  # columns as phi_y
+    W_y = printed_w_y(model, theta, theta_dot, theta_dot_r(0.0, np.zeros(n1)), a, b)
     tau = -W_y @ phi_y - gains.kr * eta - (lam(R_d) @ J_hat).T @ e  # (2.39)
     phi_y_dot = gains.gamma2 * (W_y.T @ eta)  # (2.40)
     return {"eta": eta, "phi_j_dot": phi_j_dot, "tau": tau, "phi_y_dot": phi_y_dot, "e": e}
+
+
+def printed_w_y(model, theta, theta_dot, v_r, a, b) -> np.ndarray:
+    """W_y (6, n2) of (2.38), columns as the controller's phi_y (its base parameters).
+
+    -W_y phi_y = M(L) theta_ddot_r(L) + V_m(L) theta_dot_r + G(L) + F_d theta_dot with
+    theta_ddot_r(L) = a + sum_k L_k b_k is, for the true lengths L, a polynomial of degree
+    <= 3 in L, linear in phi_d and f_d. Its coefficient of the raw parameter mu(L) pi that
+    carries each base parameter (wam_control/length_free_regressor.BaseLayout.keys) is that
+    base parameter's column: read off by fitting the polynomial in L over random lengths, each
+    evaluated with the term-by-term Newton-Euler dynamics of an arm with those lengths."""
+    n1 = len(b)
+    monomials = [m for d in range(4) for m in itertools.combinations_with_replacement(range(n1), d)]
+    rng = np.random.default_rng(0)
+    Ls = rng.uniform(-1.0, 1.0, (3 * len(monomials), n1))
+    values = []
+    for L in Ls:
+        m = SerialArmModel(length_free_arm(model.arm, L))
+        y, y_m = m.dynamic_batch(m.kinematics(theta, theta_dot), theta_dot, v_r, a, b)
+        y[:, : y_m.shape[2]] += np.einsum("k,kjp->jp", L, y_m)  # M(L) sum_k L_k b_k
+        values.append(-y)  # columns phi_d (76), then f_d
+    V = np.array([[np.prod(L[list(m)]) for m in monomials] for L in Ls])
+    coef = np.linalg.lstsq(V, np.array(values).reshape(len(Ls), -1), rcond=None)[0]
+    coef = coef.reshape(len(monomials), *values[0].shape)
+    index = {m: k for k, m in enumerate(monomials)}
+    n_links = model.arm.n_links
+    cols = []
+    for key in base_layout(model.arm).keys:
+        if key[0] == "F":
+            cols.append(coef[index[()], :, -6 + key[1]])
+        elif key[0] == "A":
+            cols.append(coef[index[key[-1]], :, 10 * n_links + key[1]])
+        else:
+            cols.append(coef[index[key[-1]], :, 10 * key[1] + key[2]])
+    return np.array(cols).T
 
 
 def arbitrary_phi_y(rng: np.random.Generator, params) -> np.ndarray:

@@ -14,7 +14,7 @@ from wam_control.spatial_structure import (
     FREE,
     LOCKED,
     WAM6,
-    phi_y_from,
+    base_phi_y,
     true_dynamic_parameters,
     wam6_model,
 )
@@ -226,7 +226,7 @@ def test_dynamic_regressor_equals_2_38_from_the_simulator(sim):
 
     structure = spatial_structure(model)
     phi_d, f_d = true_dynamic_parameters()
-    phi_y = phi_y_from(phi_d, f_d, WAM6.phi_j())
+    phi_y = base_phi_y(phi_d, f_d, WAM6.phi_j())  # the controller's length-free base parameters
     h = 1e-5
     for theta, theta_dot, rng in random_states(5, seed=7):
         t0 = rng.uniform(0.0, 10.0)

@@ -3,10 +3,11 @@
     python -m wam_control.bench_spatial [--cycles 3000]
 
 Times, on this machine, (a) one full cycle of SpatialTaskSpaceCycle.update (velocity filter,
-desired pose, quaternion error, J_hat and its inverse, W_j, W_y of 6 x 462, the torque (2.39),
-the rates (2.32), (2.40)) and its signals, fed with states of a moving arm, on both paths in
-the same loop, in turn in blocks of 20 calls: the compiled one (wam_control/spatial_compiled.py,
-the default) and the numpy reference (RIG_NUMPY_REFERENCE=1), with a floor timed in the same
+desired pose, quaternion error, J_hat and its inverse, W_j, the length-free W_y of 6 x 320,
+the torque (2.39), the rates (2.32), (2.40)) and its signals, fed with states of a moving arm,
+on both paths in the same loop, in turn in blocks of 20 calls: the compiled one
+(wam_control/spatial_compiled.py, the default) and the numpy reference (RIG_NUMPY_REFERENCE=1),
+with a floor timed in the same
 loop (one 7 x 7 numpy matmul); (b) the parts of the reference in SerialArmCycle (the kinematic
 chain once per cycle: frames, J_hat, link Jacobians; the rates and centripetal-Coriolis
 features; W_y) and the compiled kernel alone; (c) for comparison the term-by-term forms the
@@ -93,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     kernel_args = (law.ci, law.cf, law.g, st.phi_j_hat.copy(), st.phi_y_hat.copy(), law.rates)
     inp, vel, work = law.inp.copy(), fast.theta_dot.copy(), law.work.copy()
     t_kernel = _timed(
-        lambda k: nb.spatial_cycle(*kernel_args, inp, vel, work, buf, 1e-3 * k, 1e-3, 30.0, 0, 0.0),
+        lambda k: nb.spatial_cycle(
+            *kernel_args, inp, vel, work, law.lfi, law.lfw.copy(), buf, 1e-3 * k, 1e-3, 30.0, 0, 0.0
+        ),
         n,
     )
 
@@ -103,7 +106,10 @@ def main(argv: list[str] | None = None) -> int:
     t_chain = _timed(lambda k: model.cycle(theta, phi), n)
     cyc = model.cycle(theta, phi)
     t_rates = _timed(lambda k: cyc.rates(theta_dot, theta_dot), n)
-    t_w_y = _timed(lambda k: cyc.regressor(theta_dot, accelerations), n)
+    t_w_y_nominal = _timed(lambda k: cyc.regressor(theta_dot, accelerations), n)
+    cyc_lf = cycle.structure.cycle(theta, phi)  # what the controller uses: length-free W_y
+    cyc_lf.rates(theta_dot, theta_dot)
+    t_w_y = _timed(lambda k: cyc_lf.regressor(theta_dot, accelerations), n)
     kin = model.kinematics(theta, theta_dot)
     t_kin = _timed(lambda k: model.kinematics(theta, theta_dot), n)
     bs = rng.normal(size=(5, 6))
@@ -132,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     print("  the reference's parts (SerialArmCycle)")
     print(f"    kinematic chain, J_hat    {_stats(t_chain)}")
     print(f"    rates, Coriolis features  {_stats(t_rates)}")
-    print(f"    W_y (6 x 462)             {_stats(t_w_y)}")
+    print(f"    W_y length-free (6 x {cycle.structure.n_dynamic}) {_stats(t_w_y)}")
+    print(f"    W_y nominal (6 x 462)     {_stats(t_w_y_nominal)}")
     print("  term-by-term forms (tests)")
     print(f"    kinematics (frames, J_k)  {_stats(t_kin)}")
     print(f"    W_y batch (8 N-E passes)  {_stats(t_dyn)}")

@@ -13,7 +13,9 @@ repeat the reference's floating-point operations in its order and give its bits;
 the matrix products (numpy's BLAS order) and the 6 x 6 solve (LU with partial pivoting here,
 LAPACK's inverse there) agree to rounding (test/test_spatial_compiled.py).
 
-One file on purpose: numba's cache does not see changes to a jitted callee in another file.
+One file on purpose (numba's cache does not see changes to a jitted callee in another file),
+but for W_y, the length-free base regressor of wam_control/length_free_numba.py: after editing
+that file delete the __pycache__ of wam_control.
 The buffers and their layouts are built by wam_control/spatial_compiled.py:
   ci: int64 [n, nf, n1, nl, nlog, free (nf), u frame (nl), u axis (nl), logged (nlog),
       layout (15)], nl = n1 + the known lengths; u_k = z of frame r for d_r, x of r + 1 for a_r
@@ -31,6 +33,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from wam_control import length_free_numba as lf
 
 N_LINK = 10
 N_TRAJ = 34  # center, u, v (9), radius, omega, R_0 by rows (9), q_0 (4), n1, n2 (6), beta, rates
@@ -468,7 +472,7 @@ def trajectory(tr: np.ndarray, t: float, out: np.ndarray) -> None:
 
 @njit(cache=True)
 def spatial_cycle(
-    ci, cf, g, phi_j, phi_y, rates_, inp, vel, work, buf, t, dt, cutoff, flags, applied
+    ci, cf, g, phi_j, phi_y, rates_, inp, vel, work, lfi, lfw, buf, t, dt, cutoff, flags, applied
 ) -> int:
     """One SpatialTaskSpaceCycle.update after its stamp checks and hold decision: velocity
     filter, Euler step of the estimates with the previous rates (flags & 1; flags & 2 holds
@@ -629,7 +633,9 @@ def spatial_cycle(
         for r in range(3, 6):
             acc[r, 1 + k] = 0.0
     lu_solve(lu, piv, acc)
-    regressor(free, td, jac, f0, acc, y, A)  # W_y = -y (2.38), columns as phi_y
+    # W_y = -y (2.38), columns as phi_y: the base regressor, no true length
+    lf.regressor(free, R, zt, jac, grav, td, tdr, acc, lfi, lfw, n2, A)
+    y = lfw[n1 * n * nf * 3 : n1 * n * nf * 3 + nf * n2].reshape((nf, n2))
 
     # (2.39), (2.40)
     # the nf sums of y phi_y side by side (each in column order: independent chains)

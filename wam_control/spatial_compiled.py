@@ -15,7 +15,9 @@ from functools import lru_cache
 import numpy as np
 
 from rig_common.compiled_path import use_compiled
+from wam_control import length_free_numba as lfn
 from wam_control import serial_arm_numba as nb
+from wam_control.length_free_regressor import base_layout, length_rows
 from wam_control.serial_arm_regressors import N_LINK, SerialArmModel
 from wam_control.spatial_trajectory import PoseTrajectory
 from wam_control.task_space_adaptive import TaskSpaceGains
@@ -90,7 +92,12 @@ class CompiledSpatialLaw:
         if nf != 6:
             raise ValueError("the 6-DOF law needs six actuated joints (a square J_hat)")
         self.n, self.nf, self.n1 = n, nf, n1
-        self.n2 = arm.n_inertial * (1 + n1) + nf
+        # W_y: the length-free base regressor (wam_control/length_free_regressor.py)
+        layout = base_layout(arm)
+        self.n2 = layout.size
+        rows = np.argmax(length_rows(arm), axis=1)  # the row of each uncertain length
+        self.lfi = lfn.constants(layout, rows, n, nf, n1)
+        self.lfw = np.zeros(lfn.work_size(n, nf, n1, self.n2))
         head_i, self._cf_model = _model_constants(model)
         self.nl = nl = int(head_i[3])
         self.cf = np.empty(len(self._cf_model) + nb.N_TRAJ)
@@ -155,7 +162,16 @@ class CompiledSpatialLaw:
         buf = np.empty(self.size)
         if nb.spatial_cycle(
             *(self.ci, self.cf, self.g, phi_j, phi_y, self.rates, self.inp, velocity, self.work),
-            *(buf, float(t), float(dt), float(cutoff_hz), int(flags), float(applied_delay)),
+            *(
+                self.lfi,
+                self.lfw,
+                buf,
+                float(t),
+                float(dt),
+                float(cutoff_hz),
+                int(flags),
+                float(applied_delay),
+            ),
         ):
             raise np.linalg.LinAlgError("Singular matrix")  # as np.linalg.inv(J_hat)
         return buf
@@ -189,6 +205,37 @@ class CompiledSpatialLaw:
         nb.regressor(free, td, v["jac"], v["f0"], v["acc"], v["y"], v["A"])
         return {k: v[k].copy() for k in ("R", "o", "jh", "jac", "zd", "f0", "y")}
 
+    def base_regressor(self, theta, phi_j, theta_dot, theta_dot_r, accelerations) -> np.ndarray:
+        """The kernel's length-free W_y = -Y (nf, n2) at one state, for tests (a copy)."""
+        v = self.views()
+        nf = self.nf
+        free = self.ci[5 : 5 + nf]
+        ufr, uax = (
+            self.ci[5 + nf : 5 + nf + self.nl],
+            self.ci[5 + nf + self.nl : 5 + nf + 2 * self.nl],
+        )
+        th, phi = np.asarray(theta, float), np.asarray(phi_j, float)
+        td, tdr = np.asarray(theta_dot, float), np.asarray(theta_dot_r, float)
+        chain = [v[k] for k in ("R", "o", "zu", "P", "zt", "jac", "jh", "grav")]
+        nb.chain(self.cf, free, ufr, uax, self.n1, th, phi, *chain)
+        acc = np.ascontiguousarray(accelerations, float)
+        lfn.regressor(
+            free,
+            v["R"],
+            v["zt"],
+            v["jac"],
+            v["grav"],
+            td,
+            tdr,
+            acc,
+            self.lfi,
+            self.lfw,
+            self.n2,
+            v["A"],
+        )
+        k = self.n1 * self.n * nf * 3
+        return self.lfw[k : k + nf * self.n2].reshape(nf, self.n2).copy()
+
 
 _warmed = False
 
@@ -201,7 +248,8 @@ def _warm_up(law: CompiledSpatialLaw) -> None:
         return
     nb.spatial_cycle(
         *(law.ci, law.cf, law.g.copy(), np.zeros(law.n1), np.zeros(law.n2), law.rates.copy()),
-        *(law.inp.copy(), np.zeros(law.n), np.zeros_like(law.work), np.empty(law.size)),
+        *(law.inp.copy(), np.zeros(law.n), np.zeros_like(law.work), law.lfi),
+        *(np.zeros_like(law.lfw), np.empty(law.size)),
         *(0.0, 0.0, 1.0, 0, 0.0),
     )
     _warmed = True

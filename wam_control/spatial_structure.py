@@ -12,10 +12,13 @@ Uncertain kinematic constants phi_j: the five non-zero lengths of the DH table (
 (d3, a3, a4, d5, d7) = (0.55, 0.045, -0.045, 0.30, 0.06) m. The shoulder height 0.346 m is a
 constant offset of p and does not enter J.
 
-phi_y (wam_control/task_space_adaptive.py): the 76 inertial parameters phi_d (10 per link for
-links 1..7 in their DH frames, link 3 rigid with link 2 here, then the armatures of the six
-actuated joints), then each of them times each phi_j (5 x 76), then the six viscous friction
-coefficients: 76 + 380 + 6 = 462.
+phi_d: the 76 inertial parameters (10 per link for links 1..7 in their DH frames, link 3 rigid
+with link 2 here, then the armatures of the six actuated joints) and six viscous friction
+coefficients. The controller's phi_y (spatial_structure, base_phi_y) holds the base parameters
+of the length-free regressor (wam_control/length_free_regressor.py): products of phi_d with
+monomials of the uncertain lengths, reduced to 320, so that W_y reads no true length. The
+nominal regressor of SerialArmCycle.regressor (the DH lengths, i.e. the true ones) keeps the
+layout of phi_y_from: phi_d, each of them times each phi_j (5 x 76), f_d: 76 + 380 + 6 = 462.
 """
 
 from __future__ import annotations
@@ -23,6 +26,13 @@ from __future__ import annotations
 import numpy as np
 
 from sim_bridge import wam_model
+from wam_control.length_free_regressor import (
+    LengthFreeCycle,
+    LengthFreeTerms,
+    base_layout,
+    base_parameters,
+    key_name,
+)
 from wam_control.serial_arm_regressors import SerialArm, SerialArmModel, link_parameters
 from wam_control.task_space_adaptive import ArmStructure
 
@@ -50,9 +60,11 @@ def wam6_model() -> SerialArmModel:
 
 
 def spatial_structure(model: SerialArmModel | None = None) -> ArmStructure:
-    """The ArmStructure of the WAM with J3 locked: the general-arm hooks of the core."""
+    """The ArmStructure of the WAM with J3 locked: the general-arm hooks of the core, W_y the
+    length-free base regressor (LengthFreeCycle)."""
     m = model or wam6_model()
     arm = m.arm
+    layout, terms = base_layout(arm), LengthFreeTerms(m)
     return ArmStructure(
         n_joints=arm.n_free,
         task_dim=6,
@@ -65,7 +77,8 @@ def spatial_structure(model: SerialArmModel | None = None) -> ArmStructure:
             m.kinematics(th, np.zeros(arm.n_free)), np.zeros(arm.n_free), 0 * w, w, w[None]
         )[1][0],
         dynamic_regressor=None,
-        cycle=m.cycle,
+        cycle=lambda th, phi_j: LengthFreeCycle(m, th, phi_j, terms, layout),
+        n_parameters=layout.size,
     )
 
 
@@ -95,7 +108,12 @@ def phi_y_from(phi_d: np.ndarray, friction: np.ndarray, phi_j: np.ndarray) -> np
     return np.concatenate([phi_d, *(L * phi_d for L in phi_j), friction])
 
 
+def base_phi_y(phi_d: np.ndarray, friction: np.ndarray, phi_j: np.ndarray) -> np.ndarray:
+    """The controller's phi_y: the base parameters of (phi_d, f_d) with the lengths phi_j."""
+    return base_parameters(WAM6, phi_d, friction, phi_j)
+
+
 def phi_y_names() -> tuple[str, ...]:
-    inertial = WAM6.inertial_names()
-    products = tuple(f"{k}*{p}" for k in KINEMATIC_NAMES for p in inertial)
-    return inertial + products + tuple(f"f_d{j + 1}" for j in FREE)
+    """Names of the controller's phi_y: the raw parameter each base parameter is carried by
+    (e.g. 'L4.mcx*d3', the base parameter that absorbs the others' combinations)."""
+    return tuple(key_name(k, WAM6) for k in base_layout(WAM6).keys)

@@ -25,13 +25,15 @@ from rig_common.applied_delay import AdaptationHold
 from rig_common.signals import SignalLayout
 from sim_bridge.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
 from wam_control.filters import FilteredBackwardDifference
+from wam_control.length_free_regressor import base_layout
 from wam_control.spatial_compiled import USE_COMPILED, CompiledSpatialLaw
 from wam_control.spatial_structure import (
     FREE,
     KINEMATIC_NAMES,
     LOCKED,
     LOCKED_JOINT,
-    phi_y_from,
+    WAM6,
+    base_phi_y,
     phi_y_names,
     spatial_structure,
     true_dynamic_parameters,
@@ -45,11 +47,14 @@ from wam_control.task_space_adaptive import (
 )
 
 N_WAM = 7
-# The state topic carries the 76 inertial and 6 friction estimates of phi_y_hat; the 380
-# products phi_j phi_d stay in the controller (a 515-signal JointState costs more to serialise
-# than a control cycle to compute).
+# The state topic carries the base parameters of phi_y_hat without a length in them (link
+# parameters and armatures, and the friction); the others, products with the length monomials
+# (wam_control/length_free_regressor.py), stay in the controller (a JointState of hundreds of
+# signals costs more to serialise than a control cycle to compute).
 _N_IN = 76
-LOGGED_PHI_Y = np.r_[0:_N_IN, _N_IN * 6 : _N_IN * 6 + len(FREE)]
+_LAYOUT = base_layout(WAM6)
+_DEGREE = np.array([0 if key[0] == "F" else len(key[-1]) for key in _LAYOUT.keys])
+LOGGED_PHI_Y = np.array([k for k, key in enumerate(_LAYOUT.keys) if not key[-1] or key[0] == "F"])
 JOINT_SLOTS = tuple(str(i + 1) for i in range(N_WAM))
 FREE_SLOTS = tuple(str(i + 1) for i in FREE)
 
@@ -80,14 +85,21 @@ assert list(FREE) == sorted(set(range(N_WAM)) - {LOCKED_JOINT})  # update() inse
 
 
 def gains_from(params: Mapping[str, Any], n_inertial: int, n_kin: int) -> TaskSpaceGains:
-    """Gamma_2 is block-diagonal: inertial, products, friction (spatial_task_space_params)."""
-    n_free = len(FREE)
-    gamma2 = np.concatenate(
-        (
-            np.full(n_inertial, params["gamma2.inertial"]),
-            np.full(n_inertial * n_kin, params["gamma2.products"]),
-            np.full(n_free, params["gamma2.friction"]),
-        )
+    """Gamma_2 is diagonal by group of the base parameters (spatial_task_space_params): those
+    of the M a + V_m + G part ('inertial'), those only the products with the lengths b_k of
+    (2.38) reach ('products'), friction (length_free_regressor.GROUPS). n_inertial, n_kin: of
+    the structure (76, 5), checked."""
+    if (n_inertial, n_kin) != (_N_IN, len(KINEMATIC_NAMES)):
+        raise ValueError("gains for the WAM's structure (76 inertial, 5 lengths) only")
+    per_group = np.array(
+        [params["gamma2.friction"], params["gamma2.inertial"], params["gamma2.products"]], float
+    )
+    # A base parameter with d >= 1 length factors (mu of degree d) takes gamma2.products times
+    # gamma2.per_length^(d - 1): each length (about 0.3 m) scales its regressor column by
+    # 1 / L, so its gain by about L^2, as products / inertial (0.05 / 0.5) does for d = 1.
+    per_length = params["gamma2.per_length"] ** np.maximum(_DEGREE - 1, 0)
+    gamma2 = np.where(
+        _DEGREE >= 1, params["gamma2.products"] * per_length, per_group[_LAYOUT.group]
     )
     return TaskSpaceGains(
         k1=np.array(params["k1"]),
@@ -109,7 +121,7 @@ def initial_phi_y(params: Mapping[str, Any]) -> np.ndarray:
         armature_scale=params["initial_model.armature_scale"],
         friction_scale=params["initial_model.friction_scale"],
     )
-    return phi_y_from(phi_d, f_d, np.array(params["phi_j_initial"]))
+    return base_phi_y(phi_d, f_d, np.array(params["phi_j_initial"]))
 
 
 _INITIAL_MODEL = tuple(

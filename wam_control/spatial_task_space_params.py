@@ -96,11 +96,24 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
             "gamma2.inertial",
             float,
             0.5,
-            "dynamic adaptation gain Gamma_2 (2.40) on the 76 inertial parameters phi_d",
+            "dynamic adaptation gain Gamma_2 (2.40) on the base parameters without a length "
+            "(link parameters, armatures; wam_control/length_free_regressor.py)",
             (0.0, 1e5),
         ),
         Param(
-            "gamma2.products", float, 0.05, "Gamma_2 on the 380 products phi_j[k] phi_d", (0.0, 1e5)
+            "gamma2.products",
+            float,
+            0.05,
+            "Gamma_2 on the base parameters with one length factor (products with phi_j)",
+            (0.0, 1e5),
+        ),
+        Param(
+            "gamma2.per_length",
+            float,
+            0.1,
+            "Gamma_2 of a base parameter with d >= 2 length factors: gamma2.products times this "
+            "to the power d - 1 (about (0.3 m)^2 per length, as products / inertial)",
+            (0.0, 1.0),
         ),
         Param(
             "gamma2.friction", float, 0.5, "Gamma_2 on the six friction coefficients", (0.0, 1e5)

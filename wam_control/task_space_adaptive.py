@@ -71,6 +71,9 @@ class ArmStructure:
     # The whole law on plain floats for this arm (wam_control/planar2_law.py), or None: the
     # numpy reference path below. Both give the same numbers to rounding.
     float_law: Callable[..., Any] | None = None
+    # Length of phi_y where it is not n_inertial (1 + n_kinematic) + n_friction: the 6-DOF
+    # length-free base parameters (wam_control/length_free_regressor.py).
+    n_parameters: int | None = None
 
     @property
     def orientation(self) -> bool:
@@ -80,6 +83,8 @@ class ArmStructure:
     @property
     def n_dynamic(self) -> int:
         """Length of phi_y."""
+        if self.n_parameters is not None:
+            return self.n_parameters
         return self.n_inertial * (1 + self.n_kinematic) + self.n_friction
 
 
