@@ -14,9 +14,15 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable, log_params, realtime_trigger_param
-
-TIMING_MODES = ("realtime", "lockstep")
+from rig_common.parameters import (
+    Param,
+    ParamTable,
+    control_rate_param,
+    log_params,
+    realtime_trigger_param,
+    stale_timeout_param,
+    timing_mode_param,
+)
 
 # Feedback gains tuned with the network off (see tuning.py); section 3's beta is smaller.
 KS_TUNED = (0.0,) * 9
@@ -33,24 +39,8 @@ def _sat_rule(values: Mapping[str, Any]) -> str | None:
 
 NN_RISE_PARAMS = ParamTable(
     [
-        Param(
-            "control_rate",
-            float,
-            500.0,
-            "control loop rate",
-            (1.0, 10000.0),
-            read_only=True,
-            unit="Hz",
-        ),
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: run against the clock (see realtime.trigger); lockstep: compute on each "
-            "new measurement, in sim time",
-            choices=TIMING_MODES,
-            read_only=True,
-        ),
+        control_rate_param(500.0),
+        timing_mode_param(),
         realtime_trigger_param(),
         Param("ks", (float,), KS_TUNED, "K_s of (3.9), diagonal (psi s/cm)", (0.0, 1e4), length=9),
         Param("lambda_1", float, LAMBDA_1_TUNED, "lambda_1 of (3.7) (1/s)", (1e-3, 1e3)),
@@ -146,14 +136,7 @@ NN_RISE_PARAMS = ParamTable(
             (0.0, 130.0),
             unit="psi",
         ),
-        Param(
-            "stale_timeout",
-            float,
-            0.05,
-            "measurements older than this stop the controller (it publishes nothing)",
-            (1e-3, 10.0),
-            unit="s",
-        ),
+        stale_timeout_param(),
         *log_params(),
     ],
     rules=[_sat_rule],

@@ -216,6 +216,31 @@ def merged_table(*tables: ParamTable, descriptions: Mapping[str, str] | None = N
     return ParamTable(params.values(), [rule for t in tables for rule in t.rules])
 
 
+def control_rate_param(default: float = 1000.0, description: str = "control loop rate") -> Param:
+    """A node's loop rate (read-only: its filters and integrals are built for it)."""
+    return Param(
+        "control_rate", float, default, description, (1.0, 10000.0), read_only=True, unit="Hz"
+    )
+
+
+CONTROLLER_TIMING = (
+    "realtime: run against the clock (see realtime.trigger); lockstep: compute on each new "
+    "measurement, in sim time"
+)
+
+
+def timing_mode_param(description: str = CONTROLLER_TIMING) -> Param:
+    """realtime or lockstep (TIMING_MODES), read-only; every node of a graph has the same."""
+    return Param("timing_mode", str, "realtime", description, choices=TIMING_MODES, read_only=True)
+
+
+def stale_timeout_param(
+    description: str = "measurements older than this stop the controller (it publishes nothing)",
+) -> Param:
+    """How old a controller's newest input may be before it stops commanding."""
+    return Param("stale_timeout", float, 0.05, description, (1e-3, 10.0), unit="s")
+
+
 def realtime_trigger_param() -> Param:
     """How a real-time controller paces its cycles (the same for every such node)."""
     return Param(

@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import Param, ParamTable, log_params, timing_mode_param
 from sim_bridge.bridge_params import graph_start_params, publish_every_params
 
 OCTARM_BRIDGE_PARAMS = ParamTable(
     [
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: step against the wall clock, zero-order hold of commands; lockstep: "
-            "publish /clock and wait (bounded) for each step's command",
-            choices=("realtime", "lockstep"),
-            read_only=True,
+        timing_mode_param(
+            "realtime: step against the wall clock, zero-order hold of commands; lockstep: publish"
+            " /clock and wait (bounded) for each step's command"
         ),
         Param(
             "physics_rate",

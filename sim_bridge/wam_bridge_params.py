@@ -6,7 +6,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable, log_params
+from rig_common.parameters import Param, ParamTable, log_params, timing_mode_param
 from sim_bridge.bridge_params import graph_start_params, publish_every_params
 
 CONFIGURATION_JOINTS = {"wam7": 7, "wam_planar2": 2, "wam_planar3": 3}
@@ -38,14 +38,9 @@ WAM_BRIDGE_PARAMS = ParamTable(
             choices=tuple(CONFIGURATION_JOINTS),
             read_only=True,
         ),
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: step against the wall clock, zero-order hold of commands; lockstep: "
-            "publish /clock and wait (bounded) for each step's command",
-            choices=("realtime", "lockstep"),
-            read_only=True,
+        timing_mode_param(
+            "realtime: step against the wall clock, zero-order hold of commands; lockstep: publish"
+            " /clock and wait (bounded) for each step's command"
         ),
         Param(
             "physics_rate",

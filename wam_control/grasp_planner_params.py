@@ -5,33 +5,22 @@ from __future__ import annotations
 from rig_common.parameters import (
     Param,
     ParamTable,
+    control_rate_param,
     log_params,
     realtime_trigger_param,
+    stale_timeout_param,
     state_rate_param,
+    timing_mode_param,
 )
 
-TIMING_MODES = ("realtime", "lockstep")
 CENTER_D = (0.307, -0.117)  # m, object centre in the dissertation's plane D
 
 GRASP_PLANNER_PARAMS = ParamTable(
     [
-        Param(
-            "control_rate",
-            float,
-            1000.0,
-            "planner rate (the filter's step is 1/rate)",
-            (1.0, 10000.0),
-            read_only=True,
-            unit="Hz",
-        ),
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: compute on a timer against the clock; lockstep: compute on each new "
-            "joint state, in sim time",
-            choices=TIMING_MODES,
-            read_only=True,
+        control_rate_param(description="planner rate (the filter's step is 1/rate)"),
+        timing_mode_param(
+            "realtime: compute on a timer against the clock; lockstep: compute on each new joint "
+            "state, in sim time"
         ),
         Param(
             "feedback",
@@ -165,13 +154,8 @@ GRASP_PLANNER_PARAMS = ParamTable(
             (0.0, 0.02),
             unit="m",
         ),
-        Param(
-            "stale_timeout",
-            float,
-            0.05,
-            "realtime: joint states older than this stop the planner (it publishes nothing)",
-            (1e-3, 10.0),
-            unit="s",
+        stale_timeout_param(
+            "realtime: joint states older than this stop the planner (it publishes nothing)"
         ),
         realtime_trigger_param(),
         state_rate_param(),

@@ -6,32 +6,20 @@ from __future__ import annotations
 from rig_common.parameters import (
     Param,
     ParamTable,
+    control_rate_param,
     log_params,
     realtime_trigger_param,
+    stale_timeout_param,
     state_rate_param,
+    timing_mode_param,
 )
-
-TIMING_MODES = ("realtime", "lockstep")
 
 RISE_JOINT_PARAMS = ParamTable(
     [
-        Param(
-            "control_rate",
-            float,
-            1000.0,
-            "control loop rate",
-            (1.0, 10000.0),
-            read_only=True,
-            unit="Hz",
-        ),
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: compute on a timer from the newest inputs; lockstep: compute once the "
-            "joint state and the desired trajectory of the same step are in, in sim time",
-            choices=TIMING_MODES,
-            read_only=True,
+        control_rate_param(),
+        timing_mode_param(
+            "realtime: compute on a timer from the newest inputs; lockstep: compute once the joint"
+            " state and the desired trajectory of the same step are in, in sim time"
         ),
         Param(
             "K_s",
@@ -126,14 +114,7 @@ RISE_JOINT_PARAMS = ParamTable(
             (1.0, 5000.0),
             unit="Hz",
         ),
-        Param(
-            "stale_timeout",
-            float,
-            0.05,
-            "inputs older than this stop the controller (it publishes nothing)",
-            (1e-3, 10.0),
-            unit="s",
-        ),
+        stale_timeout_param("inputs older than this stop the controller (it publishes nothing)"),
         realtime_trigger_param(),
         state_rate_param(),
         *log_params(),

@@ -13,14 +13,16 @@ from typing import Any
 from rig_common.parameters import (
     Param,
     ParamTable,
+    control_rate_param,
     log_params,
     realtime_trigger_param,
+    stale_timeout_param,
     state_rate_param,
+    timing_mode_param,
 )
 from wam_control.spatial_structure import KINEMATIC_NAMES, WAM6
 from wam_control.task_space_params import adaptation_hold_param
 
-TIMING_MODES = ("realtime", "lockstep")
 N_KIN = len(KINEMATIC_NAMES)
 # theta(0) of the 7 WAM joints (rad): J3 = 0 locked; J6 = 0.9 keeps the wrist clear of J6 = 0.
 SPATIAL_START = (0.0, 0.6, 0.0, 1.7, 0.0, 0.9, 0.0)
@@ -46,24 +48,8 @@ def _vec(name: str, default, desc: str, bounds, n: int, unit: str = "", ro: bool
 
 SPATIAL_TASK_SPACE_PARAMS = ParamTable(
     [
-        Param(
-            "control_rate",
-            float,
-            1000.0,
-            "control loop rate",
-            (1.0, 10000.0),
-            read_only=True,
-            unit="Hz",
-        ),
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: run against the clock (see realtime.trigger); lockstep: compute on each "
-            "new measurement, in sim time",
-            choices=TIMING_MODES,
-            read_only=True,
-        ),
+        control_rate_param(),
+        timing_mode_param(),
         realtime_trigger_param(),
         _vec(
             "k1", (8.0, 8.0, 8.0), "position error gain k1 (2.29), diagonal", (1e-3, 1e3), 3, "1/s"
@@ -277,14 +263,7 @@ SPATIAL_TASK_SPACE_PARAMS = ParamTable(
             (1.0, 5000.0),
             unit="Hz",
         ),
-        Param(
-            "stale_timeout",
-            float,
-            0.05,
-            "measurements older than this stop the controller (it publishes nothing)",
-            (1e-3, 10.0),
-            unit="s",
-        ),
+        stale_timeout_param(),
         state_rate_param(),
         *log_params(),
     ],

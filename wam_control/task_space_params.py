@@ -10,9 +10,12 @@ from rig_common.inputs import MAX_ABS
 from rig_common.parameters import (
     Param,
     ParamTable,
+    control_rate_param,
     log_params,
     realtime_trigger_param,
+    stale_timeout_param,
     state_rate_param,
+    timing_mode_param,
 )
 from wam_control.planar2_structure import phi_y_names
 
@@ -111,8 +114,6 @@ GAMMA2_EXPERIMENT = (
 N_PHI_Y = len(GAMMA2_EXPERIMENT)
 assert len(phi_y_names()) == N_PHI_Y
 
-TIMING_MODES = ("realtime", "lockstep")
-
 
 def _bounds_rule(values: Mapping[str, Any]) -> str | None:
     lo, hi, init = values["phi_j_lower"], values["phi_j_upper"], values["phi_j_initial"]
@@ -126,24 +127,8 @@ def _bounds_rule(values: Mapping[str, Any]) -> str | None:
 
 TASK_SPACE_PARAMS = ParamTable(
     [
-        Param(
-            "control_rate",
-            float,
-            1000.0,
-            "control loop rate",
-            (1.0, 10000.0),
-            read_only=True,
-            unit="Hz",
-        ),
-        Param(
-            "timing_mode",
-            str,
-            "realtime",
-            "realtime: run against the clock (see realtime.trigger); lockstep: compute on each "
-            "new measurement, in sim time",
-            choices=TIMING_MODES,
-            read_only=True,
-        ),
+        control_rate_param(),
+        timing_mode_param(),
         realtime_trigger_param(),
         Param(
             "k1",
@@ -255,14 +240,7 @@ TASK_SPACE_PARAMS = ParamTable(
             (1.0, 5000.0),
             unit="Hz",
         ),
-        Param(
-            "stale_timeout",
-            float,
-            0.05,
-            "measurements older than this stop the controller (it publishes nothing)",
-            (1e-3, 10.0),
-            unit="s",
-        ),
+        stale_timeout_param(),
         Param(
             "safety.max_tracking_error",
             float,
