@@ -12,14 +12,12 @@ import sys
 import numpy as np
 import pytest
 
-from sim_bridge.wam_dynamics import ReducedDynamics
-from sim_bridge.wam_sim import WamSim
 from wam_control import quaternion as Q
 from wam_control import serial_arm_numba as nb
 from wam_control import spatial_task_space_cycle as stc
 from wam_control.serial_arm_regressors import _wrench_tensor
 from wam_control.spatial_compiled import CompiledSpatialLaw, wrench_map
-from wam_control.spatial_structure import FREE, LOCKED, WAM6, true_dynamic_parameters
+from wam_control.spatial_structure import FREE, WAM6
 from wam_control.spatial_task_space_cycle import (
     LOGGED_PHI_Y,
     SIGNALS,
@@ -62,7 +60,7 @@ def test_frames_and_trajectory_repeat_the_reference_bit_for_bit(law, params):
     out = np.empty(19)
     for theta, _, rng in random_states(10, seed=1):
         t = rng.uniform(0.0, 60.0)
-        terms = law.terms(theta, WAM6.phi_j(), theta, theta, np.zeros((6, 6)))
+        terms = law.terms(theta, WAM6.phi_j(), theta, theta)
         R, o = model.frames(theta)
         assert np.array_equal(terms["R"], R) and np.array_equal(terms["o"], o)
         nb.trajectory(law.cf[-nb.N_TRAJ :], t, out)
@@ -82,21 +80,19 @@ def test_closed_form_wrench_map_equals_the_wrench_tensor():
 
 
 def test_cycle_terms_equal_serial_arm_cycle(law):
-    """J_hat, link Jacobians, z_j' and u_k', Coriolis features and W_y against the numpy
+    """J_hat, link Jacobians, z_j' and u_k' and the Coriolis features against the numpy
     SerialArmCycle (itself checked against PyBullet in test_spatial_regressors.py)."""
     model, _ = stc._shared_model()
     for theta, theta_dot, rng in random_states(10, seed=3):
         v = rng.uniform(-1.5, 1.5, 6)
         phi = WAM6.phi_j() * rng.uniform(0.5, 1.5, 5)
-        acc = rng.normal(size=(6, 6))
-        terms = law.terms(theta, phi, theta_dot, v, acc)
+        terms = law.terms(theta, phi, theta_dot, v)
         cyc = model.cycle(theta, phi)
         cyc.rates(theta_dot, v)
         assert close(terms["jh"], cyc.j_hat)
         assert close(terms["jac"], cyc.jac)
         assert close(terms["zd"], cyc.zu_dot)
         assert close(terms["f0"], cyc._f0)
-        assert close(terms["y"], cyc.regressor(theta_dot, acc))
 
 
 def test_compiled_j_hat_is_the_derivative_of_the_forward_kinematics(law):
@@ -104,7 +100,7 @@ def test_compiled_j_hat_is_the_derivative_of_the_forward_kinematics(law):
     h = 1e-6
     for theta, _, rng in random_states(5, seed=4):
         phi = WAM6.phi_j() * rng.uniform(0.5, 1.5, 5)
-        j_hat = law.terms(theta, phi, theta, theta, np.zeros((6, 6)))["jh"]
+        j_hat = law.terms(theta, phi, theta, theta)["jh"]
         for j, e in enumerate(np.eye(6)):
             (pp, Rp), (pm, Rm) = (
                 model.forward(theta + h * e, phi),
@@ -113,31 +109,6 @@ def test_compiled_j_hat_is_the_derivative_of_the_forward_kinematics(law):
             W = (Rp - Rm) / (2 * h) @ model.forward(theta, phi)[1].T  # w^x = R' R^T
             np.testing.assert_allclose(j_hat[:3, j], (pp - pm) / (2 * h), atol=1e-9)
             np.testing.assert_allclose(j_hat[3:, j], [W[2, 1], W[0, 2], W[1, 0]], atol=1e-9)
-
-
-def test_compiled_regressor_matches_pybullet(law):
-    """Y phi_y = M a + V_m(theta, theta') v + G + F_d theta' and M b_k, straight from the
-    simulator's mass matrix, Coriolis and gravity terms."""
-    phi_d, f_d = true_dynamic_parameters()
-    with WamSim("wam7") as sim:
-        dyn = ReducedDynamics(sim, FREE, LOCKED)
-        for theta, theta_dot, rng in random_states(5, seed=5):
-            v = rng.uniform(-1, 1, 6)
-            acc = rng.uniform(-3, 3, (6, 6))
-            y = law.terms(theta, WAM6.phi_j(), theta_dot, v, acc)["y"]
-            blocks = y[:, :456].reshape(6, 6, 76)
-            M = dyn.M(theta)
-            expected = (
-                M @ acc[:, 0]
-                + dyn.Vm_times(theta, theta_dot, v)
-                + dyn.G(theta)
-                + dyn.Fd() @ theta_dot
-            )
-            np.testing.assert_allclose(
-                blocks[:, 0] @ phi_d + y[:, 456:] @ f_d, expected, rtol=1e-8, atol=1e-8
-            )
-            for k in range(5):
-                np.testing.assert_allclose(blocks[:, 1 + k] @ phi_d, M @ acc[:, 1 + k], atol=1e-8)
 
 
 def pair(params, seed: int):

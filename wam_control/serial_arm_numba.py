@@ -14,8 +14,9 @@ the matrix products (numpy's BLAS order) and the 6 x 6 solve (LU with partial pi
 LAPACK's inverse there) agree to rounding (test/test_spatial_compiled.py).
 
 One file on purpose (numba's cache does not see changes to a jitted callee in another file),
-but for W_y, the length-free base regressor of wam_control/length_free_numba.py: after editing
-that file delete the __pycache__ of wam_control.
+but for W_y, the length-free base regressor of wam_control/length_free_numba.py, and the pose
+trajectory and its rotation helpers, wam_control/spatial_trajectory_numba.py: after editing
+either, delete the __pycache__ of wam_control.
 The buffers and their layouts are built by wam_control/spatial_compiled.py:
   ci: int64 [n, nf, n1, nl, nlog, free (nf), u frame (nl), u axis (nl), logged (nlog),
       layout (15)], nl = n1 + the known lengths; u_k = z of frame r for d_r, x of r + 1 for a_r
@@ -35,9 +36,15 @@ import numpy as np
 from numba import njit
 
 from wam_control import length_free_numba as lf
+from wam_control.spatial_trajectory_numba import (
+    N_TRAJ,
+    _mat_t_vec,
+    _mat_vec,
+    _rotation_rows,
+    trajectory,
+)
 
 N_LINK = 10
-N_TRAJ = 34  # center, u, v (9), radius, omega, R_0 by rows (9), q_0 (4), n1, n2 (6), beta, rates
 # Offsets in the layout part of ci (CompiledSpatialLaw): signal groups, then extras.
 L_THETA, L_THD, L_P, L_PD, L_EP, L_Q, L_QD, L_EQ, L_ETA, L_PJ, L_LOG, L_TAU, L_APP = range(13)
 L_PY, L_PJD = 13, 14
@@ -307,167 +314,6 @@ def _outer_sym(a0, a1, a2, b0, b1, b2, out) -> None:
     for c in range(3):
         for d in range(3):
             out[3 * c + d] = a[c] * (0.5 * b[d]) + b[c] * (0.5 * a[d])
-
-
-@njit(cache=True)
-def regressor(free, theta_dot, jac, f0, acc, y, A) -> None:
-    """SerialArmCycle.regressor into y (nf, n2) for the columns acc (nf, 1 + n1), after
-    rates(): per link and column the features (wd, a, w w^T) (jac^T acc, plus f0 in column 0),
-    the link's wrench map A (_wrench_map in closed form: linear in wd and a, a quadratic form
-    in w written with W = w w^T) and tau_j = jac_ij^T A pi_i. Entries of joints that a link
-    does not follow stay as they are (zero: the buffer is zeroed once)."""
-    n, nf, nc = jac.shape[0], free.shape[0], acc.shape[1]
-    ni = N_LINK * n + nf
-    for i in range(n):
-        for c in range(nc):
-            d0 = d1 = d2 = a0 = a1 = a2 = 0.0
-            for j in range(nf):
-                if free[j] <= i:
-                    x = acc[j, c]
-                    d0 += jac[i, j, 0] * x
-                    d1 += jac[i, j, 1] * x
-                    d2 += jac[i, j, 2] * x
-                    a0 += jac[i, j, 3] * x
-                    a1 += jac[i, j, 4] * x
-                    a2 += jac[i, j, 5] * x
-            xx = yy = zz = xy = xz = yz = tr = 0.0
-            if c == 0:
-                d0 += f0[i, 0]
-                d1 += f0[i, 1]
-                d2 += f0[i, 2]
-                a0 += f0[i, 3]
-                a1 += f0[i, 4]
-                a2 += f0[i, 5]
-                xx, yy, zz = f0[i, 6], f0[i, 10], f0[i, 14]
-                xy, xz, yz = f0[i, 7], f0[i, 8], f0[i, 11]
-                tr = xx + yy + zz
-            # moment rows 0-2: (m c) x a + I wd + w x (I w); force rows 3-5: m a + wd x (m c)
-            # + w x (w x (m c)), w x (w x b) = (W - tr W) b; columns (m, m c, Ixx Ixy Ixz
-            # Iyy Iyz Izz)
-            A[0, 0] = A[1, 0] = A[2, 0] = 0.0
-            A[3, 0], A[4, 0], A[5, 0] = a0, a1, a2
-            A[0, 1], A[0, 2], A[0, 3] = 0.0, a2, -a1
-            A[1, 1], A[1, 2], A[1, 3] = -a2, 0.0, a0
-            A[2, 1], A[2, 2], A[2, 3] = a1, -a0, 0.0
-            A[3, 1], A[3, 2], A[3, 3] = xx - tr, -d2 + xy, d1 + xz
-            A[4, 1], A[4, 2], A[4, 3] = d2 + xy, yy - tr, -d0 + yz
-            A[5, 1], A[5, 2], A[5, 3] = -d1 + xz, d0 + yz, zz - tr
-            A[0, 4], A[0, 5], A[0, 6] = d0, d1 - xz, d2 + xy
-            A[0, 7], A[0, 8], A[0, 9] = -yz, yy - zz, yz
-            A[1, 4], A[1, 5], A[1, 6] = xz, d0 + yz, zz - xx
-            A[1, 7], A[1, 8], A[1, 9] = d1, d2 - xy, -xz
-            A[2, 4], A[2, 5], A[2, 6] = -xy, xx - yy, d0 - yz
-            A[2, 7], A[2, 8], A[2, 9] = xy, d1 + xz, d2
-            base = c * ni + N_LINK * i
-            for j in range(nf):
-                if free[j] > i:
-                    continue
-                J = jac[i, j]
-                y[j, base] = J[3] * A[3, 0] + J[4] * A[4, 0] + J[5] * A[5, 0]
-                for q in range(1, 4):
-                    s = 0.0
-                    for r in range(6):
-                        s += J[r] * A[r, q]
-                    y[j, base + q] = s
-                for q in range(4, N_LINK):
-                    y[j, base + q] = J[0] * A[0, q] + J[1] * A[1, q] + J[2] * A[2, q]
-    for j in range(nf):
-        for c in range(nc):
-            y[j, c * ni + N_LINK * n + j] = acc[j, c]  # armature J_a theta''
-        y[j, ni * nc + j] = theta_dot[j]  # viscous friction
-
-
-@njit(cache=True)
-def _mat_vec(R, x, y, z):
-    return (
-        R[0] * x + R[1] * y + R[2] * z,
-        R[3] * x + R[4] * y + R[5] * z,
-        R[6] * x + R[7] * y + R[8] * z,
-    )
-
-
-@njit(cache=True)
-def _mat_t_vec(R, x, y, z):
-    return (
-        R[0] * x + R[3] * y + R[6] * z,
-        R[1] * x + R[4] * y + R[7] * z,
-        R[2] * x + R[5] * y + R[8] * z,
-    )
-
-
-@njit(cache=True)
-def _rotation_rows(o, x, y, z):
-    """quaternion.rotation_rows, flattened by rows."""
-    s = o * o - (x * x + y * y + z * z)
-    return (
-        s + 2.0 * x * x,
-        2.0 * (x * y - o * z),
-        2.0 * (x * z + o * y),
-        2.0 * (x * y + o * z),
-        s + 2.0 * y * y,
-        2.0 * (y * z - o * x),
-        2.0 * (x * z - o * y),
-        2.0 * (y * z + o * x),
-        s + 2.0 * z * z,
-    )
-
-
-@njit(cache=True)
-def _multiply4(ao, ax, ay, az, bo, bx, by, bz):
-    return (
-        ao * bo - (ax * bx + ay * by + az * bz),
-        ao * bx + bo * ax + (ay * bz - az * by),
-        ao * by + bo * ay + (az * bx - ax * bz),
-        ao * bz + bo * az + (ax * by - ay * bx),
-    )
-
-
-@njit(cache=True)
-def trajectory(tr: np.ndarray, t: float, out: np.ndarray) -> None:
-    """PoseTrajectory.position and .orientation at t into out: p_d, p_d', p_d'' (9), q_d (4),
-    w_d (3), w_d' (3); the same operations in the same order."""
-    cx, cy, cz, ux, uy, uz, vx, vy, vz = tr[0:9]
-    r, w = tr[9], tr[10]
-    R0 = tr[11:20]
-    c, s = math.cos(w * t), math.sin(w * t)
-    rw, rww = r * w, -r * w * w
-    out[0] = cx + r * (c * ux + s * vx)
-    out[1] = cy + r * (c * uy + s * vy)
-    out[2] = cz + r * (c * uz + s * vz)
-    out[3] = rw * (-s * ux + c * vx)
-    out[4] = rw * (-s * uy + c * vy)
-    out[5] = rw * (-s * uz + c * vz)
-    out[6] = rww * (c * ux + s * vx)
-    out[7] = rww * (c * uy + s * vy)
-    out[8] = rww * (c * uz + s * vz)
-    n1x, n1y, n1z, n2x, n2y, n2z = tr[24], tr[25], tr[26], tr[27], tr[28], tr[29]
-    b1, b2, W1, W2 = tr[30], tr[31], tr[32], tr[33]
-    phi1, phi2 = b1 * math.sin(W1 * t), b2 * math.sin(W2 * t)
-    d1, d2 = b1 * W1 * math.cos(W1 * t), b2 * W2 * math.cos(W2 * t)
-    dd1, dd2 = -W1 * W1 * phi1, -W2 * W2 * phi2
-    c1, s1 = math.cos(0.5 * phi1), math.sin(0.5 * phi1)
-    c2, s2 = math.cos(0.5 * phi2), math.sin(0.5 * phi2)
-    q1o, q1x, q1y, q1z = c1, s1 * n1x, s1 * n1y, s1 * n1z
-    q2o, q2x, q2y, q2z = c2, s2 * n2x, s2 * n2y, s2 * n2z
-    a = _multiply4(tr[20], tr[21], tr[22], tr[23], q1o, q1x, q1y, q1z)
-    qd = _multiply4(a[0], a[1], a[2], a[3], q2o, q2x, q2y, q2z)
-    b0, b1_, b2_ = _mat_vec(_rotation_rows(q1o, q1x, q1y, q1z), n2x, n2y, n2z)
-    e0 = n1y * b2_ - n1z * b1_
-    e1 = n1z * b0 - n1x * b2_
-    e2 = n1x * b1_ - n1y * b0
-    wd = _mat_vec(R0, n1x * d1 + b0 * d2, n1y * d1 + b1_ * d2, n1z * d1 + b2_ * d2)
-    d12 = d1 * d2
-    wdd = _mat_vec(
-        R0,
-        n1x * dd1 + d12 * e0 + b0 * dd2,
-        n1y * dd1 + d12 * e1 + b1_ * dd2,
-        n1z * dd1 + d12 * e2 + b2_ * dd2,
-    )
-    for k in range(4):
-        out[9 + k] = qd[k]
-    for k in range(3):
-        out[13 + k] = wd[k]
-        out[16 + k] = wdd[k]
 
 
 @njit(cache=True)

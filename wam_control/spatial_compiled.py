@@ -187,11 +187,10 @@ class CompiledSpatialLaw:
         phi_j: np.ndarray,
         theta_dot: np.ndarray,
         theta_dot_r: np.ndarray,
-        accelerations: np.ndarray,
     ) -> dict[str, np.ndarray]:
-        """The kernel's SerialArmCycle terms at one state (chain, rates, regressor), for
-        tests: frames 'R', 'o', J_hat 'jh', link Jacobians 'jac', z_j' and u_k' 'zd',
-        features 'f0', Y 'y' (copies)."""
+        """The kernel's SerialArmCycle terms at one state (chain, rates), for tests: frames
+        'R', 'o', J_hat 'jh', link Jacobians 'jac', z_j' and u_k' 'zd', features 'f0'
+        (copies)."""
         v = self.views()
         nf, nl = self.nf, self.nl
         free, ufr = self.ci[5 : 5 + nf], self.ci[5 + nf : 5 + nf + nl]
@@ -201,9 +200,7 @@ class CompiledSpatialLaw:
         chain = [v[k] for k in ("R", "o", "zu", "P", "zt", "jac", "jh", "grav")]
         nb.chain(self.cf, free, ufr, uax, self.n1, th, phi, *chain)
         nb.rates(free, td, tdr, v["zt"], v["zd"], v["jac"], v["grav"], v["f0"])
-        v["acc"][:] = accelerations
-        nb.regressor(free, td, v["jac"], v["f0"], v["acc"], v["y"], v["A"])
-        return {k: v[k].copy() for k in ("R", "o", "jh", "jac", "zd", "f0", "y")}
+        return {k: v[k].copy() for k in ("R", "o", "jh", "jac", "zd", "f0")}
 
     def base_regressor(self, theta, phi_j, theta_dot, theta_dot_r, accelerations) -> np.ndarray:
         """The kernel's length-free W_y = -Y (nf, n2) at one state, for tests (a copy)."""
@@ -258,8 +255,7 @@ def _warm_up(law: CompiledSpatialLaw) -> None:
 def wrench_map(features: np.ndarray) -> np.ndarray:
     """The kernel's closed-form link wrench map A (6, 10) for features (wd, a, vec(W)) (15,) of
     one link, for tests against serial_arm_regressors' Q f."""
-    f0 = np.asarray(features, float).reshape(1, 15).copy()
+    f = np.asarray(features, float)
     A = np.zeros((6, N_LINK))
-    free, jac, acc = np.zeros(1, np.int64), np.zeros((1, 1, 6)), np.zeros((1, 1))
-    nb.regressor(free, np.zeros(1), jac, f0, acc, np.zeros((1, 2 * N_LINK + 2)), A)
+    lfn._wrench(*f[0:6], f[6], f[10], f[14], f[7], f[8], f[11], A)  # W by rows: xx, xy, xz, ...
     return A
