@@ -18,6 +18,7 @@ Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -63,8 +64,7 @@ class NnRiseControllerNode(ControllerNode):
     SPEC = SPEC
 
 
-def main(args: list[str] | None = None) -> int:
-    return main_for(NnRiseControllerNode, args)
+main = partial(main_for, NnRiseControllerNode)  # the executable (setup.py), `ros2 run`
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from rig_common.controller_spec import Output
 from rig_common.inputs import InvalidMessage, finite_array
 from rig_common.ros_node import set_stamp
 from wam_control.chapter4_cycle import JOINTS
@@ -114,3 +115,14 @@ class DesiredEncoder:
         for offset, row in zip(self._rows, desired[:3].tolist(), strict=True):
             self._row.pack_into(out, offset, *row)
         return bytes(out)
+
+
+def desired_output(joints: tuple[str, ...] = JOINTS) -> Output:
+    """The plan as a chapter 4 node's output (the planner's, and the one-node controller's)."""
+    return Output(
+        DESIRED_TOPIC,
+        JointTrajectory,
+        lambda: desired_message(joints),
+        fill_desired,
+        encoder=DesiredEncoder,
+    )

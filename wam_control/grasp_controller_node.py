@@ -18,21 +18,16 @@ Timing      rig_common/controller_node.py (per-process and in-loop): a cycle per
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
-from trajectory_msgs.msg import JointTrajectory
 
 from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Output, SignalTopic
+from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
-from wam_control.chapter4_messages import (
-    DESIRED_TOPIC,
-    DesiredEncoder,
-    desired_message,
-    fill_desired,
-)
+from wam_control.chapter4_messages import DESIRED_TOPIC, desired_output
 from wam_control.chapter4_report import CONTROLLER_TOPIC, ONE_NODE, PLANNER_TOPIC
 from wam_control.grasp_controller_params import GRASP_CONTROLLER_PARAMS
 
@@ -73,15 +68,7 @@ SPEC = ControllerSpec(
         SignalTopic(CONTROLLER_TOPIC, RISE_SIGNALS),
     ),
     command=Command("effort_commands", "joints", len(JOINTS)),
-    outputs=(
-        Output(
-            DESIRED_TOPIC,
-            JointTrajectory,
-            lambda: desired_message(JOINTS),
-            fill_desired,
-            encoder=DesiredEncoder,
-        ),
-    ),
+    outputs=(desired_output(),),
     describe=lambda snap: (
         f"plan every {snap['planner.every']} cycle(s), feedback {snap['feedback']}, "
         f"network {'on' if snap['network.enabled'] else 'off'}"
@@ -93,8 +80,7 @@ class GraspControllerNode(ControllerNode):
     SPEC = SPEC
 
 
-def main(args: list[str] | None = None) -> int:
-    return main_for(GraspControllerNode, args)
+main = partial(main_for, GraspControllerNode)  # the executable (setup.py), `ros2 run`
 
 
 if __name__ == "__main__":

@@ -15,21 +15,16 @@ Timing      rig_common/controller_node.py (per-process and in-loop): a planner s
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
-from trajectory_msgs.msg import JointTrajectory
 
 from rig_common.controller_inputs import joint_positions
 from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import ControllerSpec, CycleAdapter, Output, SignalTopic
+from rig_common.controller_spec import ControllerSpec, CycleAdapter, SignalTopic
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
-from wam_control.chapter4_messages import (
-    DESIRED_TOPIC,
-    DesiredEncoder,
-    desired_message,
-    fill_desired,
-)
+from wam_control.chapter4_messages import DESIRED_TOPIC, desired_output
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 
 NODE_NAME = "grasp_planner"
@@ -60,15 +55,7 @@ SPEC = ControllerSpec(
     make_cycle=PlannerSpecCycle,
     inputs=(joint_positions(JOINTS),),
     signals=(SignalTopic("~/state", PLANNER_SIGNALS),),
-    outputs=(
-        Output(
-            DESIRED_TOPIC,
-            JointTrajectory,
-            lambda: desired_message(JOINTS),
-            fill_desired,
-            encoder=DesiredEncoder,
-        ),
-    ),
+    outputs=(desired_output(),),
     describe=lambda snap: f"feedback {snap['feedback']}",
 )
 
@@ -77,8 +64,7 @@ class GraspPlannerNode(ControllerNode):
     SPEC = SPEC
 
 
-def main(args: list[str] | None = None) -> int:
-    return main_for(GraspPlannerNode, args)
+main = partial(main_for, GraspPlannerNode)  # the executable (setup.py), `ros2 run`
 
 
 if __name__ == "__main__":

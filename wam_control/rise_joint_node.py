@@ -14,6 +14,7 @@ Timing      rig_common/controller_node.py. Lockstep: step k is computed once bot
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -65,8 +66,7 @@ class RiseJointNode(ControllerNode):
     SPEC = SPEC
 
 
-def main(args: list[str] | None = None) -> int:
-    return main_for(RiseJointNode, args)
+main = partial(main_for, RiseJointNode)  # the executable (setup.py), `ros2 run`
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ Timing      rig_common/controller_node.py (per-process and in-loop); lockstep: e
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -86,8 +87,7 @@ class SpatialTaskSpaceControllerNode(ControllerNode):
     SPEC = SPEC
 
 
-def main(args: list[str] | None = None) -> int:
-    return main_for(SpatialTaskSpaceControllerNode, args)
+main = partial(main_for, SpatialTaskSpaceControllerNode)  # the executable (setup.py), `ros2 run`
 
 
 if __name__ == "__main__":

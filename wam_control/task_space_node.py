@@ -14,6 +14,7 @@ Timing      rig_common/controller_node.py (per-process and in-loop); lockstep: e
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -92,8 +93,7 @@ class TaskSpaceControllerNode(ControllerNode):
     SPEC = SPEC
 
 
-def main(args: list[str] | None = None) -> int:
-    return main_for(TaskSpaceControllerNode, args)
+main = partial(main_for, TaskSpaceControllerNode)  # the executable (setup.py), `ros2 run`
 
 
 if __name__ == "__main__":
