@@ -59,15 +59,15 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(
-        include=["wam_control*", "octarm_control*", "sim_bridge*", "rig_common*"]
+        include=["robot_models*", "wam_control*", "octarm_control*", "sim_bridge*", "rig_common*"]
     ),
-    package_data={"sim_bridge": ["urdf/*.urdf"]},
+    package_data={"robot_models": ["urdf/*.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
-        (f"share/{PACKAGE}/urdf", glob("sim_bridge/urdf/*.urdf")),  # where FindPackageShare looks
+        (f"share/{PACKAGE}/urdf", glob("robot_models/urdf/*.urdf")),  # where FindPackageShare looks
         (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
         (f"share/{PACKAGE}/config/fastdds", glob("config/fastdds/*.xml")),
         *_ament_lib_launchers(),

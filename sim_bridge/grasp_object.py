@@ -1,7 +1,7 @@
 """The chapter 4 object: a rigid cylinder fixed in the world, and the arm-object contacts.
 
 Frames: the dissertation's plane D (x_D = x_W, y_D = 0.346 m - z_W, origin at the shoulder, see
-sim_bridge/wam_model.py). The cylinder's axis is perpendicular to the arm's plane (along y_W);
+robot_models/wam_model.py). The cylinder's axis is perpendicular to the arm's plane (along y_W);
 its centre (0.307, -0.117) m in D is p_W = (0.307, 0, 0.463) m. Contacts are ground truth for
 evaluation only: the controllers never see them.
 """
@@ -14,7 +14,7 @@ import numpy as np
 import pybullet as p
 
 from rig_common.signals import SignalLayout
-from sim_bridge import wam_model
+from robot_models import wam_model
 
 CHAPTER4_CENTER_D = (0.307, -0.117)  # m, x_c, y_c of chapter 4
 CHAPTER4_RADIUS = 0.12  # m, the object's radius as measured in chapter 4

@@ -48,7 +48,7 @@ def physics_floor(configuration: str, steps: int = 2000, batches: int = 5) -> di
 
 
 def _wam(configuration: str, steps: int, batches: int) -> dict[str, float]:
-    from sim_bridge import wam_model
+    from robot_models import wam_model
     from sim_bridge.grasp_object import Cylinder
     from sim_bridge.wam_sim import WamSim
 

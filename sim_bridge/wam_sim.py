@@ -38,7 +38,8 @@ import pybullet as p
 from numpy.linalg import _umath_linalg
 
 from rig_common.compiled_path import use_compiled
-from sim_bridge import bullet_capi, bullet_kernels, wam_model
+from robot_models import wam_model
+from sim_bridge import bullet_capi, bullet_kernels
 from sim_bridge import grasp_object as grasp_object_mod
 from sim_bridge.direct_client import DirectClient
 

@@ -124,7 +124,7 @@ class BridgeProbe:
 @pytest.mark.timeout(120)
 def test_bridge_clamps_refuses_and_watchdogs(ros):
     """Realtime bridge in-process: effort in joint_states shows what was applied."""
-    from sim_bridge.wam_model import TORQUE_LIMITS
+    from robot_models.wam_model import TORQUE_LIMITS
 
     with BridgeProbe(command_timeout=0.3) as rig:
         rig.send([1000.0, -1000.0], 0.5)  # beyond the limits: clamped

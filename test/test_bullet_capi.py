@@ -6,8 +6,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from robot_models import wam_model
 from sim_bridge import bullet_capi as bc
-from sim_bridge import bullet_kernels, wam_model
+from sim_bridge import bullet_kernels
 from sim_bridge.direct_client import DirectClient
 from sim_bridge.grasp_object import Cylinder
 from sim_bridge.wam_sim import WamSim

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_bridge import wam_model as wm
+from robot_models import wam_model as wm
 from wam_control import grasp_planner as gp
 from wam_control import grasp_planner_compiled, rise_joint_compiled
 from wam_control.chapter4_cycle import (

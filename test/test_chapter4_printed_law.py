@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_bridge import wam_model as wm
+from robot_models import wam_model as wm
 from wam_control import grasp_planner as gp
 from wam_control.chapter4_cycle import RiseCycle
 from wam_control.rise_joint import RiseGains, RiseJointController

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_bridge import wam_model as wm
+from robot_models import wam_model as wm
 from wam_control import grasp_planner as gp
 from wam_control.rise_joint import NetworkOptions, RiseGains, RiseJointController
 

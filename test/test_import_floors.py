@@ -1,6 +1,6 @@
-"""The packages import only downward: simulators (sim_bridge) import no controller, chapter 3
-(octarm_control) imports nothing of the WAM chapters, and the shared layer (rig_common) imports no
-chapter or simulator, except the benchmark (a tool: PyBullet's own step as its floor). Imports
+"""The packages import only downward: the robot models (robot_models) import nothing of the
+project, simulators (sim_bridge) import no controller, chapter 3 (octarm_control) imports
+nothing of the WAM chapters, and the shared layer (rig_common) imports no chapter or simulator, except the benchmark (a tool: PyBullet's own step as its floor). Imports
 inside functions count, and so do "package.module:attr" strings. In the chapters and simulators,
 only the ROS nodes (*_node.py) and their message codec import ROS: the cores run headless.
 Checked on the source with ast, so it fails on any new upward import."""
@@ -62,6 +62,12 @@ def _module_strings(tree: ast.Module) -> set[str]:
         if isinstance(node, ast.Constant) and isinstance(node.value, str)
         if (m := MODULE_STRING.match(node.value))
     }
+
+
+def test_the_robot_models_import_nothing_of_the_project():
+    project = ("rig_common", "sim_bridge", *CHAPTERS)
+    bad = {m: _top(imported(t), project) for m, t in _modules("robot_models")}
+    assert not {m: v for m, v in bad.items() if v}
 
 
 def test_simulators_import_no_controller():

@@ -19,7 +19,7 @@ def test_the_install_puts_the_package_where_ros_looks():
     assert (index / "manipulator_rig").is_file()
     assert (SHARE / "package.xml").is_file()
     for folder, pattern, source in (
-        ("urdf", "*.urdf", REPO / "sim_bridge" / "urdf"),
+        ("urdf", "*.urdf", REPO / "robot_models" / "urdf"),
         ("launch", "*.launch.py", REPO / "launch"),
         ("config", "*.yaml", REPO / "config"),
     ):

@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from sim_bridge import wam_model as wm
+from robot_models import wam_model as wm
 from sim_bridge.wam_sim import CONFIGURATIONS, WamSim
 
 POSE_TOL = 1e-12  # m and rad: link poses are composed in float64

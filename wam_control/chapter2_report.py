@@ -72,7 +72,7 @@ def summarize(log: SignalLog) -> Chapter2Summary:
     last_rev = t >= t[-1] - REVOLUTION_S
     norm = np.linalg.norm(e, axis=1)
     est = log.group("phi_j_hat")[-1]
-    from sim_bridge.wam_model import planar2_true_parameters
+    from robot_models.wam_model import planar2_true_parameters
 
     truth = planar2_true_parameters()
     return Chapter2Summary(
@@ -95,7 +95,7 @@ def figures(log: SignalLog, out_dir: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sim_bridge.wam_model import planar2_true_parameters
+    from robot_models.wam_model import planar2_true_parameters
 
     out_dir.mkdir(parents=True, exist_ok=True)
     t = log.t

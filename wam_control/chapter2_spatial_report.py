@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_bridge import wam_model
+from robot_models import wam_model
 from wam_control import quaternion
 from wam_control.chapter2_report import SignalLog, count_gaps, load_signals
 from wam_control.spatial_structure import FREE, KINEMATIC_NAMES, LOCKED_JOINT, WAM6

@@ -10,11 +10,12 @@ wam_control.chapter4_headless runs the same cycles in the same order (a test che
 Readings and choices where the dissertation is silent or inconsistent (the defaults of the
 parameter tables; the dissertation's gains everywhere it gives them):
 
-- Frame: the plane D of sim_bridge/wam_model.py (x_D = x_W, y_D = 0.346 m - z_W, origin at the
+- Frame: the plane D of robot_models/wam_model.py (x_D = x_W, y_D = 0.346 m - z_W, origin at the
   shoulder); dissertation angles q1 = 90 deg - J2, q2 = J4, q3 = J6 (reports only). The planner
   runs in WAM joint angles (the map is affine, (4.5)-(4.29) are covariant under it).
 - Kinematics: the simulated WAM's own chain with its 0.045 m elbow offsets (see
-  sim_bridge/README_wam.md); the start point is 35 mm from the printed one, q(0) is the printed one.
+  robot_models/README_wam.md); the start point is 35 mm from the printed one, q(0) is the
+  printed one.
 - Points of (4.34): X1 = mid link 1, X2 = elbow, X3 = mid link 2, X4 = wrist, X5 = mid link 3,
   X6 = end effector (k_h, alpha in pairs per link; the last two are the third link's).
 - feedback = "desired": (4.9) is evaluated at the planner's own joint position (the filter's

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from sim_bridge import wam_model
+from robot_models import wam_model
 from sim_bridge.grasp_object import CONTACT_SIGNALS, Cylinder, contact_signals
 from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 from sim_bridge.wam_sim import WamSim

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_bridge import wam_model
+from robot_models import wam_model
 from wam_control.chapter2_report import SignalLog, count_gaps, load_signals
 
 PLANNER_TOPIC = "/grasp_planner/state"

@@ -2,7 +2,7 @@
 
 Joint space: the free WAM joints q = (J2, J4, J6) of `wam_planar3` (rad). Task space: the
 dissertation's plane D (m; x_D = x_W, y_D = 0.346 - z_W, origin at the shoulder), see
-sim_bridge/wam_model.py. The planner works directly in WAM joint angles: the dissertation's angles
+robot_models/wam_model.py. The planner works directly in WAM joint angles: the dissertation's angles
 are an affine map of them (q1 = pi/2 - J2, q2 = J4, q3 = J6), under which (4.5)-(4.29) are
 covariant, so nothing but the reports needs the dissertation's angles.
 
@@ -36,7 +36,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from sim_bridge import wam_model
+from robot_models import wam_model
 
 N_JOINTS = 3
 N_POINTS = 6

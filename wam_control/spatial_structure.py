@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_bridge import wam_model
+from robot_models import wam_model
 from wam_control.length_free_regressor import (
     LengthFreeCycle,
     LengthFreeTerms,

@@ -23,7 +23,7 @@ import numpy as np
 
 from rig_common.applied_delay import AdaptationHold
 from rig_common.signals import SignalLayout
-from sim_bridge.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
+from robot_models.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.length_free_regressor import base_layout
 from wam_control.spatial_compiled import USE_COMPILED, CompiledSpatialLaw
