@@ -59,7 +59,14 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(
-        include=["robot_models*", "wam_control*", "octarm_control*", "sim_bridge*", "rig_common*"]
+        include=[
+            "robot_models*",
+            "control_core*",
+            "wam_control*",
+            "octarm_control*",
+            "sim_bridge*",
+            "rig_common*",
+        ]
     ),
     package_data={"robot_models": ["urdf/*.urdf"]},
     data_files=[

@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from control_core.neural_network import DirtyDerivative
 from octarm_control.chapter3_headless import run_chapter3
-from octarm_control.neural_network import DirtyDerivative
 from octarm_control.nn_rise_cycle import CM_PER_M, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from octarm_control.neural_network import NetworkGains, TwoLayerNetwork
+from control_core.neural_network import NetworkGains, TwoLayerNetwork
 from rig_common.inputs import float_list
 
 N = 9

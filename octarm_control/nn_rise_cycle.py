@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from control_core.neural_network import NetworkGains
 from octarm_control import nn_rise_compiled as nc
-from octarm_control.neural_network import NetworkGains
 from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.trajectory import OctarmTrajectory
 from octarm_control.velocity import FilteredDifference

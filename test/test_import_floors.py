@@ -1,9 +1,10 @@
-"""The packages import only downward: the robot models (robot_models) import nothing of the
-project, simulators (sim_bridge) import no controller, chapter 3 (octarm_control) imports
-nothing of the WAM chapters, and the shared layer (rig_common) imports no chapter or simulator, except the benchmark (a tool: PyBullet's own step as its floor). Imports
-inside functions count, and so do "package.module:attr" strings. In the chapters and simulators,
-only the ROS nodes (*_node.py) and their message codec import ROS: the cores run headless.
-Checked on the source with ast, so it fails on any new upward import."""
+"""The packages import only downward: the robot models (robot_models) import nothing of the project,
+the control core (control_core) no chapter, simulator or ROS layer, simulators (sim_bridge) import
+no controller, chapter 3 (octarm_control) imports nothing of the WAM chapters, and the shared layer
+(rig_common) imports no chapter or simulator, except the benchmark (a tool: PyBullet's own step as
+its floor). Imports inside functions count, and so do "package.module:attr" strings. In the chapters
+and simulators, only the ROS nodes (*_node.py) and their message codec import ROS: the cores run
+headless. Checked on the source with ast, so it fails on any new upward import."""
 
 from __future__ import annotations
 
@@ -67,6 +68,12 @@ def _module_strings(tree: ast.Module) -> set[str]:
 def test_the_robot_models_import_nothing_of_the_project():
     project = ("rig_common", "sim_bridge", *CHAPTERS)
     bad = {m: _top(imported(t), project) for m, t in _modules("robot_models")}
+    assert not {m: v for m, v in bad.items() if v}
+
+
+def test_the_control_core_imports_no_chapter_simulator_or_ros_layer():
+    above = ("rig_common", "sim_bridge", *CHAPTERS)
+    bad = {m: _top(imported(t), above) for m, t in _modules("control_core")}
     assert not {m: v for m, v in bad.items() if v}
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from octarm_control.neural_network import NetworkGains
+from control_core.neural_network import NetworkGains
 from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.nn_rise_cycle import SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from octarm_control.neural_network import (
+from control_core.neural_network import (
     DirtyDerivative,
     NetworkGains,
     TwoLayerNetwork,

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from octarm_control.neural_network import NetworkGains
+from control_core.neural_network import NetworkGains
 from rig_common.compiled_path import use_compiled
 from rig_common.signals import SignalLayout
 from wam_control import grasp_planner_compiled, rise_joint_compiled

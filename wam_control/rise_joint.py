@@ -10,7 +10,7 @@ With the network (Remark 5: (3.9) with its feedforward), tau += f_hat, f_hat = W
 third derivative, which the standard desired-trajectory message (trajectory_msgs/
 JointTrajectoryPoint: positions, velocities, accelerations) does not carry. Weights by
 (3.15)-(3.16) driven by sat(e_2 + zeta), zeta the dirty derivative of e_2 (3.17)-(3.18). The
-network is octarm_control.neural_network (the chapter 3 core, imported, not copied).
+network is control_core.neural_network (the chapter 3 core, imported, not copied).
 
 Units: rad, rad/s, N m, s. Shapes (n,), n = 3. Discretisation: explicit Euler with the elapsed
 time between cycles (the integrals are advanced after the torque of this cycle is formed).
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from octarm_control.neural_network import (
+from control_core.neural_network import (
     DirtyDerivative,
     NetworkGains,
     TwoLayerNetwork,

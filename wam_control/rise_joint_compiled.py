@@ -4,7 +4,7 @@
 
 rise_joint.py stays the reference: this file repeats its elementwise arithmetic operation for
 operation, so the two agree bit for bit (test/test_chapter4_compiled.py). With the Remark 5
-network, the network itself (octarm_control.neural_network, the chapter 3 core) runs between the
+network, the network itself (control_core.neural_network, the chapter 3 core) runs between the
 compiled parts as in the reference: its weight step before, its output f_hat into the torque,
 its dirty derivative and sat() of e_2 after.
 
@@ -20,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-from octarm_control.neural_network import DirtyDerivative, TwoLayerNetwork, saturate
+from control_core.neural_network import DirtyDerivative, TwoLayerNetwork, saturate
 from wam_control.rise_joint import NetworkOptions, RiseGains, RiseOutput
 
 # the output block, in RISE_SIGNALS' order: q, q_dot, q_d, q_d_dot, e1, e2, tau_rise, f_hat, tau
