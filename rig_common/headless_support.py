@@ -9,21 +9,22 @@ from typing import Any
 
 import numpy as np
 
+from rig_common.parameters import flatten_ros_parameters
 
-def flat_numbers(summary: Mapping[str, Any], prefix: str = "") -> dict[str, float]:
+
+def flat_numbers(summary: Mapping[str, Any]) -> dict[str, float]:
     """A summary dict as {name: number}: nested dicts as a.b, sequences as name_1, name_2..."""
     out: dict[str, float] = {}
-    for key, value in summary.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(flat_numbers(value, f"{name}."))
-        elif isinstance(value, (list, tuple)):
-            for i, v in enumerate(value):
-                if isinstance(v, (int, float)) and not isinstance(v, bool):
-                    out[f"{name}_{i + 1}"] = float(v)
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+    for name, value in flatten_ros_parameters(summary).items():
+        if isinstance(value, (list, tuple)):
+            out.update({f"{name}_{i + 1}": float(v) for i, v in enumerate(value) if _number(v)})
+        elif _number(value):
             out[name] = float(value)
     return out
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def timed_calls(fn: Callable[..., Any], calls: Sequence[Sequence[Any]]) -> np.ndarray:
