@@ -29,6 +29,9 @@ nn_rise_controller:
       omega_1: 0.09424777960769379
       rate: 0.5
     velocity_filter: {cutoff_hz: 150.0}
+    velocity:
+      source: filtered_difference
+      observer: {k0: 60.0, k1: 50.0, k2: 900.0}
     pressure_max: 130.0
     stale_timeout: 0.05
     log: {directory: '', flush_period: 0.5, split_period: 600.0}
@@ -40,6 +43,13 @@ octarm_bridge:
     segments: 3
     regulator_time_constant: 0.01
     encoder_resolution: 0.0001
+    regulator_delay: 0.0
+    regulator_slew_rate: 0.0
+    pressure_hysteresis: 0.0
+    pressure_hysteresis_operators: 1
+    pressure_hysteresis_relative: 0.0
+    encoder_noise: 0.0
+    encoder_seed: 0
     duration: 60.0
     command_timeout: 0.1
     command_max_hold: 0.0

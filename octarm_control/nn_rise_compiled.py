@@ -1,6 +1,7 @@
-"""The chapter 3 cycle compiled (numba): velocity filter, (3.6)-(3.20), network, command.
+"""The chapter 3 cycle compiled (numba): velocity estimate, (3.6)-(3.20), network, command.
 
-One call per cycle does what NnRiseCycle.update does through FilteredDifference,
+One call per cycle does what NnRiseCycle.update does through FilteredDifference (or
+VelocityObserver, velocity.source = observer),
 NnRiseController.integrate/compute, TwoLayerNetwork.integrate/output and OctarmTrajectory,
 in the same order with the same operations. The per-actuator laws, the filter and the weight
 steps are the same float operations (bit-equal); the sums of the network (V_hat^T x,
@@ -23,6 +24,7 @@ from numba import njit
 
 from octarm_control.nn_rise import N, NnRiseController, NnRiseGains
 from octarm_control.velocity import FilteredDifference
+from octarm_control.velocity_observer import VelocityObserver
 from rig_common.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
 
 if TYPE_CHECKING:
@@ -31,21 +33,21 @@ if TYPE_CHECKING:
 PA_PER_PSI = 6894.757293168
 
 
-
-
 # State buffer: blocks of N per actuator, then scalars.
 S_E1, S_E2, S_E2_0, S_U, S_LEARN, S_ZETA, S_ETA, S_INT_F, S_INT_R = (
     0, 9, 18, 27, 36, 45, 54, 63, 72,
 )  # fmt: skip
 S_QPREV, S_STAGE, S_VEL, S_QCM, S_PSI, S_PA = 81, 90, 99, 108, 117, 126  # filter, cycle
 S_M_E, S_M_U, S_STARTED, S_ENABLED, S_FSTARTED = 135, 136, 137, 138, 139
-S_SIZE = 140
+S_QHAT, S_P = 140, 149  # the velocity observer's q_hat and p (velocity_observer.py)
+S_SIZE = 158
 # Gain buffer: NnRiseGains, the cycle's limits, the trajectory's constants (rows of N).
 G_KS1, G_L2KS1, G_BETA = 0, 9, 18
 G_LAM1, G_EPS, G_LO, G_HI, G_NET, G_GAMMA1, G_GAMMA2, G_ALPHA_W, G_ALPHA_V = range(27, 36)
 G_PMAX, G_CUTOFF, G_RATE = 36, 37, 38
 G_W, G_PHASE, G_AMP, G_EXT, G_LMIN = 39, 48, 84, 120, 129  # w (N), phase, amp (4 N), l, l_min
-G_SIZE = 138
+G_OBS, G_K0, G_K1, G_K2 = 138, 139, 140, 141  # 1.0: the observer gives the velocity; its gains
+G_SIZE = 142
 # The SIGNALS row (nn_rise_cycle.py): eight blocks of N, then norm_W, norm_V, M_e, M_u.
 R_Q, R_QD, R_QDOT, R_E1, R_E2, R_U, R_PCMD, R_F = 0, 9, 18, 27, 36, 45, 54, 63
 R_NW, R_NV, R_ME, R_MU = 72, 73, 74, 75
@@ -53,10 +55,18 @@ R_SIZE = 76
 
 
 def gain_vector(
-    gains: NnRiseGains, trajectory: OctarmTrajectory, p_max: float, cutoff_hz: float
+    gains: NnRiseGains,
+    trajectory: OctarmTrajectory,
+    p_max: float,
+    cutoff_hz: float,
+    observer: tuple[float, float, float] | None = None,
 ) -> np.ndarray:
-    """The gain buffer for the cycle's gains, pressure limit, filter cutoff and trajectory."""
+    """The gain buffer for the cycle's gains, pressure limit, filter cutoff and trajectory;
+    observer: (K0, K1, K2) when the velocity observer, not the filter, gives the velocity."""
     g = np.zeros(G_SIZE)
+    if observer is not None:
+        g[G_OBS] = 1.0
+        g[G_K0], g[G_K1], g[G_K2] = observer
     g[G_KS1 : G_KS1 + N] = gains._ks1  # type: ignore[attr-defined]
     g[G_L2KS1 : G_L2KS1 + N] = gains._l2ks1  # type: ignore[attr-defined]
     g[G_BETA : G_BETA + N] = gains._beta  # type: ignore[attr-defined]
@@ -87,6 +97,27 @@ def filter_step(s: np.ndarray, q: np.ndarray, dt: float, cutoff_hz: float) -> No
     for i in range(N):
         s[S_QPREV + i] = q[i]
     s[S_FSTARTED] = 1.0
+
+
+@njit(cache=True)
+def observer_step(s: np.ndarray, q: np.ndarray, dt: float, k0: float, k1: float, k2: float) -> None:
+    """VelocityObserver.update on the state buffer (velocity_observer.py's discrete steps)."""
+    if s[S_FSTARTED] == 0.0:
+        for i in range(N):
+            s[S_QHAT + i] = q[i]
+            s[S_P + i] = 0.0
+            s[S_VEL + i] = 0.0
+        s[S_FSTARTED] = 1.0
+        return
+    if dt <= 0.0:
+        return
+    for i in range(N):
+        e = q[i] - s[S_QHAT + i]  # q_tilde_k
+        sg = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
+        v = s[S_P + i] + k0 * e
+        s[S_VEL + i] = v
+        s[S_QHAT + i] += dt * v
+        s[S_P + i] += dt * (k1 * sg + k2 * e)
 
 
 @njit(cache=True)
@@ -202,7 +233,10 @@ def cycle_step(
     cycle's values, q_d(t), the law, the command; this cycle's SIGNALS into row."""
     for i in range(N):
         s[S_QCM + i] = 100.0 * lengths_m[i]  # CM_PER_M
-    filter_step(s, s[S_QCM : S_QCM + N], dt, g[G_CUTOFF])
+    if g[G_OBS] != 0.0:
+        observer_step(s, s[S_QCM : S_QCM + N], dt, g[G_K0], g[G_K1], g[G_K2])
+    else:
+        filter_step(s, s[S_QCM : S_QCM + N], dt, g[G_CUTOFF])
     if integrate:
         _integrate(s, g, z, x, lh, f_hat, dt)
     _trajectory(g, t, x)
@@ -300,4 +334,32 @@ class BufferedDifference(FilteredDifference):
         if q.shape != (N,):
             raise ValueError(f"expected {self.n} values, got {q.size}")
         filter_step(self.buffer, q, dt, self.cutoff_hz)
+        return self.velocity
+
+
+class BufferedObserver(VelocityObserver):
+    """VelocityObserver with its state in a CompiledNnRise buffer (q_hat, p, the velocity,
+    started): the same observer, run by cycle_step or by update() here."""
+
+    def __init__(self, buffer: np.ndarray, k0: float, k1: float, k2: float) -> None:
+        self.buffer = buffer
+        super().__init__(N, k0, k1, k2)
+        self.q_hat = buffer[S_QHAT : S_QHAT + N]  # type: ignore[assignment]
+        self.p = buffer[S_P : S_P + N]  # type: ignore[assignment]
+        self.velocity = buffer[S_VEL : S_VEL + N]  # type: ignore[assignment]
+        self.reset()
+
+    def reset(self) -> None:
+        self.buffer[S_QHAT : S_P + N] = 0.0
+        self.buffer[S_VEL : S_VEL + N] = 0.0
+        self.buffer[S_FSTARTED] = 0.0
+
+    _started = _buffer_flag(S_FSTARTED)
+
+    def update(self, q: np.ndarray, dt: float) -> np.ndarray:  # type: ignore[override]
+        """The velocity (a view of the buffer) after q, sampled dt after the previous one."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (N,):
+            raise ValueError(f"expected {self.n} values, got {q.size}")
+        observer_step(self.buffer, q, dt, self.k0, self.k1, self.k2)
         return self.velocity

@@ -5,8 +5,9 @@ numbers for identical inputs (time from measurement stamps, integer ns). Convert
 measurement (m) into the rig's units (cm) for the core, and the core's psi into the command.
 
 Two paths: the compiled cycle (octarm_control/nn_rise_compiled.py, the default; one call per
-cycle) and the numpy reference through FilteredDifference, OctarmTrajectory, NnRiseController
-and TwoLayerNetwork (RIG_NUMPY_REFERENCE=1). They agree to rounding (test_nn_rise_compiled.py).
+cycle) and the numpy reference through FilteredDifference (or VelocityObserver),
+OctarmTrajectory, NnRiseController and TwoLayerNetwork (RIG_NUMPY_REFERENCE=1). They agree
+to rounding (test_nn_rise_compiled.py).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from octarm_control import nn_rise_compiled as nc
 from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.trajectory import OctarmTrajectory
 from octarm_control.velocity import FilteredDifference
+from octarm_control.velocity_observer import VelocityObserver
 from rig_common.inputs import float_list
 from rig_common.signals import SignalLayout
 
@@ -34,7 +36,7 @@ SIGNALS = SignalLayout(
     [
         ("q_cm", _A),  # measured lengths
         ("q_d_cm", _A),  # desired lengths
-        ("q_dot_cm_s", _A),  # filtered velocity estimate
+        ("q_dot_cm_s", _A),  # velocity estimate (velocity.source)
         ("e1_cm", _A),  # (3.6)
         ("e2_cm_s", _A),  # (3.7)
         ("u_psi", _A),  # (3.9) as computed
@@ -77,6 +79,15 @@ def gains_from(params: Mapping[str, Any]) -> NnRiseGains:
     )
 
 
+def observer_gains(params: Mapping[str, Any]) -> tuple[float, float, float]:
+    """(K0, K1, K2) of the velocity observer (velocity_observer.py)."""
+    return (
+        params["velocity.observer.k0"],
+        params["velocity.observer.k1"],
+        params["velocity.observer.k2"],
+    )
+
+
 def trajectory_from(params: Mapping[str, Any]) -> OctarmTrajectory:
     return OctarmTrajectory(
         l_min=tuple(CM_PER_M * v for v in params["trajectory.l_min"]),
@@ -96,13 +107,22 @@ class NnRiseCycle:
         self.trajectory = trajectory_from(params)
         cutoff = params["velocity_filter.cutoff_hz"]
         self.compiled = nc.use_compiled()
+        self.observer = params["velocity.source"] == "observer"
+        k = observer_gains(params)
+        self.velocity: FilteredDifference | VelocityObserver
         if self.compiled:
             core = nc.CompiledNnRise(params["network.hidden"], self.gains)
             self.core: NnRiseController = core
-            self.velocity: FilteredDifference = nc.BufferedDifference(core.buffer, cutoff)
+            if self.observer:
+                self.velocity = nc.BufferedObserver(core.buffer, *k)
+            else:
+                self.velocity = nc.BufferedDifference(core.buffer, cutoff)
         else:
             self.core = NnRiseController(params["network.hidden"], self.gains)
-            self.velocity = FilteredDifference(9, cutoff)
+            if self.observer:
+                self.velocity = VelocityObserver(9, *k)
+            else:
+                self.velocity = FilteredDifference(9, cutoff)
         self.max_dt = MAX_DT_PERIODS / params["control_rate"]
         self.p_max = params["pressure_max"]
         self.t0_ns: int | None = None
@@ -117,7 +137,9 @@ class NnRiseCycle:
             self._q_cm = b[nc.S_QCM : nc.S_QCM + 9]
             self._psi, self._pa = b[nc.S_PSI : nc.S_PSI + 9], b[nc.S_PA : nc.S_PA + 9]
             self._row = np.zeros(nc.R_SIZE)  # this cycle's signals
-            self._g = nc.gain_vector(self.gains, self.trajectory, self.p_max, cutoff)
+            self._g = nc.gain_vector(
+                self.gains, self.trajectory, self.p_max, cutoff, k if self.observer else None
+            )
             net = self.core.net
             self._net = (net._Z, net.x, net.omega, net._L, net.f_hat)
         if self.compiled:
@@ -127,11 +149,17 @@ class NnRiseCycle:
         """Take a new (validated) snapshot; effective from the next update()."""
         self.params = params
         self.gains = gains_from(params)
-        self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
+        cutoff = params["velocity_filter.cutoff_hz"]
+        k = observer_gains(params)
+        if isinstance(self.velocity, VelocityObserver):
+            self.velocity.set_gains(*k)
+        else:
+            self.velocity.cutoff_hz = cutoff
         self.p_max = params["pressure_max"]
         if self.compiled:
-            cutoff = self.velocity.cutoff_hz
-            self._g = nc.gain_vector(self.gains, self.trajectory, self.p_max, cutoff)
+            self._g = nc.gain_vector(
+                self.gains, self.trajectory, self.p_max, cutoff, k if self.observer else None
+            )
 
     def time(self, stamp_ns: int) -> float:
         """Experiment time (s) of a stamp: zero at the first measurement."""

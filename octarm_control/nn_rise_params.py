@@ -30,6 +30,18 @@ LAMBDA_1_TUNED = 8.0
 LAMBDA_2_TUNED = 3.0
 BETA_TUNED = (20.0,) * 6 + (10.0,) * 3
 
+VELOCITY_SOURCES = ("filtered_difference", "observer")
+# Observer gains (velocity_observer.py): linear part s^2 + K0 s + K2 critically damped at
+# 30 rad/s (K0 = 60 1/s, K2 = 900 1/s^2), K1 = 50 cm/s^2 above the tracked lengths' accelerations
+# (the trajectory's are below 1 cm/s^2; the arm's few-Hz modes add transients). Not published.
+# In the closed loop these suit the tuned gains (K_s = 0) on the base plant; with K_s = 1 on a
+# plant with 6 psi of pressure backlash (sim_bridge/README_octarm.md) the loop oscillated at
+# 30-100 rad/s and needed K0 = 300, K2 = 22500 (150 rad/s, noisier than the filtered
+# difference): the observer's lag adds to the law's fixed derivative term (K_s + I) of (3.9).
+OBSERVER_K0 = 60.0
+OBSERVER_K1 = 50.0
+OBSERVER_K2 = 900.0
+
 
 def _sat_rule(values: Mapping[str, Any]) -> str | None:
     if values["network.xi_min"] <= 0.0 or values["network.xi_max"] <= 0.0:
@@ -127,6 +139,43 @@ NN_RISE_PARAMS = ParamTable(
             "cut-off of the two-stage filtered difference giving the length velocities",
             (0.1, 250.0),
             unit="Hz",
+        ),
+        Param(
+            "velocity.source",
+            str,
+            "filtered_difference",
+            "chapter 3 velocity estimate: filtered_difference (octarm_control/velocity.py) or "
+            "observer (the variable-structure observer of Xian, de Queiroz, Dawson and McIntyre, "
+            "Automatica 40(4) 2004, that the rig ran; octarm_control/velocity_observer.py)",
+            choices=VELOCITY_SOURCES,
+            read_only=True,
+        ),
+        Param(
+            "velocity.observer.k0",
+            float,
+            OBSERVER_K0,
+            "observer gain K0 of d/dt q_hat = p + K0 (q - q_hat) (explicit Euler at the control "
+            "rate: keep K0 / control_rate < 2 and K2 / control_rate < K0)",
+            (1e-3, 900.0),
+            unit="1/s",
+        ),
+        Param(
+            "velocity.observer.k1",
+            float,
+            OBSERVER_K1,
+            "observer gain K1 of d/dt p = K1 sgn(q - q_hat) + K2 (q - q_hat): must exceed a bound "
+            "on the lengths' accelerations (Automatica 2004); larger: more chatter on the estimate",
+            (0.0, 1e5),
+            unit="cm/s^2",
+        ),
+        Param(
+            "velocity.observer.k2",
+            float,
+            OBSERVER_K2,
+            "observer gain K2 of d/dt p = K1 sgn(q - q_hat) + K2 (q - q_hat); with K0 it sets "
+            "the linear error dynamics s^2 + K0 s + K2",
+            (1e-3, 1e6),
+            unit="1/s^2",
         ),
         Param(
             "pressure_max",

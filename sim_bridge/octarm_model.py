@@ -73,6 +73,14 @@ class OctarmParameters:
     braid_length_ratio: float = 1.2  # L_b / l_max: the braid's free length (F = 0 there)
     regulator_time_constant: float = 0.01  # s, first-order lag of the pressure regulators
     encoder_resolution: float = 1e-4  # m per count of the string encoders
+    # Actuation effects (sim_bridge/octarm_actuation.py, README "Actuation effects"): all off.
+    regulator_delay: float = 0.0  # s, transport delay of the commands (whole control steps)
+    regulator_slew_rate: float = 0.0  # psi/s, regulators' rate limit (0: none)
+    pressure_hysteresis: float = 0.0  # psi, largest play radius r_max (0: none)
+    pressure_hysteresis_operators: int = 1  # play operators of the Prandtl-Ishlinskii model
+    pressure_hysteresis_relative: float = 0.0  # rho of the play on ln(pressure) (0: none)
+    encoder_noise: float = 0.0  # m, std of Gaussian noise added before quantisation (0: none)
+    encoder_seed: int = 0  # seed of that noise (reset() restarts it)
     segments: int = 3  # rigid segments per section (pseudo-rigid-body chain)
 
     def __post_init__(self) -> None:
@@ -83,6 +91,12 @@ class OctarmParameters:
             raise ValueError("braid_length_ratio must exceed 1 (braid longer than l_max)")
         if self.segments < 1:
             raise ValueError("segments must be >= 1")
+        if min(self.regulator_delay, self.regulator_slew_rate, self.pressure_hysteresis) < 0.0:
+            raise ValueError("regulator_delay, regulator_slew_rate, pressure_hysteresis >= 0")
+        if self.pressure_hysteresis_relative < 0.0:
+            raise ValueError("pressure_hysteresis_relative must be >= 0")
+        if self.pressure_hysteresis_operators < 1 or self.encoder_noise < 0.0:
+            raise ValueError("need >= 1 hysteresis operator and encoder_noise >= 0")
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,7 @@ import pybullet as p
 
 from sim_bridge import bullet_capi, bullet_kernels, octarm_kernels
 from sim_bridge.direct_client import DirectClient
+from sim_bridge.octarm_actuation import Actuation
 from sim_bridge.octarm_model import (
     ACTUATOR_ANGLES,
     ACTUATOR_NAMES,
@@ -65,6 +66,12 @@ from sim_bridge.octarm_model import (
 )
 
 _substep = octarm_kernels.substep
+# Bridge parameters that are OctarmParameters fields of the same name (actuation effects, noise).
+ACTUATION_PARAMS = (
+    "regulator_delay", "regulator_slew_rate", "pressure_hysteresis",
+    "pressure_hysteresis_operators", "pressure_hysteresis_relative", "encoder_noise",
+    "encoder_seed",
+)  # fmt: skip
 _TORQUE = p.TORQUE_CONTROL
 _get_joint_states = p.getJointStates
 _set_motors = p.setJointMotorControlArray
@@ -129,6 +136,15 @@ class OctarmSim:
         self._decay = math.exp(-self.h / tau)
         self._mean_factor = (1.0 - self._decay) * tau / self.h
         self._build_kernel_data()
+        prm = self.params
+        self._actuation: Actuation | None = None  # the base plant: no chain at all
+        effects = (
+            prm.regulator_delay, prm.regulator_slew_rate, prm.pressure_hysteresis,
+            prm.pressure_hysteresis_operators, prm.pressure_hysteresis_relative,
+        )  # fmt: skip
+        if Actuation.wanted(*effects[:3], effects[4]):
+            self._actuation = Actuation(N_ACTUATORS, self.dt, *effects)
+        self._noise: np.random.Generator | None = None
         self.reset()
 
     # --- construction -------------------------------------------------------------------
@@ -289,6 +305,10 @@ class OctarmSim:
         self.pressure_psi[:] = 0.0
         self.force[:] = 0.0
         self.step_count = 0
+        if self._actuation is not None:
+            self._actuation.reset()
+        if self.params.encoder_noise > 0.0:
+            self._noise = np.random.default_rng(self.params.encoder_seed)
 
     def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) of the current physics state, read from PyBullet once (a step and a reset
@@ -323,6 +343,12 @@ class OctarmSim:
 
     def _step(self, command, div: float) -> None:
         """step() for the command `command` / div psi."""
+        if self._actuation is not None:  # delay, slew, hysteresis (octarm_actuation.py)
+            cmd = np.asarray(command, dtype=float) / div
+            if np.any(np.isnan(cmd)):  # refused before any state changes
+                raise ValueError(f"command must not be NaN, got {np.asarray(command).tolist()}")
+            cmd = np.broadcast_to(np.clip(cmd, 0.0, P_MAX_PSI), (N_ACTUATORS,))
+            command, div = np.ascontiguousarray(self._actuation.update(cmd)), 1.0
         if not self.compiled:
             cmd = np.clip(np.asarray(command, dtype=float) / div, 0.0, P_MAX_PSI)
             if np.any(np.isnan(cmd)):
@@ -417,6 +443,8 @@ class OctarmSim:
         A fresh array: the caller may keep it."""
         q, _ = self._q_qd()
         L = self.A @ q
+        if self._noise is not None:  # encoder noise, before the quantiser
+            L += self._noise.normal(0.0, self.params.encoder_noise, L.shape)
         res = self.params.encoder_resolution
         if res > 0.0:  # np.round(L / res) * res, in place
             np.divide(L, res, out=L)
@@ -458,6 +486,7 @@ def make_sim(
         segments=snap["segments"],
         regulator_time_constant=snap["regulator_time_constant"],
         encoder_resolution=snap["encoder_resolution"],
+        **{name: snap[name] for name in ACTUATION_PARAMS},
         **(model or {}),
     )
     return OctarmSim(
