@@ -28,11 +28,14 @@ from rig_common.launcher import RT_PRIORITY_ENV, NodeProcess, ProcessGraph
 from rig_common.version import PACKAGE, software
 
 RECORDER_PRIORITY_BELOW = 10  # the recorder's SCHED_FIFO priority: this far below the loops'
-# In real time, with localhost-only discovery, the recorder runs on UDP over the loopback, not on
-# Fast DDS shared memory: paused 3.5 s on shared memory, it stopped both loops for 2.0 s in 19 of
-# 44 planar runs and went deaf for good in 7; on UDP, 0 of 13 (docs/reliability.md). rmw_fastrtps
-# ignores transport settings under LOCALHOST, so the profile is loaded with SYSTEM_DEFAULT and
-# keeps to 127.0.0.1 by its interface whitelist. An environment with a profile of its own wins.
+# With localhost-only discovery the recorder runs on UDP over the loopback, not on Fast DDS shared
+# memory. In real time: paused 3.5 s on shared memory, it stopped both loops for 2.0 s in 19 of
+# 44 planar runs and went deaf for good in 7; on UDP, 0 of 13 (docs/reliability.md). In lockstep
+# too: a recorder stopped 3 s on shared memory got 2 of 1000 joint states, the rest never
+# repaired; on UDP the publishers' wait for acknowledgement (ros_node.wait_for_acks) gets it all.
+# rmw_fastrtps ignores transport settings under LOCALHOST, so the profile is loaded with
+# SYSTEM_DEFAULT and keeps to 127.0.0.1 by its interface whitelist. An environment with a
+# profile of its own wins.
 UDP_LOOPBACK_PROFILE = "fastdds/udp_loopback.xml"
 
 
@@ -220,8 +223,8 @@ def build_graph(
     if timing_mode == "realtime" and rt_priority > 0:
         rt_env = {RT_PRIORITY_ENV: str(int(rt_priority))}
         recorder_env = {RT_PRIORITY_ENV: str(max(1, int(rt_priority) - RECORDER_PRIORITY_BELOW))}
+    recorder_env.update(udp_loopback_env(env))
     if timing_mode == "realtime":
-        recorder_env.update(udp_loopback_env(env))
         warning = realtime_cpu_warning(experiment, len(os.sched_getaffinity(0)), hosting)
         if warning:
             print(warning, file=sys.stderr)

@@ -149,7 +149,8 @@ def init_with_stop_request(args: Sequence[str]) -> StopRequest:
     return stop
 
 
-DRAIN_MAX_S = 1.0  # the longest a stopping node keeps taking what is still in flight
+DRAIN_MAX_S = 5.0  # the longest a stopping node keeps taking what is still in flight
+ACK_WAIT_MAX_S = 5.0  # the longest a stopping node waits for its readers to have what it sent
 
 
 def drain(node: Node, executor: Any, stop: StopRequest | None = None) -> None:
@@ -167,6 +168,25 @@ def drain(node: Node, executor: Any, stop: StopRequest | None = None) -> None:
         if stop is not None and stop.hurry:
             return
         executor.spin_until_future_complete(never, timeout_sec=0.05)
+
+
+def wait_for_acks(node: Node, stop: StopRequest | None = None) -> None:
+    """Before close(): each reliable publisher waits until every matched reader has
+    acknowledged what it sent (at most ACK_WAIT_MAX_S in all). When a graph ends, every process
+    gets its SIGINT at once; a recorder that lags behind (a loaded machine) could otherwise
+    still need samples that a publisher's exit takes with it: a per-process chapter 4 bag was
+    seen holding 150 of 500 commands. The recorder's drain takes them meanwhile. A second
+    signal (`stop.hurry`) cuts the wait short."""
+    from rclpy.duration import Duration
+    from rclpy.qos import ReliabilityPolicy
+
+    deadline = time.monotonic() + ACK_WAIT_MAX_S
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0.0 or (stop is not None and stop.hurry):
+            return
+        if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
@@ -194,6 +214,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         while stop.requested is None and rclpy.ok() and not done.done():
             executor.spin_until_future_complete(done, timeout_sec=0.1)
         code = int(done.result() or 0) if done.done() else 0
+        wait_for_acks(node, stop)
         drain(node, executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

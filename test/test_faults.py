@@ -405,9 +405,9 @@ def test_a_recorder_kept_off_the_cpu_for_half_a_second_loses_nothing(tmp_path):
     assert read_metadata(out / "recording")["custom_data"]["udp_drops"] == "0"
 
 
-def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, monkeypatch):
-    """build_graph gives the recorder the UDP loopback profile in real time with localhost
-    discovery only: not in lockstep, not to the other nodes, not with another discovery range
+def test_only_the_recorder_on_localhost_leaves_shared_memory(tmp_path, monkeypatch):
+    """build_graph gives the recorder the UDP loopback profile, in real time and in lockstep,
+    with localhost discovery only: not to the other nodes, not with another discovery range
     (the profile would keep a multi-host graph's recorder on 127.0.0.1), and not over a
     profile the environment chose."""
     from rig_common.experiments import RECORDER, UDP_LOOPBACK_PROFILE
@@ -428,7 +428,7 @@ def test_only_a_real_time_recorder_on_localhost_leaves_shared_memory(tmp_path, m
     assert others and all(
         profile not in env and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" for env in others
     )
-    assert profile not in envs("lockstep")[RECORDER]
+    assert envs("lockstep")[RECORDER][profile].endswith(UDP_LOOPBACK_PROFILE)
     assert profile not in envs("realtime", discovery="subnet")[RECORDER]
     monkeypatch.setenv(profile, "/somewhere/mine.xml")
     assert envs("realtime")[RECORDER][profile] == "/somewhere/mine.xml"

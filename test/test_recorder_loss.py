@@ -300,3 +300,45 @@ def test_parameter_events_in_bursts_are_not_reported_as_silences(ros, tmp_path):
         source.destroy_node()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert "/parameter_events" not in meta["custom_data"]["stalls"]
+
+
+def test_a_recorder_stopped_for_3_s_in_lockstep_loses_nothing(tmp_path):
+    """Per process in lockstep the bridge does not wait for the recorder. SIGSTOPped for 3 s as
+    the run starts (a starved machine), the recorder still gets every message: it talks UDP
+    (experiments.udp_loopback_env), which repairs what it missed, and each publisher waits at its
+    end until the recorder has acknowledged what it sent (ros_node.wait_for_acks). On shared
+    memory it got 2 of the 1000 joint states, the rest never repaired."""
+    import collections
+    import os
+    import signal
+    import threading
+
+    from rosbags.highlevel import AnyReader
+
+    from rig_common.experiments import build_graph, get_experiment
+
+    out = tmp_path / "run"
+    graph = build_graph(get_experiment("chapter2"), out, duration=1.0, hosting="per-process")
+    graph.start()
+
+    def stop_the_recorder() -> None:
+        log = out / "logs" / "wam_bridge.log"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (
+            log.is_file() and "lockstep starts" in log.read_text()
+        ):
+            time.sleep(0.02)
+        pid = graph.procs["bag_recorder"].pid
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(3.0)
+        os.kill(pid, signal.SIGCONT)
+
+    stopper = threading.Thread(target=stop_the_recorder)
+    stopper.start()
+    result = graph.run(timeout_s=100)
+    stopper.join()
+    assert result.ok, result
+    with AnyReader([out / "recording"]) as reader:
+        counts = collections.Counter(c.topic for c, _, _ in reader.messages())
+    assert counts["/joint_states"] == 1000 and counts["/end_effector_pose"] == 1000
+    assert counts["/effort_commands"] == 1000
