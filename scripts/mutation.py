@@ -62,6 +62,42 @@ CH3 = [
 # Against independent statements only: not the compiled-equals-reference tests
 CH4 = ["test/test_mutation_chapter4.py", "test/test_grasp_planner.py"]
 SIGNALS = ["test/test_mutation_signals.py"]
+# The observer stepped by hand and on sinusoids (not the buffered/compiled-equals tests)
+OBSERVER = [
+    "test/test_mutation_observer.py",
+    *(
+        f"test/test_velocity_observer.py::{name}"
+        for name in (
+            "test_discrete_update_is_the_observer_stepped_by_hand",
+            "test_estimate_on_a_quantised_sinusoid",
+            "test_linear_part_alone_lags_by_the_second_order_filter",
+        )
+    ),
+]
+POSE_TRAJECTORY = [
+    "test/test_mutation_pose_trajectory.py",
+    "test/test_spatial_regressors.py::test_pose_trajectory_rates_by_finite_differences",
+]
+# W_y (2.38) of the base parameters against the simulator and the printed law (not the
+# compiled-equals-reference test)
+LENGTH_FREE_W_Y = [
+    *(
+        f"test/test_length_free_regressor.py::{name}"
+        for name in (
+            "test_base_layout_is_a_reduction",
+            "test_regression_equals_the_simulator_for_the_true_parameters",
+            "test_regressor_never_reads_the_true_lengths",
+        )
+    ),
+    "test/test_spatial_printed_law.py",
+]
+LENGTH_FREE = ["test/test_mutation_length_free.py", *LENGTH_FREE_W_Y]
+SERIAL_ARM = [
+    "test/test_mutation_serial_arm.py",
+    "test/test_spatial_regressors.py",
+    "test/test_spatial_core.py",
+    *LENGTH_FREE_W_Y,
+]
 
 # module -> the focused tests that state its equations independently
 TARGETS: dict[str, list[str]] = {
@@ -83,6 +119,10 @@ TARGETS: dict[str, list[str]] = {
     "wam_control/rise_joint.py": CH4,
     "wam_control/trajectories.py": SIGNALS,
     "wam_control/filters.py": SIGNALS,
+    "octarm_control/velocity_observer.py": OBSERVER,
+    "wam_control/spatial_trajectory.py": POSE_TRAJECTORY,
+    "wam_control/length_free_regressor.py": LENGTH_FREE,
+    "wam_control/serial_arm_regressors.py": SERIAL_ARM,
 }
 GROUPS = {
     "planar": [m for m in TARGETS if "planar2" in m or "task_space_adaptive" in m],
