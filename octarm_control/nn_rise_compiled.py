@@ -310,6 +310,14 @@ class CompiledNnRise(NnRiseController):
     M_u = _buffer_value(S_M_U)
 
 
+def _lengths(q: np.ndarray) -> np.ndarray:
+    """The nine lengths as a float array, or a ValueError that says what came."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (N,):
+        raise ValueError(f"expected {N} values, got {q.size}")
+    return q
+
+
 class BufferedDifference(FilteredDifference):
     """FilteredDifference with its state in a CompiledNnRise buffer (q_{k-1}, both stages, the
     velocity, started): the same filter, run by cycle_step or by update() here."""
@@ -330,10 +338,7 @@ class BufferedDifference(FilteredDifference):
 
     def update(self, q: np.ndarray, dt: float) -> np.ndarray:  # type: ignore[override]
         """The velocity (a view of the buffer) after q, sampled dt after the previous one."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (N,):
-            raise ValueError(f"expected {self.n} values, got {q.size}")
-        filter_step(self.buffer, q, dt, self.cutoff_hz)
+        filter_step(self.buffer, _lengths(q), dt, self.cutoff_hz)
         return self.velocity
 
 
@@ -358,8 +363,5 @@ class BufferedObserver(VelocityObserver):
 
     def update(self, q: np.ndarray, dt: float) -> np.ndarray:  # type: ignore[override]
         """The velocity (a view of the buffer) after q, sampled dt after the previous one."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (N,):
-            raise ValueError(f"expected {self.n} values, got {q.size}")
-        observer_step(self.buffer, q, dt, self.k0, self.k1, self.k2)
+        observer_step(self.buffer, _lengths(q), dt, self.k0, self.k1, self.k2)
         return self.velocity
