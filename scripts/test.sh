@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The tests: set up on a fresh machine, lint, then run the whole suite (about 11-15 minutes on 2 cores).
+# The tests: set up on a fresh machine, lint, then run the whole suite (about 12-16 minutes on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
