@@ -137,9 +137,7 @@ class NnRiseCycle:
             self._q_cm = b[nc.S_QCM : nc.S_QCM + 9]
             self._psi, self._pa = b[nc.S_PSI : nc.S_PSI + 9], b[nc.S_PA : nc.S_PA + 9]
             self._row = np.zeros(nc.R_SIZE)  # this cycle's signals
-            self._g = nc.gain_vector(
-                self.gains, self.trajectory, self.p_max, cutoff, k if self.observer else None
-            )
+            self._g = self._gain_vector(cutoff, k)
             net = self.core.net
             self._net = (net._Z, net.x, net.omega, net._L, net.f_hat)
         if self.compiled:
@@ -157,9 +155,12 @@ class NnRiseCycle:
             self.velocity.cutoff_hz = cutoff
         self.p_max = params["pressure_max"]
         if self.compiled:
-            self._g = nc.gain_vector(
-                self.gains, self.trajectory, self.p_max, cutoff, k if self.observer else None
-            )
+            self._g = self._gain_vector(cutoff, k)
+
+    def _gain_vector(self, cutoff: float, k: tuple[float, float, float]) -> np.ndarray:
+        """The compiled cycle's gains: the law's, the filter's cutoff or the observer's K."""
+        observer = k if self.observer else None
+        return nc.gain_vector(self.gains, self.trajectory, self.p_max, cutoff, observer)
 
     def time(self, stamp_ns: int) -> float:
         """Experiment time (s) of a stamp: zero at the first measurement."""

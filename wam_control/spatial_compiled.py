@@ -181,6 +181,18 @@ class CompiledSpatialLaw:
         arrays = nb.views(self.work, self.n, self.nf, self.n1, self.nl)[:-1]
         return dict(zip(VIEW_NAMES, arrays, strict=True))
 
+    def _chain(self, theta: np.ndarray, phi_j: np.ndarray) -> tuple[dict, np.ndarray]:
+        """The kernel's chain (frames, J_hat, link Jacobians) at one state, for tests: its
+        workspace views and the free joints."""
+        v = self.views()
+        nf, nl = self.nf, self.nl
+        free, ufr = self.ci[5 : 5 + nf], self.ci[5 + nf : 5 + nf + nl]
+        uax = self.ci[5 + nf + nl : 5 + nf + 2 * nl]
+        th, phi = np.asarray(theta, float), np.asarray(phi_j, float)
+        chain = [v[k] for k in ("R", "o", "zu", "P", "zt", "jac", "jh", "grav")]
+        nb.chain(self.cf, free, ufr, uax, self.n1, th, phi, *chain)
+        return v, free
+
     def terms(
         self,
         theta: np.ndarray,
@@ -191,47 +203,20 @@ class CompiledSpatialLaw:
         """The kernel's SerialArmCycle terms at one state (chain, rates), for tests: frames
         'R', 'o', J_hat 'jh', link Jacobians 'jac', z_j' and u_k' 'zd', features 'f0'
         (copies)."""
-        v = self.views()
-        nf, nl = self.nf, self.nl
-        free, ufr = self.ci[5 : 5 + nf], self.ci[5 + nf : 5 + nf + nl]
-        uax = self.ci[5 + nf + nl : 5 + nf + 2 * nl]
-        th, phi = np.asarray(theta, float), np.asarray(phi_j, float)
+        v, free = self._chain(theta, phi_j)
         td, tdr = np.asarray(theta_dot, float), np.asarray(theta_dot_r, float)
-        chain = [v[k] for k in ("R", "o", "zu", "P", "zt", "jac", "jh", "grav")]
-        nb.chain(self.cf, free, ufr, uax, self.n1, th, phi, *chain)
         nb.rates(free, td, tdr, v["zt"], v["zd"], v["jac"], v["grav"], v["f0"])
         return {k: v[k].copy() for k in ("R", "o", "jh", "jac", "zd", "f0")}
 
     def base_regressor(self, theta, phi_j, theta_dot, theta_dot_r, accelerations) -> np.ndarray:
         """The kernel's length-free W_y = -Y (nf, n2) at one state, for tests (a copy)."""
-        v = self.views()
-        nf = self.nf
-        free = self.ci[5 : 5 + nf]
-        ufr, uax = (
-            self.ci[5 + nf : 5 + nf + self.nl],
-            self.ci[5 + nf + self.nl : 5 + nf + 2 * self.nl],
-        )
-        th, phi = np.asarray(theta, float), np.asarray(phi_j, float)
+        v, free = self._chain(theta, phi_j)
         td, tdr = np.asarray(theta_dot, float), np.asarray(theta_dot_r, float)
-        chain = [v[k] for k in ("R", "o", "zu", "P", "zt", "jac", "jh", "grav")]
-        nb.chain(self.cf, free, ufr, uax, self.n1, th, phi, *chain)
         acc = np.ascontiguousarray(accelerations, float)
-        lfn.regressor(
-            free,
-            v["R"],
-            v["zt"],
-            v["jac"],
-            v["grav"],
-            td,
-            tdr,
-            acc,
-            self.lfi,
-            self.lfw,
-            self.n2,
-            v["A"],
-        )
-        k = self.n1 * self.n * nf * 3
-        return self.lfw[k : k + nf * self.n2].reshape(nf, self.n2).copy()
+        args = (v["R"], v["zt"], v["jac"], v["grav"], td, tdr, acc, self.lfi, self.lfw)
+        lfn.regressor(free, *args, self.n2, v["A"])
+        k = self.n1 * self.n * self.nf * 3
+        return self.lfw[k : k + self.nf * self.n2].reshape(self.nf, self.n2).copy()
 
 
 _warmed = False

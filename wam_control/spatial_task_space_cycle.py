@@ -53,8 +53,10 @@ N_WAM = 7
 # signals costs more to serialise than a control cycle to compute).
 _N_IN = 76
 _LAYOUT = base_layout(WAM6)
+# The length degree of each base parameter (friction: 0).
 _DEGREE = np.array([0 if key[0] == "F" else len(key[-1]) for key in _LAYOUT.keys])
-LOGGED_PHI_Y = np.array([k for k, key in enumerate(_LAYOUT.keys) if not key[-1] or key[0] == "F"])
+_FRICTION = np.array([key[0] == "F" for key in _LAYOUT.keys])
+LOGGED_PHI_Y = np.flatnonzero(_DEGREE == 0)
 JOINT_SLOTS = tuple(str(i + 1) for i in range(N_WAM))
 FREE_SLOTS = tuple(str(i + 1) for i in FREE)
 
@@ -85,21 +87,18 @@ assert list(FREE) == sorted(set(range(N_WAM)) - {LOCKED_JOINT})  # update() inse
 
 
 def gains_from(params: Mapping[str, Any], n_inertial: int, n_kin: int) -> TaskSpaceGains:
-    """Gamma_2 is diagonal by group of the base parameters (spatial_task_space_params): those
-    of the M a + V_m + G part ('inertial'), those only the products with the lengths b_k of
-    (2.38) reach ('products'), friction (length_free_regressor.GROUPS). n_inertial, n_kin: of
-    the structure (76, 5), checked."""
+    """Gamma_2 is diagonal, by each base parameter's length degree d
+    (spatial_task_space_params): gamma2.friction on friction, gamma2.inertial for d = 0,
+    gamma2.products times gamma2.per_length^(d - 1) for d >= 1: each length (about 0.3 m)
+    scales a regressor column by 1 / L, so its gain by about L^2, as products / inertial
+    (0.05 / 0.5) does for d = 1. n_inertial, n_kin: of the structure (76, 5), checked."""
     if (n_inertial, n_kin) != (_N_IN, len(KINEMATIC_NAMES)):
         raise ValueError("gains for the WAM's structure (76 inertial, 5 lengths) only")
-    per_group = np.array(
-        [params["gamma2.friction"], params["gamma2.inertial"], params["gamma2.products"]], float
-    )
-    # A base parameter with d >= 1 length factors (mu of degree d) takes gamma2.products times
-    # gamma2.per_length^(d - 1): each length (about 0.3 m) scales its regressor column by
-    # 1 / L, so its gain by about L^2, as products / inertial (0.05 / 0.5) does for d = 1.
-    per_length = params["gamma2.per_length"] ** np.maximum(_DEGREE - 1, 0)
+    products = params["gamma2.products"] * params["gamma2.per_length"] ** np.maximum(_DEGREE - 1, 0)
     gamma2 = np.where(
-        _DEGREE >= 1, params["gamma2.products"] * per_length, per_group[_LAYOUT.group]
+        _FRICTION,
+        params["gamma2.friction"],
+        np.where(_DEGREE >= 1, products, params["gamma2.inertial"]),
     )
     return TaskSpaceGains(
         k1=np.array(params["k1"]),
