@@ -35,6 +35,18 @@ def _seconds_until(path: Path, text: str, count: int, timeout: float) -> float |
     return None
 
 
+def _environment(pid: int, timeout: float = 5.0) -> dict[bytes, bytes]:
+    """The environment of process `pid`. Popen returns once the child's close-on-exec pipe
+    closes, which the kernel does before it sets the new image's environment: until then
+    /proc/<pid>/environ reads empty."""
+    t0 = time.monotonic()
+    while True:
+        environ = Path(f"/proc/{pid}/environ").read_bytes()
+        if environ or time.monotonic() - t0 > timeout:
+            return dict(e.split(b"=", 1) for e in environ.split(b"\0") if b"=" in e)
+        time.sleep(0.01)
+
+
 @pytest.mark.timeout(600)
 def test_twenty_restarts_in_a_row_all_reconnect(tmp_path):
     out = tmp_path / "restarts"
@@ -58,8 +70,7 @@ def test_twenty_restarts_in_a_row_all_reconnect(tmp_path):
             os.kill(proc.pid, sig)
             proc.wait(20)
             graph.restart(name)  # waits RESTART_DELAY_S first
-            environ = Path(f"/proc/{graph.procs[name].pid}/environ").read_bytes()
-            env = dict(e.split(b"=", 1) for e in environ.split(b"\0") if b"=" in e)
+            env = _environment(graph.procs[name].pid)
             assert env[b"FASTRTPS_DEFAULT_PROFILES_FILE"].endswith(UDP_LOOPBACK_PROFILE.encode())
             took.append((sig.name, _seconds_until(bridge_log, "commands arriving", arriving + 1,
                                                   RECONNECT_S)))  # fmt: skip
