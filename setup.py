@@ -28,10 +28,10 @@ EXECUTABLES = {
     "grasp_controller": "wam_control.grasp_controller_node:main",
     "octarm_bridge": "sim_bridge.octarm_bridge_node:main",
     "nn_rise_controller": "octarm_control.nn_rise_node:main",
-    "bag_recorder": "rig_common.recorder_node:main",
-    "loop_host": "rig_common.loop_host:main",
-    "composed": "rig_common.composed:main",
-    "foxglove_bridge": "rig_common.foxglove_bridge:main",
+    "bag_recorder": "rig_common.ros.recorder_node:main",
+    "loop_host": "rig_common.ros.loop_host:main",
+    "composed": "rig_common.ros.composed:main",
+    "foxglove_bridge": "rig_common.ros.foxglove_bridge:main",
     "rig": "rig_common.cli.main:main",
 }
 

@@ -16,12 +16,12 @@ nn_rise_controller:
     control_rate: 500.0
     timing_mode: realtime
     realtime: {trigger: measurement}
-    ks: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    ks: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
     lambda_1: 8.0
     lambda_2: 3.0
-    beta: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 10.0]
-    network: {enabled: true, hidden: 15, gamma_1: 10.0, gamma_2: 500.0, alpha_w: 0.001, alpha_v: 0.001,
-      epsilon: 0.01, xi_min: 0.01, xi_max: 0.01}
+    beta: [6.25, 6.25, 6.25, 6.25, 6.25, 6.25, 3.125, 3.125, 3.125]
+    network: {enabled: true, hidden: 15, gamma_w: 10.0, gamma_v: 50.0, alpha_w: 0.001, alpha_v: 0.001,
+      epsilon: 0.01, xi_min: 0.1, xi_max: 0.1}
     trajectory:
       l_min: [0.28, 0.265, 0.325]
       extension: [0.08, 0.07, 0.05]
@@ -45,10 +45,11 @@ octarm_bridge:
     encoder_resolution: 0.0001
     regulator_delay: 0.0
     regulator_slew_rate: 0.0
-    pressure_hysteresis: 0.0
+    pressure_hysteresis: 6.0
     pressure_hysteresis_operators: 1
     pressure_hysteresis_relative: 0.0
-    encoder_noise: 0.0
+    vent_resets_hysteresis: false
+    encoder_noise: 5.0e-05
     encoder_seed: 0
     duration: 60.0
     command_timeout: 0.1

@@ -39,13 +39,13 @@ import numpy as np
 class NetworkGains:
     """Gains of the weight laws (3.15)-(3.16); defaults: chapter 3's experiment values."""
 
-    gamma_1: float = 10.0  # output-layer learning gain (3.15)
-    gamma_2: float = 500.0  # input-layer learning gain (3.16)
+    gamma_w: float = 10.0  # output-layer learning gain, gamma_1 of (3.15)
+    gamma_v: float = 500.0  # input-layer learning gain, gamma_2 of (3.16)
     alpha_w: float = 0.001  # leakage ("forgetting factor") of W_hat (3.15), 1/s
     alpha_v: float = 0.001  # leakage of V_hat (3.16), 1/s
 
     def __post_init__(self) -> None:
-        for name in ("gamma_1", "gamma_2", "alpha_w", "alpha_v"):
+        for name in ("gamma_w", "gamma_v", "alpha_w", "alpha_v"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be finite and >= 0, got {v}")
@@ -206,8 +206,8 @@ class TwoLayerNetwork:
         """
         g = self.gains
         self._hidden_error(s)
-        w_dot = g.gamma_1 * np.outer(self.sigma, s) - g.alpha_w * self.W  # (3.15)
-        v_dot = g.gamma_2 * np.outer(self.x, self._h) - g.alpha_v * self.V  # (3.16)
+        w_dot = g.gamma_w * np.outer(self.sigma, s) - g.alpha_w * self.W  # (3.15)
+        v_dot = g.gamma_v * np.outer(self.x, self._h) - g.alpha_v * self.V  # (3.16)
         return w_dot, v_dot
 
     def _hidden_error(self, s: np.ndarray) -> None:
@@ -227,8 +227,8 @@ class TwoLayerNetwork:
         if dt != self._constants_dt or g is not self._constants_gains:
             self._decay[:n] = 1.0 - dt * g.alpha_w
             self._decay[n:] = 1.0 - dt * g.alpha_v
-            self._rate[:n] = dt * g.gamma_1
-            self._rate[n:] = dt * g.gamma_2
+            self._rate[:n] = dt * g.gamma_w
+            self._rate[n:] = dt * g.gamma_v
             self._constants_dt, self._constants_gains = dt, g
         self._s[:] = s
         self._hidden_error(self._s)  # from W before its update

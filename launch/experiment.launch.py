@@ -3,11 +3,11 @@ chapter3|chapter4|chapter4_one_node] [timing_mode:=lockstep|realtime]
 [hosting:=in-loop|per-process|composed] [output:=DIR] [duration:=SIM_SECONDS] [record:=false]
 
 An experiment as `rig launch <experiment>` starts it, from the same experiment data
-(rig_common/launch_plan.py); the launch ends when the bridge (or the one process of in-loop and
-composed) finishes.
+(rig_common/tools/launch_plan.py); the launch ends when the bridge (or the one process of in-loop
+and composed) finishes.
 """
 
-from rig_common.launch_files import experiment_launch_description
+from rig_common.tools.launch_files import experiment_launch_description
 
 
 def generate_launch_description():

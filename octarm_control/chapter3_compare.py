@@ -38,37 +38,67 @@ def improvement(without: float, with_: float) -> float:
     return 100.0 * (without - with_) / without
 
 
-def compare(log_off: SignalLog, log_on: SignalLog) -> dict:
+def plant_of_run(path: Path) -> str:
+    """The plant (sim_bridge/octarm_plants.py) that the run at `path` simulated, from the
+    bridge's parameters in its logs ("unknown" without them)."""
+    from rig_common.analysis.runs import open_run
+    from rig_common.core.experiment_spec import RUN_INFO
+    from sim_bridge.octarm_plants import plant_name
+
+    path = Path(path)
+    run_dir = path if (path / RUN_INFO).is_file() else path.parent
+    if not (run_dir / RUN_INFO).is_file():
+        return "unknown"
+    initial = open_run(run_dir).parameters().initial
+    bridge = next((v for k, v in initial.items() if k.strip("/") == "octarm_bridge"), None)
+    return plant_name(bridge) if bridge else "unknown"
+
+
+def comparison(log_off: SignalLog, log_on: SignalLog, plant: str) -> dict:
+    """The comparison document (comparison.json): M_e and M_u at 5, 10, 60 s without and with
+    the network beside the dissertation's, the max |e_1| after 5 s, the plant's name."""
     m_off, m_on = measures(log_off), measures(log_on)
-    rows = {}
-    for T in WINDOWS_S:
-        if T not in m_off or T not in m_on:
-            continue
-        (e0, u0), (e1, u1) = m_off[T], m_on[T]
-        d = DISSERTATION[T]
-        rows[T] = dict(
-            M_e_without=e0,
-            M_e_with=e1,
-            M_u_without=u0,
-            M_u_with=u1,
-            M_e_improvement_pct=improvement(e0, e1),
-            M_u_change_pct=100.0 * (u1 - u0) / u0,
-            dissertation=dict(
-                M_e_without=d[0],
-                M_e_with=d[1],
-                M_u_without=d[2],
-                M_u_with=d[3],
-                M_e_improvement_pct=improvement(d[0], d[1]),
-                M_u_change_pct=100.0 * (d[3] - d[2]) / d[2],
-            ),
-        )
-    return rows
+    windows = [T for T in WINDOWS_S if T in m_off and T in m_on]
+    s_off, s_on = summarize(log_off), summarize(log_on)
+    doc: dict = {"plant": plant, "windows_s": windows}
+    for key, i in (("M_e", 0), ("M_u", 1)):
+        doc[key] = {
+            "without": [m_off[T][i] for T in windows],
+            "with": [m_on[T][i] for T in windows],
+            "dissertation_without": [DISSERTATION[T][2 * i] for T in windows],
+            "dissertation_with": [DISSERTATION[T][2 * i + 1] for T in windows],
+        }
+    doc["max_e1_after_5s_cm"] = [s_off.max_abs_error_after_5s_cm, s_on.max_abs_error_after_5s_cm]
+    doc["without"], doc["with"] = s_off.as_dict(), s_on.as_dict()
+    return doc
 
 
-def markdown(rows: dict, s_off, s_on) -> str:
-    out = []
-    for T, r in rows.items():
-        d = r["dissertation"]
+def seeds_summary(study: dict) -> dict:
+    """The mean and spread over the noise seeds (chapter3_study final_comparison), keyed as the
+    comparison: M_e and M_u {without, with, change_pct} per window, each [mean, std]."""
+    out: dict = {"seeds": len(study["without"]["runs"]), "network": study["network"]}
+    for key in ("M_e", "M_u"):
+        out[key] = {
+            side: {w: [v["mean"], v["std"]] for w, v in study[side][key].items()}
+            for side in ("without", "with")
+        }
+        out[key]["change_pct"] = {
+            w: [v["mean"], v["std"]] for w, v in study["change_pct"][key].items()
+        }
+    for side in ("without", "with"):
+        out[f"at_limits_{side}"] = study[side]["at_limits"]["mean"]
+    return out
+
+
+def _change(before: float, after: float) -> float:
+    return 100.0 * (after - before) / before
+
+
+def markdown(doc: dict) -> str:
+    """Tables 3.1-3.3 from the comparison document."""
+    out = [f"Plant: {doc['plant']} (sim_bridge/octarm_plants.py).", ""]
+    for k, T in enumerate(doc["windows_s"]):
+        e, u = ({n: v[k] for n, v in doc[key].items()} for key in ("M_e", "M_u"))
         out += [
             f"Table {TABLE_NUMBER[T]}: performance measures over the first {T:g} s "
             "(M_e in cm^2 s, M_u in psi^2 s)",
@@ -76,24 +106,35 @@ def markdown(rows: dict, s_off, s_on) -> str:
             "| | without feedforward | with feedforward | change | dissertation without | "
             "dissertation with | dissertation change |",
             "|---|---|---|---|---|---|---|",
-            f"| M_e | {r['M_e_without']:.5f} | {r['M_e_with']:.5f} | "
-            f"{-r['M_e_improvement_pct']:+.2f} % | {d['M_e_without']:.5f} | "
-            f"{d['M_e_with']:.5f} | {-d['M_e_improvement_pct']:+.2f} % |",
-            f"| M_u | {r['M_u_without']:.6g} | {r['M_u_with']:.6g} | "
-            f"{r['M_u_change_pct']:+.2f} % | {d['M_u_without']:.6g} | {d['M_u_with']:.6g} | "
-            f"{d['M_u_change_pct']:+.2f} % |",
-            "",
         ]
+        for name, r, fmt in (("M_e", e, ".5f"), ("M_u", u, ".6g")):
+            out.append(
+                f"| {name} | {r['without']:{fmt}} | {r['with']:{fmt}} | "
+                f"{_change(r['without'], r['with']):+.2f} % | {r['dissertation_without']:{fmt}} | "
+                f"{r['dissertation_with']:{fmt}} | "
+                f"{_change(r['dissertation_without'], r['dissertation_with']):+.2f} % |"
+            )
+        out.append("")
+    off, on = doc["without"], doc["with"]
+    (p0, p1), (q0, q1) = off["pressure_range_psi"], on["pressure_range_psi"]
+    e_off, e_on = doc["max_e1_after_5s_cm"]
     out += [
-        f"Max |e_1| after 5 s: {s_off.max_abs_error_after_5s_cm:.3f} cm without, "
-        f"{s_on.max_abs_error_after_5s_cm:.3f} cm with the network (dissertation, with: "
-        "+-0.3 cm).",
-        f"Commanded pressures: {s_off.pressure_range_psi[0]:.2f}..{s_off.pressure_range_psi[1]:.2f}"
-        f" psi without, {s_on.pressure_range_psi[0]:.2f}..{s_on.pressure_range_psi[1]:.2f} psi "
-        "with.",
-        f"Weight norms with the network: max ||W|| {s_on.max_norm_W:.4g}, "
-        f"max ||V|| {s_on.max_norm_V:.4g}.",
+        f"Max |e_1| after 5 s: {e_off:.3f} cm without, {e_on:.3f} cm with the network "
+        "(dissertation, with: +-0.3 cm).",
+        f"Commanded pressures: {p0:.2f}..{p1:.2f} psi without, {q0:.2f}..{q1:.2f} psi with.",
+        f"Weight norms with the network: max ||W|| {on['max_norm_W']:.4g}, "
+        f"max ||V|| {on['max_norm_V']:.4g}.",
     ]
+    if "seeds" in doc:
+        sd = doc["seeds"]
+        out += ["", f"Over {sd['seeds']} encoder-noise seeds (headless), change with the network:"]
+        for key in ("M_e", "M_u"):
+            out.append(
+                f"- {key}: "
+                + ", ".join(
+                    f"{w} s {m:+.1f} +- {s:.1f} %" for w, (m, s) in sd[key]["change_pct"].items()
+                )
+            )
     return "\n".join(out) + "\n"
 
 
@@ -102,22 +143,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("without", type=Path, help="run with network.enabled = false")
     ap.add_argument("with_", metavar="with", type=Path, help="run with network.enabled = true")
     ap.add_argument("--output", type=Path)
+    ap.add_argument("--seeds", type=Path, help="chapter3_study seeds JSON: add its mean and spread")
     args = ap.parse_args(argv)
     log_off, log_on = _log(args.without), _log(args.with_)
     if network_enabled(log_off) or not network_enabled(log_on):
         ap.error("the first run must have the network off, the second on")
     out = args.output or args.without.resolve().parent / "chapter3_comparison"
     out.mkdir(parents=True, exist_ok=True)
-    s_off, s_on = summarize(log_off), summarize(log_on)
-    rows = compare(log_off, log_on)
-    text = markdown(rows, s_off, s_on)
+    doc = comparison(log_off, log_on, plant_of_run(args.without))
+    doc["runs"] = [str(args.without), str(args.with_)]
+    if args.seeds:
+        doc["seeds"] = seeds_summary(json.loads(args.seeds.read_text()))
+    text = markdown(doc)
     (out / "tables_3_1-3_3.md").write_text(text)
-    doc = {
-        "tables": {f"{k:g}": v for k, v in rows.items()},
-        "without": s_off.as_dict(),
-        "with": s_on.as_dict(),
-        "runs": [str(args.without), str(args.with_)],
-    }
     (out / "comparison.json").write_text(json.dumps(doc, indent=2, default=float) + "\n")
     figs = figures(log_off, out) + figures(log_on, out)
     print(text)

@@ -118,7 +118,7 @@ def plant_probe(
     """M_e over (5, 10, duration) s, network off (False) and on (True), on the what-if plant."""
     from octarm_control.chapter3_headless import run_chapter3
     from octarm_control.chapter3_report import measures
-    from sim_bridge.octarm_model import OctarmParameters
+    from robot_models.octarm_model import OctarmParameters
 
     friction = OctarmParameters().coulomb_friction
     model = {"coulomb_friction": tuple(friction_scale * f for f in friction)}

@@ -4,19 +4,28 @@ The two configurations of Tables 3.1-3.3 differ in one parameter only:
     rig experiment chapter3 -p nn_rise_controller:network.enabled:=false
     rig experiment chapter3 -p nn_rise_controller:network.enabled:=true
 and `python -m octarm_control.chapter3_compare OFF_RUN ON_RUN` writes the tables and figures.
+The bridge simulates the hysteretic plant (sim_bridge/octarm_plants.py, docs/chapter3.md);
+`chapter3_ideal_plant` runs the ideal one with the feedback tuned on it.
 """
 
-from octarm_control import chapter3_hooks as hooks
-from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from dataclasses import replace
+from functools import partial
+from typing import Any
 
-CHAPTER3 = Experiment(
-    name="chapter3_octarm",
-    description="chapter 3 neural-network + RISE control of the OCTARM (Tables 3.1-3.3)",
-    nodes=(
+from octarm_control import chapter3_hooks as hooks
+from octarm_control.nn_rise_params import TUNED_FEEDBACK, TUNED_NETWORK
+from rig_common.core.experiment_spec import RECORDER, Experiment, NodeEntry
+from sim_bridge.octarm_plants import IDEAL
+
+
+def _nodes(
+    experiment: str, controller: dict[str, Any], bridge: dict[str, Any]
+) -> tuple[NodeEntry, ...]:
+    return (
         NodeEntry(
             "bag_recorder",
             RECORDER,
-            "rig_common.recorder_node:RECORDER_PARAMS",
+            "rig_common.ros.recorder_node:RECORDER_PARAMS",
             {
                 "topics": (
                     "/joint_states",
@@ -25,24 +34,31 @@ CHAPTER3 = Experiment(
                     "/parameter_events",
                     "/diagnostics",
                 ),
-                "experiment": "chapter3_octarm",
+                "experiment": experiment,
             },
         ),
         NodeEntry(
             "nn_rise_controller",
             "octarm_control.nn_rise_node",
             "octarm_control.nn_rise_params:NN_RISE_PARAMS",
+            controller,
             log_in_process=True,
         ),
         NodeEntry(
             "octarm_bridge",
             "sim_bridge.octarm_bridge_node",
             "sim_bridge.octarm_bridge_params:OCTARM_BRIDGE_PARAMS",
-            {"duration": 60.0},
+            {"duration": 60.0, **bridge},
             sim_time_in_lockstep=False,
             log_in_process=True,  # every joint state, whatever the recorder keeps
         ),
-    ),
+    )
+
+
+CHAPTER3 = Experiment(
+    name="chapter3_octarm",
+    description="chapter 3 neural-network + RISE control of the OCTARM (Tables 3.1-3.3)",
+    nodes=_nodes("chapter3_octarm", {}, {}),
     main_node="octarm_bridge",
     physics="octarm",
     duration=60.0,
@@ -56,4 +72,15 @@ CHAPTER3 = Experiment(
     sweep_point=hooks.sweep_point,
     sweep_node="nn_rise_controller",
     sweep_metric="rms_error_after_5s_cm",
+)
+
+_IDEAL_FEEDBACK = {**TUNED_FEEDBACK["ideal"], **TUNED_NETWORK["ideal"]}
+CHAPTER3_IDEAL_PLANT = replace(
+    CHAPTER3,
+    name="chapter3_octarm_ideal_plant",
+    description=CHAPTER3.description + ", on the ideal plant (no actuation effects)",
+    nodes=_nodes("chapter3_octarm_ideal_plant", _IDEAL_FEEDBACK, dict(IDEAL)),
+    aliases=("chapter3_ideal_plant",),
+    headless=partial(hooks.headless, controller=_IDEAL_FEEDBACK, bridge=IDEAL),
+    sweep_point=partial(hooks.sweep_point, base=_IDEAL_FEEDBACK, bridge=IDEAL),
 )

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rig_common import signals
-from rig_common.signals import SignalLog, count_gaps
+from rig_common.core import signals
+from rig_common.core.signals import SignalLog, count_gaps
 
 STATE_TOPIC = "/nn_rise_controller/state"
 WINDOWS_S = (5.0, 10.0, 60.0)  # Tables 3.1-3.3
@@ -205,8 +205,8 @@ def figures(log: SignalLog, out_dir: Path, numbers: tuple[str, str, str] | None 
 
 
 def report(run_dir: Path, wall_time: float | None = None):
-    """The experiment's report function (see rig_common.experiments.Experiment.report)."""
-    from rig_common.experiment_spec import Report
+    """The experiment's report function (see rig_common.core.experiments.Experiment.report)."""
+    from rig_common.core.experiment_spec import Report
 
     log = load_signals(Path(run_dir) / "nn_rise_controller")
     summary = summarize(log)

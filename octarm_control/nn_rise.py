@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from control_core.neural_network import NetworkGains, TwoLayerNetwork
-from rig_common.inputs import float_list
+from rig_common.core.inputs import float_list
 
 N = 9
 N_INPUTS = 1 + 4 * N  # (3.11)

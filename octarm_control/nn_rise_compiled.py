@@ -25,7 +25,7 @@ from numba import njit
 from octarm_control.nn_rise import N, NnRiseController, NnRiseGains
 from octarm_control.velocity import FilteredDifference
 from octarm_control.velocity_observer import VelocityObserver
-from rig_common.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
+from rig_common.core.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
 
 if TYPE_CHECKING:
     from octarm_control.trajectory import OctarmTrajectory
@@ -73,7 +73,7 @@ def gain_vector(
     net = gains.network
     g[G_LAM1 : G_ALPHA_V + 1] = (
         gains.lambda_1, gains.epsilon, -gains.xi_min, gains.xi_max, float(gains.network_enabled),
-        net.gamma_1, net.gamma_2, net.alpha_w, net.alpha_v,
+        net.gamma_w, net.gamma_v, net.alpha_w, net.alpha_v,
     )  # fmt: skip
     g[G_PMAX], g[G_CUTOFF], g[G_RATE] = p_max, cutoff_hz, trajectory.rate
     tr = trajectory

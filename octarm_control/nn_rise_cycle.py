@@ -23,8 +23,8 @@ from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.trajectory import OctarmTrajectory
 from octarm_control.velocity import FilteredDifference
 from octarm_control.velocity_observer import VelocityObserver
-from rig_common.inputs import float_list
-from rig_common.signals import SignalLayout
+from rig_common.core.inputs import float_list
+from rig_common.core.signals import SignalLayout
 
 CM_PER_M = 100.0
 PA_PER_PSI = 6894.757293168
@@ -68,8 +68,8 @@ def gains_from(params: Mapping[str, Any]) -> NnRiseGains:
         beta=np.array(params["beta"]),
         network_enabled=params["network.enabled"],
         network=NetworkGains(
-            gamma_1=params["network.gamma_1"],
-            gamma_2=params["network.gamma_2"],
+            gamma_w=params["network.gamma_w"],
+            gamma_v=params["network.gamma_v"],
             alpha_w=params["network.alpha_w"],
             alpha_v=params["network.alpha_v"],
         ),

@@ -7,7 +7,7 @@ Publishes   pressure_commands (std_msgs/Float64MultiArray, nine pressures in Pa 
             `actuators`, clamped to [0, pressure_max]),
             ~/state (sensor_msgs/JointState used as named signals every cycle, rig units cm,
             psi: see octarm_control/nn_rise_cycle.py SIGNALS).
-Timing      rig_common/controller_node.py (per-process and in-loop): a cycle per measurement.
+Timing      rig_common/ros/controller_node.py (per-process and in-loop): a cycle per measurement.
 Inputs      a joint state with missing or repeated names, wrong lengths, NaN/inf or huge
             values, a stamp older than the last one or too far ahead is refused (rate-limited
             log line, count `invalid`); stamps not one control period apart are counted
@@ -25,9 +25,9 @@ import numpy as np
 
 from octarm_control.nn_rise_cycle import ACTUATORS, SIGNALS, NnRiseCycle
 from octarm_control.nn_rise_params import NN_RISE_PARAMS
-from rig_common.controller_inputs import joint_positions
-from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, SignalTopic
+from rig_common.core.controller_spec import Command, ControllerSpec, CycleAdapter, SignalTopic
+from rig_common.ros.controller_inputs import joint_positions
+from rig_common.ros.controller_node import ControllerNode, main_for
 
 NODE_NAME = "nn_rise_controller"
 

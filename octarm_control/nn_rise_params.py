@@ -1,11 +1,11 @@
 """The chapter 3 controller's parameters, declared once.
 
 Gains are in the rig's units (the dissertation's): lengths cm, pressures psi, time s; the ROS
-interfaces (joint_states, pressure_commands) stay in m and Pa. gamma_1, gamma_2, alpha_w,
-alpha_v, epsilon: the dissertation's values. K_s, lambda_1, lambda_2, beta: its values were lost
-(docs/sources/dissertation_gaps.md); these were tuned on the model with the network off
-(octarm_control/tuning.py, sim_bridge/README_octarm.md) and are kept unchanged with the network
-on.
+interfaces (joint_states, pressure_commands) stay in m and Pa. gamma_1, alpha_w, alpha_v,
+epsilon: the dissertation's values. K_s, lambda_1, lambda_2, beta: its values were lost
+(docs/sources/dissertation_gaps.md); these are tuned per plant with the network off by the rule
+of chapter3_study.py and kept unchanged with the network on. xi and gamma_2 (the input scaling):
+chosen by that module's network protocol (docs/chapter3.md).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import (
+from rig_common.core.parameters import (
     Param,
     ParamTable,
     control_rate_param,
@@ -24,11 +24,30 @@ from rig_common.parameters import (
     timing_mode_param,
 )
 
-# Feedback gains tuned with the network off (see tuning.py); section 3's beta is smaller.
-KS_TUNED = (0.0,) * 9
-LAMBDA_1_TUNED = 8.0
-LAMBDA_2_TUNED = 3.0
-BETA_TUNED = (20.0,) * 6 + (10.0,) * 3
+# Feedback gains tuned with the network off on each plant of sim_bridge/octarm_plants.py by the
+# rule of chapter3_study.py (section 3's beta is half); the defaults are the hysteretic plant's.
+TUNED_FEEDBACK: dict[str, dict[str, Any]] = {
+    "hysteretic": {
+        "ks": (0.5,) * 9,
+        "lambda_1": 8.0,
+        "lambda_2": 3.0,
+        "beta": (6.25,) * 6 + (3.125,) * 3,
+    },
+    "ideal": {
+        "ks": (0.5,) * 9,
+        "lambda_1": 8.0,
+        "lambda_2": 3.0,
+        "beta": (25.0,) * 6 + (12.5,) * 3,
+    },
+}
+# sat()'s bound xi and gamma_2 (the input scaling) per plant, by the network protocol of
+# chapter3_study.py with that plant's feedback frozen; the defaults are the hysteretic plant's.
+TUNED_NETWORK: dict[str, dict[str, float]] = {
+    "hysteretic": {"network.xi_min": 0.1, "network.xi_max": 0.1, "network.gamma_v": 50.0},
+    "ideal": {"network.xi_min": 0.03, "network.xi_max": 0.03, "network.gamma_v": 500.0},
+}
+_DEFAULT = TUNED_FEEDBACK["hysteretic"]
+_NETWORK = TUNED_NETWORK["hysteretic"]
 
 VELOCITY_SOURCES = ("filtered_difference", "observer")
 # Observer gains (velocity_observer.py): linear part s^2 + K0 s + K2 critically damped at
@@ -54,11 +73,25 @@ NN_RISE_PARAMS = ParamTable(
         control_rate_param(500.0),
         timing_mode_param(),
         realtime_trigger_param(),
-        Param("ks", (float,), KS_TUNED, "K_s of (3.9), diagonal (psi s/cm)", (0.0, 1e4), length=9),
-        Param("lambda_1", float, LAMBDA_1_TUNED, "lambda_1 of (3.7) (1/s)", (1e-3, 1e3)),
-        Param("lambda_2", float, LAMBDA_2_TUNED, "lambda_2 of (3.8)-(3.9) (1/s)", (1e-3, 1e3)),
         Param(
-            "beta", (float,), BETA_TUNED, "beta of (3.9), diagonal (psi/s)", (0.0, 1e4), length=9
+            "ks",
+            (float,),
+            _DEFAULT["ks"],
+            "K_s of (3.9), diagonal (psi s/cm)",
+            (0.0, 1e4),
+            length=9,
+        ),
+        Param("lambda_1", float, _DEFAULT["lambda_1"], "lambda_1 of (3.7) (1/s)", (1e-3, 1e3)),
+        Param(
+            "lambda_2", float, _DEFAULT["lambda_2"], "lambda_2 of (3.8)-(3.9) (1/s)", (1e-3, 1e3)
+        ),
+        Param(
+            "beta",
+            (float,),
+            _DEFAULT["beta"],
+            "beta of (3.9), diagonal (psi/s)",
+            (0.0, 1e4),
+            length=9,
         ),
         Param(
             "network.enabled",
@@ -67,8 +100,21 @@ NN_RISE_PARAMS = ParamTable(
             "neural-network feedforward on (f_hat of (3.10)); false: f_hat = 0, weights frozen",
         ),
         Param("network.hidden", int, 15, "hidden neurons (3.10)", (1, 200), read_only=True),
-        Param("network.gamma_1", float, 10.0, "gamma_1 of (3.15)", (0.0, 1e5)),
-        Param("network.gamma_2", float, 500.0, "gamma_2 of (3.16)", (0.0, 1e6)),
+        Param(
+            "network.gamma_w",
+            float,
+            10.0,
+            "output-layer learning gain, gamma_1 of (3.15)",
+            (0.0, 1e5),
+        ),
+        Param(
+            "network.gamma_v",
+            float,
+            _NETWORK["network.gamma_v"],
+            "input-layer learning gain, gamma_2 of (3.16) (the dissertation's: 500; here the input "
+            "scaling, chosen by the network protocol of chapter3_study.py)",
+            (0.0, 1e6),
+        ),
         Param("network.alpha_w", float, 0.001, "alpha_w of (3.15) (1/s)", (0.0, 100.0)),
         Param("network.alpha_v", float, 0.001, "alpha_v of (3.16) (1/s)", (0.0, 100.0)),
         Param(
@@ -80,10 +126,18 @@ NN_RISE_PARAMS = ParamTable(
             unit="s",
         ),
         Param(
-            "network.xi_min", float, 0.01, "sat() lower magnitude xi_min (cm/s, as e_2)", (0.0, 1e3)
+            "network.xi_min",
+            float,
+            _NETWORK["network.xi_min"],
+            "sat() lower magnitude xi_min (cm/s, as e_2)",
+            (0.0, 1e3),
         ),
         Param(
-            "network.xi_max", float, 0.01, "sat() upper magnitude xi_max (cm/s, as e_2)", (0.0, 1e3)
+            "network.xi_max",
+            float,
+            _NETWORK["network.xi_max"],
+            "sat() upper magnitude xi_max (cm/s, as e_2)",
+            (0.0, 1e3),
         ),
         Param(
             "trajectory.l_min",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from rig_common.inputs import float_list
+from rig_common.core.inputs import float_list
 
 
 class FilteredDifference:

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from rig_common.inputs import float_list
+from rig_common.core.inputs import float_list
 
 
 def sgn(x: float) -> float:

@@ -58,14 +58,19 @@ wait -n && wait -n
 .venv/bin/python -m rig_common.analysis.same_run --prefix "${out}/chapter2_planar" \
   "${out}/chapter2_planar_per_process" | tail -1
 
-# Chapter 3: OCTARM, RISE feedback without and with the neural network (Tables 3.1-3.3).
+# Chapter 3: OCTARM, RISE feedback without and with the neural network (Tables 3.1-3.3), on the
+# hysteretic plant.
 run chapter3_no_network 0 experiment chapter3 -p nn_rise_controller:network.enabled:=false \
   --output "${out}/chapter3_no_network" &
 run chapter3_network 1 experiment chapter3 -p nn_rise_controller:network.enabled:=true \
   --output "${out}/chapter3_network" &
 wait -n && wait -n
+# The same comparison headless on 5 encoder-noise seeds (docs/chapter3.md): its mean and spread.
+.venv/bin/python -m octarm_control.chapter3_study seeds --output "${out}/chapter3_comparison" \
+  > "${out}/chapter3_seeds.txt" 2>&1
 .venv/bin/python -m octarm_control.chapter3_compare "${out}/chapter3_no_network" \
-  "${out}/chapter3_network" --output "${out}/chapter3_comparison"
+  "${out}/chapter3_network" --output "${out}/chapter3_comparison" \
+  --seeds "${out}/chapter3_comparison/seeds_hysteretic.json"
 show chapter3_no_network chapter3_network
 
 # Chapter 4: whole-arm grasp of the cylinder with the 3-link WAM, RISE and RISE + network.

@@ -14,4 +14,4 @@ fi
 # The ament index and message definitions of the venv, for `ros2 run` wherever ros2cli exists.
 echo "venv ready: $(.venv/bin/python -c 'import rclpy, pybullet, mcap, rosbags; print("rclpy", "ok")')"
 # The compiled (numba) kernels, built once into numba's cache: no node's first cycle waits.
-.venv/bin/python -m rig_common.warm_up 2>&1 | { grep -v "^pybullet build time" || true; }
+.venv/bin/python -m rig_common.tools.warm_up 2>&1 | { grep -v "^pybullet build time" || true; }

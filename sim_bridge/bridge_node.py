@@ -20,10 +20,10 @@ Watchdog    with no valid command for command_timeout, the safe command (and bef
             simulated time (counted as hold_limited, not logged: it is a per-step decision).
 Log         with log.directory set, every measurement it publishes (joint states, and a
             subclass's others: camera poses, contact signals; not /clock, which the stamps
-            repeat, nor /diagnostics) goes into its own bag (rig_common.cycle_log) with its
+            repeat, nor /diagnostics) goes into its own bag (rig_common.core.cycle_log) with its
             parameters and their changes, in process: complete even when the graph's
             recorder, a DDS subscriber, is starved and loses (docs/reliability.md, "Load").
-In-loop     hosted by rig_common/loop_host.py (in_loop=True), the bridge calls its controllers
+In-loop     hosted by rig_common/ros/loop_host.py (in_loop=True), the bridge calls its controllers
             itself each step, as ros2_control's controller manager does: read (publish step
             k, and hand its sample to the controllers), update (each controller's cycle, in
             order, on the same thread), write (apply the last one's command), step. Lockstep
@@ -46,20 +46,20 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
-from rig_common.compiled_path import use_loop_kernel
-from rig_common.diagnostics import NodeDiagnostics
-from rig_common.inputs import InvalidMessage
-from rig_common.log_limit import LogLimit
-from rig_common.loop_timing import StepTiming
-from rig_common.parameters import ParamTable
-from rig_common.qos import publisher_qos, stream_qos
-from rig_common.ros_node import clock_ns, set_stamp
-from rig_common.ros_parameters import NodeParameters
-from rig_common.rt_loop import FreeRunningThread, PeriodicThread
+from rig_common.core.compiled_path import use_loop_kernel
+from rig_common.core.inputs import InvalidMessage
+from rig_common.core.log_limit import LogLimit
+from rig_common.core.loop_timing import StepTiming
+from rig_common.core.parameters import ParamTable
+from rig_common.core.rt_loop import FreeRunningThread, PeriodicThread
+from rig_common.ros.diagnostics import NodeDiagnostics
+from rig_common.ros.qos import publisher_qos, stream_qos
+from rig_common.ros.ros_node import clock_ns, set_stamp
+from rig_common.ros.ros_parameters import NodeParameters
 from sim_bridge.command_hold import CommandHold, hold_steps
 
 if TYPE_CHECKING:
-    from rig_common.cycle_log import CycleLog
+    from rig_common.core.cycle_log import CycleLog
 
 # Real time: if the simulation falls behind the clock by more than this, re-anchor its stamps.
 REANCHOR_S = 0.02
@@ -102,7 +102,9 @@ class SimBridgeNode(Node):
         )
         self.timing = StepTiming(self.dt, periodic=not self.lockstep)
         self.qos = stream_qos(self.lockstep)  # subscriptions (commands)
-        self.pub_qos = publisher_qos(self.lockstep, self.in_loop)  # measurements (rig_common.qos)
+        self.pub_qos = publisher_qos(
+            self.lockstep, self.in_loop
+        )  # measurements (rig_common.ros.qos)
         self.hold: CommandHold
         self.sim: Any
         self.loop: PeriodicThread | None = None
@@ -140,7 +142,7 @@ class SimBridgeNode(Node):
     def _open_log(self, snap: Mapping[str, Any]) -> None:
         if not snap["log.directory"]:
             return
-        from rig_common.cycle_log import CycleLog  # the bag writer: only when logging
+        from rig_common.core.cycle_log import CycleLog  # the bag writer: only when logging
 
         self._js_topic = self.pub_joints.topic_name
         signal_topics, pose_topics = self._logged_topics()
@@ -185,7 +187,7 @@ class SimBridgeNode(Node):
 
     def log_time_ns(self) -> int:
         """The time base of the stamps now (sim time in lockstep), for a recorder in the same
-        process (rig_common/loop_host.py)."""
+        process (rig_common/ros/loop_host.py)."""
         return self._log_ns()
 
     def _log_ns(self) -> int:
@@ -369,7 +371,7 @@ class SimBridgeNode(Node):
             self._ready_since = now
         return now - self._ready_since >= 0.3
 
-    # --- in-loop hosting (rig_common/loop_host.py) -------------------------------------------
+    # --- in-loop hosting (rig_common/ros/loop_host.py) -------------------------------------------
     def host(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
         """Take the controllers to call each step (in order) and the taps of the loop's topics,
         and start the loop: free-running in lockstep, at physics_rate in real time."""
@@ -382,8 +384,8 @@ class SimBridgeNode(Node):
 
     def attach(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
         """Take the controllers and taps (host(), without starting the loop)."""
-        from rig_common.controller_spec import JointSample
-        from rig_common.cycle_log import JointStateEncoder
+        from rig_common.core.controller_spec import JointSample
+        from rig_common.core.cycle_log import JointStateEncoder
 
         self._joint_sample = JointSample
         self.controllers = list(controllers)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rig_common.parameters import Param
+from rig_common.core.parameters import Param
 
 
 def graph_start_params() -> list[Param]:
@@ -38,8 +38,8 @@ def graph_start_params() -> list[Param]:
 
 
 def publish_every_params(topics: tuple[str, ...]) -> list[Param]:
-    """In-loop hosting (rig_common/loop_host.py): how often each of the loop's topics goes out on
-    DDS. `commands` covers the controllers' commands and outputs; their signal topics have their
+    """In-loop hosting (rig_common/ros/loop_host.py): how often each of the loop's topics goes out
+    on DDS. `commands` covers the controllers' commands and outputs; their signal topics have their
     own state_rate. The recording and the logs get every message whatever these say."""
     return [
         Param(

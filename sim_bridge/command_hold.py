@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rig_common.inputs import MAX_ABS, InvalidMessage, finite_array
+from rig_common.core.inputs import MAX_ABS, InvalidMessage, finite_array
 
 
 def hold_steps(max_hold_s: float, dt: float) -> int:

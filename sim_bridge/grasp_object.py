@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from rig_common.signals import SignalLayout
+from rig_common.core.signals import SignalLayout
 from robot_models import wam_model
 
 CHAPTER4_CENTER_D = (0.307, -0.117)  # m, x_c, y_c of chapter 4
@@ -93,7 +93,7 @@ def contacts_from_triples(points, link_to_planar: dict[int, int]) -> Contacts:
     return Contacts(np.array(in_contact), np.array(depth), np.array(force))
 
 
-# Ground truth as named signals (rig_common/signals.py: sensor_msgs/JointState, name/position),
+# Ground truth as named signals (rig_common/core/signals.py: sensor_msgs/JointState, name/position),
 # published by the bridge on contact_truth and logged by the headless runner.
 CONTACT_SIGNALS = SignalLayout(
     [

@@ -18,6 +18,9 @@ control step (the bridge's step, dt), on the command clamped to 0..130 psi, in t
        F_r[u]_k = max(u_k - r, min(u_k + r, F_r[u]_k-1)),   F_r[u]_-1 = 0,
    so y = (1/n) sum_i F_ri[u]. n = 1 is pure backlash of width 2 r_max; a large cycle's loop
    is r_max (n + 1) / n wide (psi of input) at every output level between the turning points.
+   A 0 psi command vents (`vent_resets_hysteresis`, the default): the regulator exhausts to
+   atmosphere, y = 0 and every operator's state restarts from 0. Without it the play holds up
+   to r_max psi at a 0 psi command: an actuator that braid friction keeps extended when vented.
 
 4. relative hysteresis (optional, with or without 3): the play operator on ln(pressure),
        y_k = max(u_k / (1 + rho), min(u_k (1 + rho), y_k-1)),   y_-1 = 0,
@@ -119,6 +122,7 @@ class Actuation:
         hysteresis: float = 0.0,
         hysteresis_operators: int = 1,
         relative_hysteresis: float = 0.0,
+        vent_resets_hysteresis: bool = True,
     ) -> None:
         self.delay = TransportDelay(channels, int(round(delay / dt)))
         self.slew = SlewLimit(channels, slew_rate, dt) if slew_rate > 0.0 else None
@@ -127,6 +131,7 @@ class Actuation:
             if hysteresis > 0.0
             else None
         )
+        self.vents = bool(vent_resets_hysteresis)
         self.rho = float(relative_hysteresis)
         self.relative = np.zeros(channels) if self.rho > 0.0 else None
 
@@ -150,7 +155,11 @@ class Actuation:
         if self.slew is not None:
             y = self.slew.update(y)
         if self.hysteresis is not None:
+            vented = y <= 0.0
             y = self.hysteresis.update(y)
+            if self.vents and vented.any():  # a 0 psi command exhausts: the play restarts at 0
+                self.hysteresis.state[:, vented] = 0.0
+                y[vented] = 0.0
         if self.relative is not None:
             y = relative_play(y, self.rho, self.relative).copy()
         return y

@@ -24,11 +24,11 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rig_common.ros_node import run_node, set_stamp
+from rig_common.ros.ros_node import run_node, set_stamp
+from robot_models.octarm_model import N_ACTUATORS
 from sim_bridge.bridge_node import SimBridgeNode
 from sim_bridge.command_hold import CommandHold
 from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
-from sim_bridge.octarm_model import N_ACTUATORS
 from sim_bridge.octarm_sim import make_sim
 
 NODE_NAME = "octarm_bridge"

@@ -1,9 +1,11 @@
-"""The OCTARM bridge's parameters, declared once."""
+"""The OCTARM bridge's parameters, declared once. The actuation effects default to the hysteretic
+plant (sim_bridge/octarm_plants.py)."""
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable, log_params, timing_mode_param
+from rig_common.core.parameters import Param, ParamTable, log_params, timing_mode_param
 from sim_bridge.bridge_params import graph_start_params, publish_every_params
+from sim_bridge.octarm_plants import HYSTERETIC
 
 OCTARM_BRIDGE_PARAMS = ParamTable(
     [
@@ -57,9 +59,9 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
         Param(
             "regulator_delay",
             float,
-            0.0,
+            HYSTERETIC["regulator_delay"],
             "transport delay of the pressure commands before the regulators, rounded to whole "
-            "steps (0: none, the base plant; sim_bridge/octarm_actuation.py)",
+            "steps (0: none; sim_bridge/octarm_actuation.py)",
             (0.0, 1.0),
             read_only=True,
             unit="s",
@@ -67,8 +69,8 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
         Param(
             "regulator_slew_rate",
             float,
-            0.0,
-            "rate limit of the regulators' pressure (0: none, the base plant)",
+            HYSTERETIC["regulator_slew_rate"],
+            "rate limit of the regulators' pressure (0: none)",
             (0.0, 1e6),
             read_only=True,
             unit="psi/s",
@@ -76,9 +78,9 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
         Param(
             "pressure_hysteresis",
             float,
-            0.0,
+            HYSTERETIC["pressure_hysteresis"],
             "largest play radius r_max of the Prandtl-Ishlinskii pressure hysteresis (one "
-            "operator: backlash of width 2 r_max; 0: none, the base plant)",
+            "operator: backlash of width 2 r_max; 0: none)",
             (0.0, 65.0),
             read_only=True,
             unit="psi",
@@ -86,7 +88,7 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
         Param(
             "pressure_hysteresis_operators",
             int,
-            1,
+            HYSTERETIC["pressure_hysteresis_operators"],
             "play operators of radii r_max i / n, i = 1..n, averaged (the hysteresis model)",
             (1, 100),
             read_only=True,
@@ -94,18 +96,27 @@ OCTARM_BRIDGE_PARAMS = ParamTable(
         Param(
             "pressure_hysteresis_relative",
             float,
-            0.0,
+            HYSTERETIC["pressure_hysteresis_relative"],
             "rho of a play operator on ln(pressure): the held pressure y moves once the command "
             "leaves [y / (1 + rho), y (1 + rho)]; a vented command still vents (0: none)",
             (0.0, 1.0),
             read_only=True,
         ),
         Param(
+            "vent_resets_hysteresis",
+            bool,
+            HYSTERETIC["vent_resets_hysteresis"],
+            "a 0 psi command vents through the pressure hysteresis (the play restarts from 0); "
+            "false: the play holds up to pressure_hysteresis at a 0 psi command (an actuator that "
+            "braid friction keeps extended)",
+            read_only=True,
+        ),
+        Param(
             "encoder_noise",
             float,
-            0.0,
+            HYSTERETIC["encoder_noise"],
             "standard deviation of Gaussian noise on the encoder lengths, before quantisation "
-            "(0: none, the base plant)",
+            "(0: none)",
             (0.0, 0.01),
             read_only=True,
             unit="m",

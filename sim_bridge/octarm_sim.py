@@ -51,10 +51,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from sim_bridge import bullet_capi, bullet_kernels, octarm_kernels
-from sim_bridge.direct_client import DirectClient
-from sim_bridge.octarm_actuation import Actuation
-from sim_bridge.octarm_model import (
+from robot_models.octarm_model import (
     ACTUATOR_ANGLES,
     ACTUATOR_NAMES,
     GRAVITY,
@@ -64,13 +61,16 @@ from sim_bridge.octarm_model import (
     OctarmParameters,
     derive,
 )
+from sim_bridge import bullet_capi, bullet_kernels, octarm_kernels
+from sim_bridge.direct_client import DirectClient
+from sim_bridge.octarm_actuation import Actuation
 
 _substep = octarm_kernels.substep
 # Bridge parameters that are OctarmParameters fields of the same name (actuation effects, noise).
 ACTUATION_PARAMS = (
     "regulator_delay", "regulator_slew_rate", "pressure_hysteresis",
-    "pressure_hysteresis_operators", "pressure_hysteresis_relative", "encoder_noise",
-    "encoder_seed",
+    "pressure_hysteresis_operators", "pressure_hysteresis_relative", "vent_resets_hysteresis",
+    "encoder_noise", "encoder_seed",
 )  # fmt: skip
 _TORQUE = p.TORQUE_CONTROL
 _get_joint_states = p.getJointStates
@@ -143,7 +143,9 @@ class OctarmSim:
             prm.pressure_hysteresis_operators, prm.pressure_hysteresis_relative,
         )  # fmt: skip
         if Actuation.wanted(*effects[:3], effects[4]):
-            self._actuation = Actuation(N_ACTUATORS, self.dt, *effects)
+            self._actuation = Actuation(
+                N_ACTUATORS, self.dt, *effects, vent_resets_hysteresis=prm.vent_resets_hysteresis
+            )
         self._noise: np.random.Generator | None = None
         self.reset()
 
@@ -309,6 +311,7 @@ class OctarmSim:
             self._actuation.reset()
         if self.params.encoder_noise > 0.0:
             self._noise = np.random.default_rng(self.params.encoder_seed)
+            self._noise_k = -1  # the step whose noise _noise_now holds
 
     def _q_qd(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) of the current physics state, read from PyBullet once (a step and a reset
@@ -443,8 +446,11 @@ class OctarmSim:
         A fresh array: the caller may keep it."""
         q, _ = self._q_qd()
         L = self.A @ q
-        if self._noise is not None:  # encoder noise, before the quantiser
-            L += self._noise.normal(0.0, self.params.encoder_noise, L.shape)
+        if self._noise is not None:  # encoder noise, before the quantiser: the step's k-th draw
+            while self._noise_k < self.step_count:  # however often a step is read, or skipped
+                self._noise_now = self._noise.normal(0.0, self.params.encoder_noise, L.shape)
+                self._noise_k += 1
+            L += self._noise_now
         res = self.params.encoder_resolution
         if res > 0.0:  # np.round(L / res) * res, in place
             np.divide(L, res, out=L)

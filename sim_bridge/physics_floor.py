@@ -115,8 +115,8 @@ def _wam(configuration: str, steps: int, batches: int) -> dict[str, float]:
 
 
 def _octarm(steps: int, batches: int) -> dict[str, float]:
+    from robot_models.octarm_model import PSI
     from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
-    from sim_bridge.octarm_model import PSI
     from sim_bridge.octarm_sim import make_sim
 
     snap = OCTARM_BRIDGE_PARAMS.snapshot()

@@ -6,7 +6,7 @@ Publishes   (each also into its log, with log.directory set: sim_bridge/bridge_n
             joint_states (sensor_msgs/JointState: positions, velocities, applied efforts),
             end_effector_pose (geometry_msgs/PoseStamped: the virtual camera, base frame),
             /clock (rosgraph_msgs/Clock, lockstep only), /diagnostics,
-            contact_truth (sensor_msgs/JointState as named signals, see rig_common/signals.py:
+            contact_truth (sensor_msgs/JointState as named signals, see rig_common/core/signals.py:
             per planar link in_contact, penetration m, normal_force N; only with object.enabled,
             wam_planar3; ground truth for evaluation, never for a controller).
 Subscribes  effort_commands (std_msgs/Float64MultiArray, N m, in the order of joint_states'
@@ -24,7 +24,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rig_common.ros_node import run_node, set_stamp
+from rig_common.ros.ros_node import run_node, set_stamp
 from sim_bridge.bridge_node import SimBridgeNode
 from sim_bridge.camera import VirtualCamera
 from sim_bridge.command_hold import CommandHold
@@ -112,7 +112,7 @@ class WamBridgeNode(SimBridgeNode):
         return [self.pub_pose, *([] if self.pub_contacts is None else [self.pub_contacts])]
 
     def attach(self, controllers: list[Any], taps: Mapping[str, Any]) -> None:
-        from rig_common.cycle_log import JointStateEncoder, PoseStampedEncoder
+        from rig_common.core.cycle_log import JointStateEncoder, PoseStampedEncoder
 
         self._pose_encoder = PoseStampedEncoder(BASE_FRAME)
         if self.pub_contacts is not None:

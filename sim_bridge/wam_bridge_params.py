@@ -6,7 +6,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import Param, ParamTable, log_params, timing_mode_param
+from rig_common.core.parameters import Param, ParamTable, log_params, timing_mode_param
 from sim_bridge.bridge_params import graph_start_params, publish_every_params
 
 CONFIGURATION_JOINTS = {"wam7": 7, "wam_planar2": 2, "wam_planar3": 3}

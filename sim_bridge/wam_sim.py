@@ -37,7 +37,7 @@ import numpy as np
 import pybullet as p
 from numpy.linalg import _umath_linalg
 
-from rig_common.compiled_path import use_compiled
+from rig_common.core.compiled_path import use_compiled
 from robot_models import wam_model
 from sim_bridge import bullet_capi, bullet_kernels
 from sim_bridge import grasp_object as grasp_object_mod

@@ -1,6 +1,6 @@
 """A node whose 1 kHz timer is busy most of each period, for the shutdown tests.
 
-Usage: `python test/busy_test_node.py`. Runs through `rig_common.ros_node.run_node`, prints
+Usage: `python test/busy_test_node.py`. Runs through `rig_common.ros.ros_node.run_node`, prints
 `READY` on its first cycle and `CLOSED <cycles>` from close(); each cycle works 0.6 ms, then
 publishes and logs, so a signal most often lands inside a callback.
 """
@@ -13,7 +13,7 @@ import time
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from rig_common.ros_node import run_node
+from rig_common.ros.ros_node import run_node
 
 
 class BusyNode(Node):

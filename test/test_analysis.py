@@ -109,7 +109,8 @@ def test_bag_info_lists_topics_parameters_experiment_and_software(runs):
     assert "Experiment:        chapter2_planar" in res.stdout
     assert re.search(r"Software:\s+manipulator_rig \S+", res.stdout)
     assert "k1: [2.5, 2.0]" in res.stdout and "Parameter changes: none" in res.stdout
-    # The publishers' QoS as offered (in the loop, for observers only: volatile, rig_common.qos).
+    # The publishers' QoS as offered (in the loop, for observers only: volatile,
+    # rig_common.ros.qos).
     assert "/joint_states: reliable, volatile" in res.stdout
     assert "/effort_commands: reliable, volatile" in res.stdout
     assert "/diagnostics: reliable, volatile" in res.stdout

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rig_common.applied_delay import (
+from rig_common.core.applied_delay import (
     NOT_FOUND,
     NOTHING_TO_JUDGE,
     AdaptationHold,

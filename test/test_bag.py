@@ -804,7 +804,7 @@ def test_joint_state_encoder_writes_what_rosbags_writes(arrays: int):
     import numpy as np
 
     from rig_common.bag.msgdefs import typestore
-    from rig_common.cycle_log import JointStateEncoder
+    from rig_common.core.cycle_log import JointStateEncoder
 
     ts = typestore()
     t = ts.types
@@ -837,7 +837,7 @@ def test_pose_stamped_encoder_writes_what_rosbags_writes(frame_id: str):
     import numpy as np
 
     from rig_common.bag.msgdefs import typestore
-    from rig_common.cycle_log import PoseStampedEncoder
+    from rig_common.core.cycle_log import PoseStampedEncoder
 
     ts = typestore()
     t = ts.types
@@ -863,7 +863,7 @@ def test_pose_stamped_encoder_writes_what_rosbags_writes(frame_id: str):
 def test_joint_state_encoder_refuses_wrong_lengths():
     import numpy as np
 
-    from rig_common.cycle_log import JointStateEncoder
+    from rig_common.core.cycle_log import JointStateEncoder
 
     enc = JointStateEncoder(["a", "b"], arrays=3)
     with pytest.raises(ValueError, match="expected 3 arrays"):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rig_common import benchmark
+from rig_common.tools import benchmark
 
 
 def test_a_failed_run_is_reported_and_the_other_sections_still_run(monkeypatch, capsys):

@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from rig_common.inputs import InvalidMessage
-from rig_common.parameters import ParameterError
+from rig_common.core.inputs import InvalidMessage
+from rig_common.core.parameters import ParameterError
 from sim_bridge.camera import VirtualCamera
 from sim_bridge.command_hold import CommandHold, hold_steps
 
@@ -229,7 +229,7 @@ def test_only_values_that_change_are_reported_changed(ros):
 
 
 def test_startup_parameters_are_validated_too():
-    from rig_common.parameters import ParamTable  # noqa: F401 - the table is the one source
+    from rig_common.core.parameters import ParamTable  # noqa: F401 - the table is the one source
     from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 
     with pytest.raises(ParameterError, match="has 7 joints"):

@@ -182,8 +182,8 @@ def test_the_compiled_contact_read_is_the_points_reduced() -> None:
 
 
 def test_the_octarm_step_through_the_c_api_equals_pybullets_python_calls_to_the_bit() -> None:
+    from robot_models.octarm_model import PSI
     from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
-    from sim_bridge.octarm_model import PSI
     from sim_bridge.octarm_sim import OctarmSim, make_sim
 
     fast = make_sim(OCTARM_BRIDGE_PARAMS.snapshot())

@@ -12,7 +12,8 @@ import pytest
 from octarm_control.chapter3_experiment import CHAPTER3
 from octarm_control.chapter3_report import load_signals
 from octarm_control.nn_rise_cycle import SIGNALS
-from rig_common.experiments import build_graph
+from rig_common.core.experiments import build_graph
+from sim_bridge.octarm_plants import IDEAL
 
 pytestmark = pytest.mark.timeout(240)
 DURATION = 1.0
@@ -51,15 +52,16 @@ def test_bridge_refuses_bad_commands_and_vents_on_a_stale_command():
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
+    from robot_models.octarm_model import PSI
     from sim_bridge.octarm_bridge_node import OctarmBridgeNode
-    from sim_bridge.octarm_model import PSI
 
     rclpy.init()
     try:
         bridge = OctarmBridgeNode(
             parameter_overrides=[
                 rclpy.parameter.Parameter("command_timeout", value=0.2),
-            ]
+                *(rclpy.parameter.Parameter(k, value=v) for k, v in IDEAL.items()),
+            ]  # the ideal plant: the pressures follow the commands without play
         )
         probe = Node("probe")
         pub = probe.create_publisher(Float64MultiArray, "pressure_commands", 10)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.experiments import build_graph
+from rig_common.core.experiments import build_graph
 from wam_control.chapter2_report import load_signals
 from wam_control.chapter4_cycle import PLANNER_SIGNALS, RISE_SIGNALS
 from wam_control.chapter4_experiment import CHAPTER4, CHAPTER4_ONE_NODE, PLAN_EVERY

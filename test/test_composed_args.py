@@ -1,6 +1,6 @@
 """The composed process applies the experiment's parameters file, with or without ROS arguments.
 
-`python -m rig_common.composed <run>/composed.yaml` run by hand (no --ros-args) once ignored the
+`python -m rig_common.ros.composed <run>/composed.yaml` run by hand (no --ros-args) once ignored the
 file: rcl reads --params-file only inside a --ros-args section, so every node ran on its
 defaults (the recorder took /joint_states alone).
 """
@@ -12,7 +12,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
-from rig_common.composed import rcl_arguments
+from rig_common.ros.composed import rcl_arguments
 
 
 @pytest.mark.parametrize(

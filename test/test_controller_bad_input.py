@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from rig_common.ros_node import set_stamp, stamp_to_ns
+from rig_common.ros.ros_node import set_stamp, stamp_to_ns
 from wam_control.task_space_params import DIVERGENCE_GUARD_OFF
 
 NAN, INF = float("nan"), float("inf")
@@ -293,7 +293,7 @@ def pose_input(good: Callable[[int], PoseStamped], bad: Mapping, expected: np.nd
 
 
 def _latest(node, topic: str) -> tuple[int, np.ndarray] | None:
-    """The node's newest accepted input on `topic` (rig_common/controller_node.py) as (stamp,
+    """The node's newest accepted input on `topic` (rig_common/ros/controller_node.py) as (stamp,
     positions): a joint state's (q, efforts) and a pose's (p, quat) by their first part."""
     latest = node.latest(topic)
     if latest is None:

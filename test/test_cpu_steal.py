@@ -1,10 +1,10 @@
-"""rig_common/cpu_steal.py: the hypervisor's share of the CPU time, from /proc/stat."""
+"""rig_common/core/cpu_steal.py: the hypervisor's share of the CPU time, from /proc/stat."""
 
 from pathlib import Path
 
 import pytest
 
-from rig_common.cpu_steal import StealMeter, cpu_jiffies, describe
+from rig_common.core.cpu_steal import StealMeter, cpu_jiffies, describe
 
 
 def write_stat(proc: Path, user: int, idle: int, steal: int) -> None:

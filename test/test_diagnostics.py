@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from rig_common import diagnostics
-from rig_common.loop_timing import LoopTiming
+from rig_common.core.loop_timing import LoopTiming
+from rig_common.ros import diagnostics
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +95,7 @@ def test_window_percentiles_are_numpy_s():
 def test_every_value_is_a_number_latency_only_where_measured():
     """A controller's loop measures no latency: no latency keys (not 'nan'); a bridge's gives
     them as numbers once a command has answered a published state."""
-    from rig_common.loop_timing import StepTiming
+    from rig_common.core.loop_timing import StepTiming
 
     controller = LoopTiming(0.001)
     bridge = StepTiming(0.001, periodic=False)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from rig_common.inputs import MAX_ABS
-from rig_common.parameters import ParameterError
+from rig_common.core.inputs import MAX_ABS
+from rig_common.core.parameters import ParameterError
 from sim_bridge.command_hold import CommandHold, hold_steps
 from sim_bridge.wam_bridge_params import WAM_BRIDGE_PARAMS
 from sim_bridge.wam_sim import WamSim

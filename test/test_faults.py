@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.experiments import build_graph
+from rig_common.core.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
 from wam_control.task_space_params import DIVERGENCE_GUARD_OFF
 
@@ -190,7 +190,7 @@ def test_a_signal_to_a_soak_stops_its_graph_and_reports(tmp_path, sig):
     is finished and the report is printed."""
     out = tmp_path / "soak"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rig_common.soak", "chapter2", "--minutes", "10", "--mode",
+        [sys.executable, "-m", "rig_common.tools.soak", "chapter2", "--minutes", "10", "--mode",
          "lockstep", "--hosting", "per-process", "--output", str(out)],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
@@ -410,7 +410,7 @@ def test_only_the_recorder_on_localhost_leaves_shared_memory(tmp_path, monkeypat
     with localhost discovery only: not to the other nodes, not with another discovery range
     (the profile would keep a multi-host graph's recorder on 127.0.0.1), and not over a
     profile the environment chose."""
-    from rig_common.experiments import RECORDER, UDP_LOOPBACK_PROFILE
+    from rig_common.core.experiments import RECORDER, UDP_LOOPBACK_PROFILE
 
     profile = "FASTRTPS_DEFAULT_PROFILES_FILE"
 
@@ -438,7 +438,7 @@ def test_a_real_time_graph_that_fills_the_cpus_is_warned_about(tmp_path, capsys,
     """The two-node chapter 4 graph needs 1.9 of this machine's 2 cores in real time: the
     launcher says so and names the one-node layout; graphs that fit, lockstep runs and a
     machine with more cores get no warning."""
-    from rig_common.experiments import experiments, realtime_cpu_warning
+    from rig_common.core.experiments import experiments, realtime_cpu_warning
     from wam_control.chapter4_experiment import CHAPTER4, CHAPTER4_ONE_NODE
 
     assert all(exp.realtime_cores > 0 for exp in experiments().values()), "a graph not measured"

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.foxglove_bridge import split_name, to_ros_value
+from rig_common.ros.foxglove_bridge import split_name, to_ros_value
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -143,14 +143,14 @@ def _params(client: FoxgloveClient, request_id: str, names: list[str]) -> dict:
 def test_live_bridge_lists_streams_and_retunes_the_controller(tmp_path):
     from rig_common.analysis.rerun import align, rerun
     from rig_common.bag.msgdefs import deserialize
-    from rig_common.experiments import build_graph
-    from rig_common.launcher import NodeProcess, ProcessGraph
+    from rig_common.core.experiments import build_graph
+    from rig_common.core.launcher import NodeProcess, ProcessGraph
     from wam_control.chapter2_experiment import CHAPTER2
 
     out = tmp_path / "run"
     graph = build_graph(CHAPTER2, out, timing_mode="lockstep", duration=60.0)
     bridge = ProcessGraph(
-        [NodeProcess("foxglove_bridge", "rig_common.foxglove_bridge", None, {"port": 0})],
+        [NodeProcess("foxglove_bridge", "rig_common.ros.foxglove_bridge", None, {"port": 0})],
         tmp_path / "bridge_logs",
     )
     bridge.start()

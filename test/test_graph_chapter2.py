@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.experiments import build_graph
+from rig_common.core.experiments import build_graph
 from wam_control.chapter2_experiment import CHAPTER2
 from wam_control.chapter2_report import load_signals
 from wam_control.task_space_cycle import SIGNALS

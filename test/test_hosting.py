@@ -1,6 +1,6 @@
 """The three hostings of one experiment give the same run: in lockstep, the controllers in the
 bridge's loop (in-loop) compute what they compute as their own processes (per-process), bit for
-bit, and the recording holds the same messages (rig_common/loop_host.py).
+bit, and the recording holds the same messages (rig_common/ros/loop_host.py).
 
 Each run is a real graph over DDS (isolated domain, see conftest.py); logs and recordings are
 read back with rosbags and compared message by message (rig_common/analysis/same_run.py, which
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.experiments import build_graph, get_experiment
+from rig_common.core.experiments import build_graph, get_experiment
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -115,7 +115,7 @@ def test_measurement_topics_offer_what_ros_tools_expect(tmp_path, hosting, durab
     """In the loop, the measurement and command topics are for observers only: reliable and
     volatile, so that `ros2 topic echo` (which copies the publisher's durability) replays no
     history. Per process the lockstep streams keep their history for a late recorder
-    (rig_common/qos.py). An observer gets messages either way."""
+    (rig_common/ros/qos.py). An observer gets messages either way."""
     import time
 
     import rclpy

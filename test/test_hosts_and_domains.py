@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.experiments import build_graph
-from rig_common.netns import NetnsUnavailable, run_split, two_hosts
+from rig_common.core.experiments import build_graph
+from rig_common.tools.netns import NetnsUnavailable, run_split, two_hosts
 from wam_control.chapter2_experiment import CHAPTER2
 from wam_control.chapter2_headless import run_chapter2
 from wam_control.chapter2_report import load_signals

@@ -4,7 +4,11 @@ no controller, chapter 3 (octarm_control) imports nothing of the WAM chapters, a
 (rig_common) imports no chapter or simulator, except the benchmark (a tool: PyBullet's own step as
 its floor). Imports inside functions count, and so do "package.module:attr" strings. In the chapters
 and simulators, only the ROS nodes (*_node.py) and their message codec import ROS: the cores run
-headless. Checked on the source with ast, so it fails on any new upward import."""
+headless. The shared layer has floors of its own: rig_common.core (ROS-free building blocks) imports
+no ROS and nothing of rig_common.ros, rig_common.tools, rig_common.analysis or rig_common.cli; the
+recording layer (rig_common.bag) imports no ROS and of the rest only the core; the rclpy glue
+(rig_common.ros) imports no tool. Checked on the source with ast, so it fails on any new upward
+import."""
 
 from __future__ import annotations
 
@@ -21,11 +25,16 @@ SIMULATORS = ("sim_bridge",)
 ROS = ("rclpy", "rosidl_runtime_py", "builtin_interfaces", "rcl_interfaces")
 ROS_MESSAGES = re.compile(r"^[a-z_]+_msgs$")
 # Tools of the shared layer that may reach up, and why.
-MAY_IMPORT_UP = {"rig_common.benchmark": {"sim_bridge.physics_floor"}}
-# rig_common.experiments lists the chapters' experiments by "module:ATTRIBUTE" (REGISTRY).
-MAY_NAME_UP = {"rig_common.experiments"}
+MAY_IMPORT_UP = {"rig_common.tools.benchmark": {"sim_bridge.physics_floor"}}
+# rig_common.core.experiments lists the chapters' experiments by "module:ATTRIBUTE" (REGISTRY).
+MAY_NAME_UP = {"rig_common.core.experiments"}
 # ROS glue besides the nodes: the chapter 4 plan's message codec, used by the nodes only.
 ROS_GLUE = {"wam_control.chapter4_messages"}
+# The floors of the shared layer, bottom up, and what each may not import of the others.
+CORE, BAG, GLUE = "rig_common.core", "rig_common.bag", "rig_common.ros"
+TOOLS = ("rig_common.tools", "rig_common.analysis", "rig_common.cli")
+# The replay node's `main` (a console entry point) hands over to `rig bag play`.
+GLUE_MAY_IMPORT_UP = {"rig_common.ros.replay": {"rig_common.cli.main"}}
 MODULE_STRING = re.compile(r"^((?:wam_control|octarm_control|sim_bridge)(?:\.\w+)*):\w+$")
 
 
@@ -49,6 +58,10 @@ def imported(tree: ast.Module) -> set[str]:
 
 def _top(names: set[str], packages: tuple[str, ...]) -> set[str]:
     return {n for n in names if n.split(".")[0] in packages}
+
+
+def _under(name: str, packages: tuple[str, ...]) -> bool:
+    return any(name == p or name.startswith(f"{p}.") for p in packages)
 
 
 def _is_ros(name: str) -> bool:
@@ -100,6 +113,40 @@ def test_the_shared_layer_imports_no_chapter_or_simulator():
     assert not bad
 
 
+def test_the_shared_layer_keeps_its_modules_in_the_floors():
+    assert [p.name for p in (ROOT / "rig_common").glob("*.py")] == ["__init__.py"]
+
+
+def test_the_core_imports_no_ros_and_nothing_above_it():
+    bad = {}
+    for module, tree in _modules("rig_common/core"):
+        up = {n for n in imported(tree) if _is_ros(n) or _under(n, (GLUE, *TOOLS))}
+        if up:
+            bad[module] = up
+    assert not bad
+
+
+def test_the_recording_layer_imports_no_ros_and_of_the_rest_only_the_core():
+    bad = {}
+    for module, tree in _modules("rig_common/bag"):
+        names = imported(tree)
+        up = {n for n in names if _is_ros(n) or _under(n, (GLUE, *TOOLS))}
+        up |= {n for n in names if n.startswith("rig_common.") and not _under(n, (CORE, BAG))}
+        if up:
+            bad[module] = up
+    assert not bad
+
+
+def test_the_ros_glue_imports_no_tool():
+    bad = {}
+    for module, tree in _modules("rig_common/ros"):
+        allowed = tuple(GLUE_MAY_IMPORT_UP.get(module, ()))
+        up = {n for n in imported(tree) if _under(n, TOOLS) and not _under(n, allowed)}
+        if up:
+            bad[module] = up
+    assert not bad
+
+
 @pytest.mark.parametrize("package", CHAPTERS + SIMULATORS)
 def test_only_the_ros_nodes_import_ros(package):
     bad = {}
@@ -122,3 +169,4 @@ def test_the_check_sees_an_upward_import_inside_a_function():
     assert _top(imported(tree), CHAPTERS) >= {"wam_control.chapter2_headless"}
     assert _module_strings(tree) == {"octarm_control.chapter3_headless"}
     assert any(_is_ros(n) for n in imported(tree))
+    assert _under("rig_common.tools.sweep", TOOLS) and not _under("rig_common.toolsx", TOOLS)

@@ -1,7 +1,8 @@
 """What a compiled loop's ticks leave behind equals what the Python ticks leave: the taps' and
-blocks' counts (rig_common/loop_host.py, rig_common/bag/message_block.py), the loop timings
-(rig_common/loop_timing.py) and the adaptation hold's memory (rig_common/applied_delay.py),
-each against the per-message calls it stands for (wam_control/task_space_loop.py books them).
+blocks' counts (rig_common/ros/loop_host.py, rig_common/bag/message_block.py), the loop timings
+(rig_common/core/loop_timing.py) and the adaptation hold's memory
+(rig_common/core/applied_delay.py), each against the per-message calls it stands for
+(wam_control/task_space_loop.py books them).
 """
 
 from __future__ import annotations
@@ -9,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rig_common.applied_delay import AdaptationHold
 from rig_common.bag.message_block import MessageBlock
-from rig_common.cycle_log import Float64MultiArrayEncoder
-from rig_common.loop_host import TAP_CHECK_MESSAGES, Tap
-from rig_common.loop_timing import LoopTiming, StepTiming
+from rig_common.core.applied_delay import AdaptationHold
+from rig_common.core.cycle_log import Float64MultiArrayEncoder
+from rig_common.core.loop_timing import LoopTiming, StepTiming
+from rig_common.ros.loop_host import TAP_CHECK_MESSAGES, Tap
 
 
 class FakePublisher:

@@ -21,8 +21,8 @@ pytest.importorskip(
 from launch import LaunchContext
 from launch_ros.actions import Node
 
-from rig_common.experiments import HOSTINGS, build_graph, experiments
-from rig_common.parameters import flatten_ros_parameters
+from rig_common.core.experiments import HOSTINGS, build_graph, experiments
+from rig_common.core.parameters import flatten_ros_parameters
 
 LAUNCH_FILE = Path(__file__).resolve().parents[1] / "launch" / "experiment.launch.py"
 
@@ -115,7 +115,7 @@ def test_the_launch_file_starts_what_rig_launch_starts(tmp_path, name, hosting, 
         (proc,) = graph.nodes
         if modules:
             assert modules[node.node_executable] == proc.module
-        from rig_common.composed import one_process_spec_from
+        from rig_common.ros.composed import one_process_spec_from
 
         arguments = list(node._Node__arguments)  # the host's own arguments, before --ros-args
         spec = one_process_spec_from(arguments, hosting)

@@ -1,12 +1,12 @@
-"""The launch files start what `rig launch` starts (rig_common/launch_plan.py), for every
+"""The launch files start what `rig launch` starts (rig_common/tools/launch_plan.py), for every
 experiment and hosting, from the same experiment data."""
 
 from __future__ import annotations
 
 import pytest
 
-from rig_common.experiments import HOSTINGS, experiments, hosted_overrides
-from rig_common.launch_plan import launch_plan
+from rig_common.core.experiments import HOSTINGS, experiments, hosted_overrides
+from rig_common.tools.launch_plan import launch_plan
 
 EXECUTABLES = {  # setup.py's
     "wam_bridge", "task_space_controller", "spatial_task_space_controller", "grasp_planner",
@@ -58,7 +58,7 @@ def test_launch_plan_without_a_recorder_waits_only_for_what_it_launches(tmp_path
 def test_a_graph_without_a_recorder_runs_and_logs(tmp_path, hosting):
     """record false: the run starts (the bridge does not wait for a recorder), and the nodes'
     in-process logs hold it."""
-    from rig_common.experiments import build_graph, get_experiment
+    from rig_common.core.experiments import build_graph, get_experiment
     from wam_control.chapter2_report import load_signals
 
     out = tmp_path / "run"
@@ -81,7 +81,7 @@ def test_the_launch_files_in_loop_command_runs_without_a_recorder(tmp_path):
     plan, _ = launch_plan("chapter2_planar", "lockstep", "in-loop", str(tmp_path), 1.0, False)
     args = plan[0]["arguments"]
     proc = subprocess.run(
-        [sys.executable, "-m", "rig_common.loop_host", *args],
+        [sys.executable, "-m", "rig_common.ros.loop_host", *args],
         capture_output=True, text=True, timeout=100,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -1,9 +1,9 @@
-"""Rate-limited log lines (rig_common/log_limit.py): one line per kind per period, the message
+"""Rate-limited log lines (rig_common/core/log_limit.py): one line per kind per period, the message
 formatted only when printed, and no node left on rclpy's per-call-costly throttle."""
 
 from pathlib import Path
 
-from rig_common.log_limit import LogLimit
+from rig_common.core.log_limit import LogLimit
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from rig_common.loop_timing import LoopTiming
+from rig_common.core.loop_timing import LoopTiming
 
 
 def run(periods_ms, exec_ms=0.2, latency_ms=None):
@@ -47,7 +47,7 @@ def test_latency_percentiles_and_window_resets():
 
 
 def test_step_timing_latency_and_late_commands():
-    from rig_common.loop_timing import StepTiming
+    from rig_common.core.loop_timing import StepTiming
 
     st = StepTiming(1e-3)
     t = 0

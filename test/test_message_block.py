@@ -11,7 +11,7 @@ from rig_common.bag.background_writer import BackgroundBagWriter
 from rig_common.bag.message_block import MessageBlock, write_block
 from rig_common.bag.msgdefs import typestore
 from rig_common.bag.process_writer import ProcessBagWriter
-from rig_common.cycle_log import (
+from rig_common.core.cycle_log import (
     Float64MultiArrayEncoder,
     JointStateEncoder,
     PoseStampedEncoder,

@@ -1,5 +1,5 @@
-"""rig_common/middleware_floor.py: the bare rclpy round trip that the per-process figure is read
-against runs its three processes, answers every step and prints its figures."""
+"""rig_common/tools/middleware_floor.py: the bare rclpy round trip that the per-process figure is
+read against runs its three processes, answers every step and prints its figures."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 @pytest.mark.timeout(120)
 def test_the_round_trip_answers_every_step_with_and_without_a_listener():
     out = subprocess.run(
-        [sys.executable, "-m", "rig_common.middleware_floor", "--steps", "300", "--listener"],
+        [sys.executable, "-m", "rig_common.tools.middleware_floor", "--steps", "300", "--listener"],
         capture_output=True,
         text=True,
         timeout=110,

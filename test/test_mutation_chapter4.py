@@ -100,7 +100,7 @@ def test_remark_5_network_feedforward_by_hand() -> None:
     move by (3.15)-(3.16) with sat(e_2 + zeta), zeta (3.17)-(3.18)."""
     opts = NetworkOptions(
         n_hidden=4,
-        gains=NetworkGains(gamma_1=2.0, gamma_2=3.0, alpha_w=0.1, alpha_v=0.2),
+        gains=NetworkGains(gamma_w=2.0, gamma_v=3.0, alpha_w=0.1, alpha_v=0.2),
         sat_limit=0.4,
         dirty_epsilon=0.05,
     )

@@ -85,7 +85,7 @@ def test_network_feedforward_and_its_integral_by_hand() -> None:
     """(3.10)-(3.11): f_hat = W^T sigma(V^T x), x = [1, q_d, q_d', q_d'', q_d''']; int f_hat
     enters u (3.9); the weights move by (3.15)-(3.16) with the network gains of the gains given
     to integrate(), driven by sat(e_2 + zeta)."""
-    net_gains = NetworkGains(gamma_1=3.0, gamma_2=7.0, alpha_w=0.5, alpha_v=0.25)
+    net_gains = NetworkGains(gamma_w=3.0, gamma_v=7.0, alpha_w=0.5, alpha_v=0.25)
     g = gains(network=net_gains)
     c = NnRiseController(4)  # built with the default network gains: integrate() must switch
     rng = np.random.default_rng(310)
@@ -206,16 +206,16 @@ def test_controller_defaults_are_the_experiments() -> None:
     """15 hidden neurons (chapter 3's network) and the network gains of the gains given."""
     c = NnRiseController()
     assert c.net.n_hidden == 15 and c.net.n_inputs == 37 and c.net.n_outputs == 9
-    custom = NetworkGains(gamma_1=1.0, gamma_2=2.0, alpha_w=0.0, alpha_v=0.0)
+    custom = NetworkGains(gamma_w=1.0, gamma_v=2.0, alpha_w=0.0, alpha_v=0.0)
     assert NnRiseController(5, gains(network=custom)).net.gains is custom
     assert NnRiseController(5).net.gains == NetworkGains()
 
 
 def test_network_gains_refuse_negative_nan_and_inf() -> None:
     """(3.15)-(3.16) need finite gains >= 0; 0 is allowed (no leakage, or no learning)."""
-    NetworkGains(gamma_1=0.0, gamma_2=0.0, alpha_w=0.0, alpha_v=0.0)
+    NetworkGains(gamma_w=0.0, gamma_v=0.0, alpha_w=0.0, alpha_v=0.0)
     for bad in (-1e-9, math.nan, math.inf):
-        for name in ("gamma_1", "gamma_2", "alpha_w", "alpha_v"):
+        for name in ("gamma_w", "gamma_v", "alpha_w", "alpha_v"):
             with pytest.raises(ValueError, match=rf"^{name} must be finite and >= 0, got "):
                 NetworkGains(**{name: bad})
 
@@ -291,8 +291,8 @@ def test_sigma_prime_is_the_derivative_of_the_sigmoid_3_14() -> None:
 def test_weight_step_follows_every_change_of_dt_and_of_gains() -> None:
     """integrate() keeps dt-dependent constants: a new dt or new gains must be used at once."""
     rng = np.random.default_rng(316)
-    g1 = NetworkGains(gamma_1=2.0, gamma_2=3.0, alpha_w=0.5, alpha_v=0.25)
-    g2 = NetworkGains(gamma_1=5.0, gamma_2=1.0, alpha_w=0.1, alpha_v=0.3)
+    g1 = NetworkGains(gamma_w=2.0, gamma_v=3.0, alpha_w=0.5, alpha_v=0.25)
+    g2 = NetworkGains(gamma_w=5.0, gamma_v=1.0, alpha_w=0.1, alpha_v=0.3)
     net = TwoLayerNetwork(3, 4, 2, g1)
     net.W[:] = rng.normal(size=net.W.shape)
     net.V[:] = 0.3 * rng.normal(size=net.V.shape)
@@ -302,8 +302,8 @@ def test_weight_step_follows_every_change_of_dt_and_of_gains() -> None:
         net.output(x)
         W, V, sig = net.W.copy(), net.V.copy(), net.sigma.copy()
         net.integrate(s, dt)
-        w_dot = -g.alpha_w * W + g.gamma_1 * np.outer(sig, s)  # (3.15)
-        v_dot = -g.alpha_v * V + g.gamma_2 * np.outer(x, sig * (1 - sig) * (W @ s))  # (3.16)
+        w_dot = -g.alpha_w * W + g.gamma_w * np.outer(sig, s)  # (3.15)
+        v_dot = -g.alpha_v * V + g.gamma_v * np.outer(x, sig * (1 - sig) * (W @ s))  # (3.16)
         np.testing.assert_allclose(net.W, W + dt * w_dot, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(net.V, V + dt * v_dot, rtol=1e-12, atol=1e-14)
 

@@ -60,7 +60,7 @@ def test_cycle_equals_the_reference_through_switches_gaps_and_new_gains(lengths)
         stamp += int(RNG.choice([DT_NS] * 8 + [0, 3 * DT_NS, 40 * DT_NS]))
         change = {
             400: {"network.enabled": False},
-            700: {"network.enabled": True, "lambda_1": 5.0, "network.gamma_2": 300.0},
+            700: {"network.enabled": True, "lambda_1": 5.0, "network.gamma_v": 300.0},
             900: {"velocity_filter.cutoff_hz": 40.0, "pressure_max": 60.0},
         }.get(k)
         if change:
@@ -120,11 +120,11 @@ def test_compiled_cycle_follows_3_9_3_10_and_3_15(lengths):
         np.testing.assert_allclose(core.f_hat, f_hat, rtol=1e-11, atol=1e-12)
         # (3.15): W' = -alpha_w W + gamma_1 sigma sat(e)^T, one Euler step
         ng = g.network
-        step = dt * (-ng.alpha_w * W_before + ng.gamma_1 * np.outer(sigma_before, learn_before))
+        step = dt * (-ng.alpha_w * W_before + ng.gamma_w * np.outer(sigma_before, learn_before))
         np.testing.assert_allclose(net.W, W_before + step, rtol=1e-12, atol=1e-15)
         # (3.16): V' = -alpha_v V + gamma_2 x [diag(sigma (1 - sigma)) W s]^T, W before the step
         h = sigma_before * (1.0 - sigma_before) * (W_before @ learn_before)
-        step = dt * (-ng.alpha_v * V_before + ng.gamma_2 * np.outer(x_before, h))
+        step = dt * (-ng.alpha_v * V_before + ng.gamma_v * np.outer(x_before, h))
         np.testing.assert_allclose(net.V, V_before + step, rtol=1e-11, atol=1e-15)
     assert np.abs(net.W).max() > 0.0 and np.abs(net.V).max() > 0.0
 

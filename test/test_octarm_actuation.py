@@ -1,7 +1,7 @@
 """The OCTARM plant's actuation effects (sim_bridge/octarm_actuation.py, README_octarm.md
 "Actuation effects"): the play operator and the Prandtl-Ishlinskii hysteresis against their
 defining equations, the transport delay, slew limit and regulator lag against their step
-responses, the encoder quantiser and its noise; all off by default (the base plant)."""
+responses, the encoder quantiser and its noise; all off on the ideal plant."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from robot_models.octarm_model import OctarmParameters
 from sim_bridge.octarm_actuation import (
     Actuation,
     PrandtlIshlinskii,
@@ -19,7 +20,6 @@ from sim_bridge.octarm_actuation import (
     relative_play,
 )
 from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
-from sim_bridge.octarm_model import OctarmParameters
 from sim_bridge.octarm_sim import OctarmSim, make_sim
 
 DT = 0.002
@@ -34,6 +34,15 @@ def test_play_operator_on_a_hand_computed_sequence():
     assert out == expected
     pi = PrandtlIshlinskii(1, 1.0, 1)  # one operator: the play itself
     assert [float(pi.update(np.array([uk]))[0]) for uk in u] == expected
+
+
+def test_a_vented_command_vents_through_the_play():
+    """A 0 psi command exhausts the actuator: y = 0 and the play restarts from 0, so the next
+    command must rise r above 0 before the pressure follows (r = 5 psi, on paper)."""
+    act = Actuation(1, DT, hysteresis=5.0)
+    u = [20.0, 12.0, 0.0, 3.0, 10.0, 30.0, 28.0]
+    expected = [15.0, 15.0, 0.0, 0.0, 5.0, 25.0, 25.0]
+    assert [float(act.update(np.array([uk]))[0]) for uk in u] == expected
 
 
 def test_prandtl_ishlinskii_loop_width():
@@ -125,7 +134,8 @@ def test_hysteresis_in_the_simulator_and_nan_refused():
 
 def test_encoder_quantiser_and_noise():
     """Lengths are whole counts within half a count of the truth; noise (std sigma) comes
-    before the quantiser, from its seed (reset() restarts it)."""
+    before the quantiser, from its seed (reset() restarts it), one draw per step: a step read
+    twice reads the same, and a step not read still takes its draw."""
     res = 1e-4
     with OctarmSim(params=OctarmParameters(encoder_resolution=res)) as sim:
         for _ in range(50):
@@ -134,26 +144,45 @@ def test_encoder_quantiser_and_noise():
         np.testing.assert_allclose(m / res, np.round(m / res), atol=1e-9)
         assert np.abs(m - true).max() <= 0.5 * res + 1e-12
     q = OctarmParameters(encoder_resolution=res, encoder_noise=2e-4, encoder_seed=3)
-    reads = []
+    reads, errs = [], []
     for params in (q, q, OctarmParameters(encoder_resolution=res, encoder_noise=2e-4)):
         with OctarmSim(params=params) as sim:
-            reads.append(np.array([sim.measured_lengths() for _ in range(200)]))
-            true = sim.true_lengths()[0]
+            rows = []
+            for _ in range(200):
+                m = sim.measured_lengths()
+                np.testing.assert_array_equal(sim.measured_lengths(), m)  # the same step
+                rows.append(m)
+                errs.append(m - sim.true_lengths()[0])
+                sim.step(np.full(9, 20.0))
+            reads.append(np.array(rows))
             sim.reset()
             np.testing.assert_array_equal(sim.measured_lengths(), reads[-1][0])
+            sim.step(np.full(9, 20.0))
+            sim.step(np.full(9, 20.0))  # step 1 not read: step 2 still reads its own draw
+            np.testing.assert_array_equal(sim.measured_lengths(), reads[-1][2])
     np.testing.assert_array_equal(reads[0], reads[1])
     assert not np.array_equal(reads[0], reads[2])
-    err = reads[0] - true
+    err = np.array(errs[:200])
     np.testing.assert_allclose(reads[0] / res, np.round(reads[0] / res), atol=1e-9)
     assert 1.5e-4 < err.std() < 2.5e-4  # sigma (+ the count's uniform 0.29 res)
 
 
-def test_all_effects_are_off_by_default():
-    snap = OCTARM_BRIDGE_PARAMS.snapshot()
+def test_the_ideal_plant_has_no_effects_and_the_default_is_the_hysteretic():
+    """The ideal plant (octarm_plants.IDEAL) builds no actuation chain and no noise: the base
+    model's numbers. The bridge's defaults are the hysteretic plant's."""
+    from sim_bridge.octarm_plants import HYSTERETIC, IDEAL, plant_name
+
+    snap = OCTARM_BRIDGE_PARAMS.snapshot(IDEAL)
     for name in ("regulator_delay", "regulator_slew_rate", "pressure_hysteresis", "encoder_noise"):
         assert snap[name] == 0.0
     assert not Actuation.wanted(0.0, 0.0, 0.0) and snap["pressure_hysteresis_relative"] == 0.0
     with make_sim(snap) as sim:
         assert sim._actuation is None and sim._noise is None
-    with make_sim(OCTARM_BRIDGE_PARAMS.snapshot({"regulator_delay": 0.004})) as sim:
+    default = OCTARM_BRIDGE_PARAMS.snapshot()
+    assert {k: default[k] for k in HYSTERETIC} == HYSTERETIC
+    assert plant_name(default) == "hysteretic" and plant_name(snap) == "ideal"
+    assert plant_name({**snap, "encoder_noise": 1e-3}) == "custom"
+    with make_sim(default) as sim:
+        assert sim._actuation is not None and sim._noise is not None
+    with make_sim(OCTARM_BRIDGE_PARAMS.snapshot({**IDEAL, "regulator_delay": 0.004})) as sim:
         assert sim._actuation is not None and sim._actuation.delay.steps == 2

@@ -8,9 +8,12 @@ import pytest
 from control_core.neural_network import NetworkGains
 from octarm_control.nn_rise import NnRiseController, NnRiseGains
 from octarm_control.nn_rise_cycle import SIGNALS, NnRiseCycle
-from octarm_control.nn_rise_params import NN_RISE_PARAMS
+from octarm_control.nn_rise_params import NN_RISE_PARAMS, TUNED_FEEDBACK
 from octarm_control.trajectory import OctarmTrajectory
 from octarm_control.velocity import FilteredDifference
+from sim_bridge.octarm_plants import IDEAL
+
+IDEAL_FEEDBACK = dict(TUNED_FEEDBACK["ideal"])  # the gains tuned on the ideal plant
 
 
 def _gains(**kw) -> NnRiseGains:
@@ -108,7 +111,10 @@ def test_short_closed_loop_on_the_model_tracks_within_bounds():
     from octarm_control.chapter3_headless import run_chapter3
     from octarm_control.chapter3_report import measures
 
-    logs = {on: run_chapter3(6.0, {"network.enabled": on}) for on in (False, True)}
+    logs = {
+        on: run_chapter3(6.0, {**IDEAL_FEEDBACK, "network.enabled": on}, IDEAL)
+        for on in (False, True)
+    }
     for log in logs.values():
         p = log.group("p_cmd_psi")
         assert np.all(np.isfinite(log.values))
@@ -118,7 +124,7 @@ def test_short_closed_loop_on_the_model_tracks_within_bounds():
         assert log.group("M_e")[-1, 0] == pytest.approx(
             measures(log, (t_last,))[t_last][0], rel=1e-9
         )
-    # Without the network the feedback follows the 8 cm ramp to within millimetres.
+    # Without the network the feedback follows the 8 cm ramp to within millimetres (ideal plant).
     off = logs[False]
     assert np.abs(off.group("e1_cm")[off.t > 4.0]).max() < 0.5
     # With it, the weights have moved off zero and stay bounded: sat() bounds the forcing.
@@ -127,14 +133,12 @@ def test_short_closed_loop_on_the_model_tracks_within_bounds():
 
 
 def test_closed_loop_does_not_depend_on_the_plant_step_size():
-    """The tuned feedback on the plant integrated in 1 and in 4 physics sub-steps per cycle:
+    """The tuned feedback on the ideal plant integrated in 1 and in 4 physics sub-steps per cycle:
     the same loop (a loop that only works at one step size rests on a numerical artefact)."""
     from octarm_control.chapter3_headless import run_chapter3
 
-    e = {
-        n: run_chapter3(1.5, {"network.enabled": False}, {"physics_substeps": n}).group("e1_cm")
-        for n in (1, 4)
-    }
+    off = {**IDEAL_FEEDBACK, "network.enabled": False}
+    e = {n: run_chapter3(1.5, off, {**IDEAL, "physics_substeps": n}).group("e1_cm") for n in (1, 4)}
     assert np.abs(e[1]).max() < 1.0
     assert np.abs(e[1] - e[4]).max() < 0.1
 
@@ -174,7 +178,7 @@ def test_a_what_if_plant_changes_the_plant_and_only_on_request():
     """run_chapter3(model=...) (chapter3_diagnose plant) builds another plant; without it the run
     is the experiment's."""
     from octarm_control.chapter3_headless import run_chapter3
-    from sim_bridge.octarm_model import OctarmParameters
+    from robot_models.octarm_model import OctarmParameters
 
     base = run_chapter3(1.0, {"network.enabled": False})
     again = run_chapter3(1.0, {"network.enabled": False}, model={})
@@ -185,3 +189,44 @@ def test_a_what_if_plant_changes_the_plant_and_only_on_request():
     assert np.abs(e_hard - e_base).max() > 0.01  # cm: the friction moved the arm
     with pytest.raises(TypeError):
         run_chapter3(0.1, model={"no_such_field": 1.0})
+
+
+def test_from_zero_weights_the_network_adds_p_plus_i_plus_double_i_on_e1():
+    """docs/chapter3.md: with V_hat = 0 (gamma_2 = 0) and sat not clipping, f_hat integrated in u
+    is k int int (e_2 + zeta), k = gamma_1 n / 4, zeta ~ e_2' (3.17): with e_1(0) = e_1'(0) = 0
+    that is k [e_1 + (1 + lambda_1) int e_1 + lambda_1 int int e_1], an extra P + I + double-I
+    term on e_1 (37.5 (e_1 + 5 int e_1 + 4 int int e_1) at chapter 3's 15 neurons, gamma_1 = 10,
+    lambda_1 = 4). Checked with the feedback off but for u's fixed (e_2 - e_2(t0)) term."""
+    lam1, dt, n_hidden, gamma_1 = 4.0, 1e-4, 15, 10.0
+    gains = _gains(
+        ks=np.zeros(9),
+        lambda_1=lam1,
+        lambda_2=0.0,
+        beta=np.zeros(9),
+        network=NetworkGains(gamma_w=gamma_1, gamma_v=0.0, alpha_w=0.0, alpha_v=0.0),
+        xi_min=1e3,
+        xi_max=1e3,
+        epsilon=1e-3,  # zeta lags e_2' by ~epsilon: short, for a 1 % check of each term
+    )
+    c = NnRiseController(n_hidden, gains)
+    amp, w = 0.2 * np.linspace(0.5, 1.5, 9), 5.0  # e_1 = amp (1 - cos w t)^2: starts flat
+    qd = np.zeros((4, 9))
+    i1 = i2 = np.zeros(9)
+    got, want = [], []
+    for k in range(15001):
+        t = k * dt
+        e1 = amp * (1.0 - np.cos(w * t)) ** 2
+        e1_dot = amp * 2.0 * (1.0 - np.cos(w * t)) * w * np.sin(w * t)
+        u = np.array(c.compute(qd, -e1, -e1_dot, gains))
+        e2 = e1_dot + lam1 * e1
+        network_part = u - e2  # u = (e_2 - e_2(t0)) + int f_hat, e_2(t0) = 0
+        expected = gamma_1 * n_hidden / 4.0 * (e1 + (1.0 + lam1) * i1 + lam1 * i2)
+        got.append(network_part)
+        want.append(expected)
+        c.integrate(dt, gains)
+        i2 = i2 + i1 * dt
+        i1 = i1 + e1 * dt
+    got, want = np.array(got), np.array(want)
+    assert np.abs(want).max() > 10.0  # psi: the term is large
+    # within 1 % of its range at every sample: a 10 % error in any one term fails
+    np.testing.assert_allclose(got, want, rtol=0, atol=0.01 * np.abs(want).max())

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim_bridge.octarm_model import (
+from robot_models.octarm_model import (
     L_MAX,
     L_MIN,
     OctarmParameters,
@@ -123,14 +123,22 @@ def test_the_controller_imports_nothing_of_the_model():
             elif isinstance(node, ast.ImportFrom) and node.module:
                 names = [node.module]
             for name in names:
-                if name.startswith("sim_bridge") and path.name not in _RUNNERS:
+                model = name.startswith(("sim_bridge", "robot_models.octarm_model"))
+                if model and path.name not in _RUNNERS:
                     pytest.fail(f"{path.name} imports {name}")
 
 
-# The headless runner, the tuning, timing and diagnosis scripts build the simulator (the last
-# reads its exact lengths, for diagnosis only); the core, cycle, node, parameters and
-# trajectory never do.
-_RUNNERS = {"chapter3_headless.py", "tuning.py", "bench.py", "chapter3_diagnose.py"}
+# The headless runner, the study, timing and diagnosis scripts build the simulator (the last
+# reads its exact lengths, for diagnosis only); the experiment and the comparison name its
+# plants (octarm_plants); the core, cycle, node, parameters and trajectory never do.
+_RUNNERS = {
+    "chapter3_headless.py",
+    "chapter3_study.py",
+    "bench.py",
+    "chapter3_diagnose.py",
+    "chapter3_experiment.py",
+    "chapter3_compare.py",
+}
 
 
 def test_implicit_dissipation_lands_pybullet_on_the_backward_euler_velocity():

@@ -49,7 +49,7 @@ def test_sigmoid_and_its_gradient_3_14_match_finite_differences():
 
 def test_weight_laws_are_3_15_and_3_16():
     rng = np.random.default_rng(2)
-    gains = NetworkGains(gamma_1=3.0, gamma_2=7.0, alpha_w=0.1, alpha_v=0.2)
+    gains = NetworkGains(gamma_w=3.0, gamma_v=7.0, alpha_w=0.1, alpha_v=0.2)
     net = _random_net(rng, gains=gains)
     x, s = rng.normal(size=7), rng.normal(size=3)
     net.output(x)
@@ -69,7 +69,7 @@ def test_weight_laws_are_3_15_and_3_16():
 def test_v_law_is_gradient_descent_direction_of_the_output():
     """(3.16): the V_hat rate is gamma_2 times d(s^T f_hat)/dV_hat (the back-propagated error)."""
     rng = np.random.default_rng(3)
-    net = _random_net(rng, gains=NetworkGains(gamma_1=1.0, gamma_2=1.0, alpha_w=0, alpha_v=0))
+    net = _random_net(rng, gains=NetworkGains(gamma_w=1.0, gamma_v=1.0, alpha_w=0, alpha_v=0))
     x, s = rng.normal(size=7), rng.normal(size=3)
     net.output(x)
     _, dV = net.rates(s)
@@ -111,7 +111,7 @@ def test_dirty_derivative_approximates_the_derivative():
 
 def test_weights_stay_bounded_with_leakage_and_bounded_error():
     rng = np.random.default_rng(4)
-    net = TwoLayerNetwork(5, 4, 2, NetworkGains(gamma_1=10, gamma_2=500, alpha_w=0.5, alpha_v=0.5))
+    net = TwoLayerNetwork(5, 4, 2, NetworkGains(gamma_w=10, gamma_v=500, alpha_w=0.5, alpha_v=0.5))
     norms = []
     for k in range(20000):
         x = np.array([1.0, *np.sin(0.01 * k + np.arange(4))])
@@ -153,10 +153,10 @@ def test_from_zero_weights_the_hidden_neurons_stay_identical_one_neuron_network(
     (octarm_control/README)."""
     rng = np.random.default_rng(4)
     n = 15
-    gains = NetworkGains(gamma_1=10.0, gamma_2=500.0, alpha_w=0.001, alpha_v=0.001)
+    gains = NetworkGains(gamma_w=10.0, gamma_v=500.0, alpha_w=0.001, alpha_v=0.001)
     big = TwoLayerNetwork(37, n, 9, gains)
     one = TwoLayerNetwork(
-        37, 1, 9, NetworkGains(gamma_1=10.0 * n, gamma_2=500.0 / n, alpha_w=0.001, alpha_v=0.001)
+        37, 1, 9, NetworkGains(gamma_w=10.0 * n, gamma_v=500.0 / n, alpha_w=0.001, alpha_v=0.001)
     )
     for k in range(3000):
         x = np.r_[1.0, np.sin(1e-3 * k * np.arange(1, 37))]
@@ -170,3 +170,26 @@ def test_from_zero_weights_the_hidden_neurons_stay_identical_one_neuron_network(
     np.testing.assert_allclose(
         big.V, np.broadcast_to(big.V[:, :1], big.V.shape), rtol=0, atol=1e-12
     )
+
+
+def test_from_zero_weights_scaling_the_input_by_s_is_gamma_2_times_s_squared():
+    """chapter3_study searches the network's input scaling as gamma_2: from V_hat = W_hat = 0,
+    the input s x with gamma_2 gives the output of the input x with gamma_2 s^2 (V_hat grows as
+    s and meets s x; the leakage alpha_v V_hat is linear in V_hat), the bias input included."""
+    rng = np.random.default_rng(7)
+    s_in = 3.0
+    base = NetworkGains(gamma_w=10.0, gamma_v=50.0, alpha_w=0.01, alpha_v=0.02)
+    scaled_input = TwoLayerNetwork(37, 4, 9, base)
+    scaled_gain = TwoLayerNetwork(
+        37, 4, 9, NetworkGains(gamma_w=10.0, gamma_v=50.0 * s_in**2, alpha_w=0.01, alpha_v=0.02)
+    )
+    for k in range(2000):
+        x = np.r_[1.0, np.sin(1e-3 * k * np.arange(1, 37))]
+        s = np.clip(0.05 * np.cos(3e-3 * k + np.arange(9)) + 0.01 * rng.normal(size=9), -0.05, 0.05)
+        np.testing.assert_allclose(
+            scaled_input.output(s_in * x), scaled_gain.output(x), rtol=1e-9, atol=1e-12
+        )
+        scaled_input.integrate(s, 1e-3)
+        scaled_gain.integrate(s, 1e-3)
+    np.testing.assert_allclose(scaled_input.V, scaled_gain.V / s_in, rtol=1e-9, atol=1e-14)
+    assert np.linalg.norm(scaled_gain.V) > 0.01  # the inner layer did learn

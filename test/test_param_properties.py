@@ -14,8 +14,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rig_common.experiments import experiments
-from rig_common.parameters import Param, ParameterError, ParamTable
+from rig_common.core.experiments import experiments
+from rig_common.core.parameters import Param, ParameterError, ParamTable
 
 
 def _tables() -> dict[str, ParamTable]:
@@ -185,7 +185,7 @@ def test_a_batch_with_one_bad_change_applies_nothing(node, data):
 
 
 def test_merged_table_keeps_one_declaration_of_shared_names_and_refuses_a_conflict():
-    from rig_common.parameters import merged_table
+    from rig_common.core.parameters import merged_table
 
     shared = Param("rate", float, 10.0, "loop rate", (1.0, 100.0), unit="Hz")
     a = ParamTable([shared, Param("k_a", float, 1.0, "gain a", (0.0, 5.0))])

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rig_common.compiled_path import LOOP_KERNEL_ENV
+from rig_common.core.compiled_path import LOOP_KERNEL_ENV
 from wam_control import planar2_loop
 from wam_control.chapter2_headless import run_chapter2
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from rig_common.bag.process_writer import ProcessBagWriter
-from rig_common.cycle_log import JointStateEncoder
+from rig_common.core.cycle_log import JointStateEncoder
 
 REPO = Path(__file__).resolve().parents[1]
 NAMES = ["a", "b"]
@@ -123,7 +123,7 @@ def test_a_killed_parent_leaves_a_finished_bag(tmp_path):
         import os, signal, sys, numpy as np
         sys.path.insert(0, {str(REPO)!r})
         from rig_common.bag.process_writer import ProcessBagWriter
-        from rig_common.cycle_log import JointStateEncoder
+        from rig_common.core.cycle_log import JointStateEncoder
         w = ProcessBagWriter({str(tmp_path / "bag")!r})
         w.add_topic("/s", "sensor_msgs/msg/JointState")
         enc = JointStateEncoder(["a", "b"])

@@ -28,7 +28,7 @@ def _recorder_on(topic: str, bag, message_info: bool = False, **params):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from rig_common.recorder_node import RecorderNode
+    from rig_common.ros.recorder_node import RecorderNode
 
     overrides = [Parameter("topics", value=[topic]), Parameter("output", value=str(bag))]
     overrides += [Parameter(k, value=v) for k, v in params.items()]
@@ -233,11 +233,11 @@ def test_a_stopping_recorder_takes_what_is_still_in_flight(ros, tmp_path):
     from sensor_msgs.msg import JointState
 
     from rig_common.bag.reader import read_messages
-    from rig_common.qos import stream_qos, with_history
+    from rig_common.ros.qos import stream_qos, with_history
 
     bag = tmp_path / "bag"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rig_common.recorder_node", "--ros-args",
+        [sys.executable, "-m", "rig_common.ros.recorder_node", "--ros-args",
          "-p", "topics:=['/drain_topic']", "-p", f"output:={bag}"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
     )  # fmt: skip
@@ -315,7 +315,7 @@ def test_a_recorder_stopped_for_3_s_in_lockstep_loses_nothing(tmp_path):
 
     from rosbags.highlevel import AnyReader
 
-    from rig_common.experiments import build_graph, get_experiment
+    from rig_common.core.experiments import build_graph, get_experiment
 
     out = tmp_path / "run"
     graph = build_graph(get_experiment("chapter2"), out, duration=1.0, hosting="per-process")

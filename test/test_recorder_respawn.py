@@ -1,5 +1,5 @@
-"""A recorder that dies is respawned and the graph goes on (rig_common/launcher.py `respawn`):
-the new one records into `recording_2` (rig_common/recorder_node.py fresh_output), the killed
+"""A recorder that dies is respawned and the graph goes on (rig_common/core/launcher.py `respawn`):
+the new one records into `recording_2` (rig_common/ros/recorder_node.py fresh_output), the killed
 one's bag is recovered, both open in rosbags, and the loss report counts the time it was down
 against the bridge's log."""
 
@@ -14,7 +14,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from rig_common.analysis.recording_loss import recordings, run_recording_losses
-from rig_common.experiments import build_graph, get_experiment
+from rig_common.core.experiments import build_graph, get_experiment
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -31,7 +31,7 @@ def test_a_complete_or_an_empty_recording_loses_nothing():
 
 def _bag(path: Path, stamps_ns: list[int], poses_ns: list[int] = ()) -> None:
     from rig_common.bag.writer import BagWriter
-    from rig_common.cycle_log import JointStateEncoder, PoseStampedEncoder
+    from rig_common.core.cycle_log import JointStateEncoder, PoseStampedEncoder
 
     enc, pose = JointStateEncoder(["j1", "j2"], arrays=3), PoseStampedEncoder("wam_base")
     with BagWriter(path) as w:

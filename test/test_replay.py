@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from rig_common.replay import PlayOptions, due_s, groups, recorded_qos, step_key, window
+from rig_common.ros.replay import PlayOptions, due_s, groups, recorded_qos, step_key, window
 
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.timeout(240)
@@ -62,8 +62,8 @@ def _rosbags(bag: Path, topic: str) -> list:
 
 
 def test_replay_into_a_fresh_controller_reproduces_the_recorded_torques(tmp_path):
-    from rig_common.experiments import build_graph, config_path
-    from rig_common.launcher import NodeProcess, ProcessGraph
+    from rig_common.core.experiments import build_graph, config_path
+    from rig_common.core.launcher import NodeProcess, ProcessGraph
     from wam_control.chapter2_experiment import CHAPTER2
 
     run = tmp_path / "run"

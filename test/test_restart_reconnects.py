@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from rig_common.experiments import UDP_LOOPBACK_PROFILE, build_graph, get_experiment
+from rig_common.core.experiments import UDP_LOOPBACK_PROFILE, build_graph, get_experiment
 
 RESTARTS = 20
 RECONNECT_S = 15.0  # from the new process's start to the bridge applying its commands

@@ -58,7 +58,7 @@ def test_a_signal_during_a_busy_callback_closes_the_node_and_exits_zero(sig):
 
 
 def test_a_second_signal_while_stopping_hurries_and_none_raises():
-    from rig_common.ros_node import StopRequest
+    from rig_common.ros.ros_node import StopRequest
 
     # what the process had before (SIG_IGN when pytest runs as a background job)
     before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
@@ -79,7 +79,7 @@ def test_a_second_signal_while_stopping_hurries_and_none_raises():
 def test_signals_while_closing_are_ignored_until_exit():
     """Once the close begins, a signal is only counted; and after it the process goes on
     ignoring them (the rest of a burst must not end it with the signal's code)."""
-    from rig_common.ros_node import StopRequest
+    from rig_common.ros.ros_node import StopRequest
 
     before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     stop = StopRequest()

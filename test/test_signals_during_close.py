@@ -1,7 +1,7 @@
 """A bag is finished whatever the signals: SIGINT, then more SIGINTs or SIGTERMs at any moment,
 including while the node closes its bag (a terminal's Ctrl-C and ros2 launch's forwarded SIGINT
 reach a node as two). Every result opens in an independent reader (rosbags), metadata.yaml and
-all (rig_common/ros_node.py, StopRequest.shield)."""
+all (rig_common/ros/ros_node.py, StopRequest.shield)."""
 
 from __future__ import annotations
 
@@ -64,11 +64,11 @@ def test_recorder_finishes_its_bag_under_repeated_signals(ros, tmp_path, then, d
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from rig_common.qos import stream_qos, with_history
+    from rig_common.ros.qos import stream_qos, with_history
 
     bag = tmp_path / "bag"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rig_common.recorder_node", "--ros-args",
+        [sys.executable, "-m", "rig_common.ros.recorder_node", "--ros-args",
          "-p", "topics:=['/close_topic']", "-p", f"output:={bag}"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
     )  # fmt: skip
@@ -103,7 +103,7 @@ def test_in_loop_graph_finishes_every_bag_under_repeated_signals(tmp_path, delay
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rig_common.loop_host", "chapter2", "--mode", "lockstep",
+        [sys.executable, "-m", "rig_common.ros.loop_host", "chapter2", "--mode", "lockstep",
          "--duration", "1000", "--output", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, start_new_session=True,
     )  # fmt: skip

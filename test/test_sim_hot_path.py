@@ -6,11 +6,12 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from robot_models.octarm_model import PSI, OctarmParameters
 from sim_bridge import grasp_object, octarm_kernels, wam_sim
 from sim_bridge.direct_client import DirectClient
 from sim_bridge.grasp_object import Cylinder
 from sim_bridge.octarm_bridge_params import OCTARM_BRIDGE_PARAMS
-from sim_bridge.octarm_model import PSI, OctarmParameters
+from sim_bridge.octarm_plants import IDEAL
 from sim_bridge.octarm_sim import OctarmSim, make_sim
 from sim_bridge.wam_sim import WamSim
 
@@ -296,7 +297,8 @@ def test_compiled_step_lands_pybullet_on_the_backward_euler_velocity() -> None:
 
 
 def test_make_sim_is_compiled_and_octarm_commands_behave_as_before() -> None:
-    with make_sim(OCTARM_BRIDGE_PARAMS.snapshot()) as sim, OctarmSim(compiled=False) as ref:
+    ideal = OCTARM_BRIDGE_PARAMS.snapshot(IDEAL)  # the base model, as OctarmSim's defaults
+    with make_sim(ideal) as sim, OctarmSim(compiled=False) as ref:
         assert sim.compiled and not ref.compiled
         for s in (sim, ref):
             s.step(50.0)  # a scalar broadcasts, as it did
@@ -315,7 +317,7 @@ def test_make_sim_is_compiled_and_octarm_commands_behave_as_before() -> None:
 
 
 def test_octarm_returned_lengths_are_the_callers_own() -> None:
-    with make_sim(OCTARM_BRIDGE_PARAMS.snapshot()) as sim:
+    with make_sim(OCTARM_BRIDGE_PARAMS.snapshot(IDEAL)) as sim:  # no noise: whole counts
         res = sim.params.encoder_resolution
         kept = sim.measured_lengths()
         copy = kept.copy()

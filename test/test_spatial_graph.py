@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig_common.experiments import build_graph
+from rig_common.core.experiments import build_graph
 from wam_control.chapter2_report import load_signals
 from wam_control.chapter2_spatial_experiment import CHAPTER2_SPATIAL
 from wam_control.chapter2_spatial_report import NODE_NAME, STATE_TOPIC, summarize

@@ -2,7 +2,7 @@
 
 import pytest
 
-from rig_common.stamp_gaps import LEARN, StampGaps, leading_stamp_ns
+from rig_common.core.stamp_gaps import LEARN, StampGaps, leading_stamp_ns
 
 MS = 1_000_000
 

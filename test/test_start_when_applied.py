@@ -3,7 +3,7 @@
 import logging
 from types import SimpleNamespace
 
-from rig_common.controller_shell import ControllerShell
+from rig_common.ros.controller_shell import ControllerShell
 
 
 class _Node(ControllerShell):

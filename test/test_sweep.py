@@ -5,8 +5,8 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import pytest
 
-from rig_common.parameters import ParameterError
-from rig_common.sweep import grid_points, random_points, sweep
+from rig_common.core.parameters import ParameterError
+from rig_common.tools.sweep import grid_points, random_points, sweep
 from wam_control.chapter2_experiment import CHAPTER2
 from wam_control.chapter2_headless import sweep_point
 
@@ -49,7 +49,7 @@ def test_rig_sweep_on_a_dask_cluster_equals_the_local_pool(tmp_path, capsys):
 
     from distributed import LocalCluster
 
-    from rig_common.sweep import main
+    from rig_common.tools.sweep import main
 
     grid = ["--grid", "kr=[[30,30],[60,60]]", "--grid", "k1=[[2.5,2.0],[4.0,3.0]]"]
     common = ["chapter2", *grid, "--duration", "0.5"]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rig_common.parameters import ParameterError
+from rig_common.core.parameters import ParameterError
 from wam_control import planar2_structure as s
 from wam_control.task_space_adaptive import (
     TaskSpaceAdaptiveController,

@@ -1,4 +1,4 @@
-"""rig_common.udp_drops against the kernel: a socket whose receive buffer overflows."""
+"""rig_common.core.udp_drops against the kernel: a socket whose receive buffer overflows."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from rig_common.udp_drops import udp_drops
+from rig_common.core.udp_drops import udp_drops
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 

@@ -1,6 +1,6 @@
 """How much loop delay the chapter 2 controllers (planar, and 6-DOF with --spatial) tolerate at
 their default gains (headless), with and without the adaptation hold (adaptation_hold.max_age,
-rig_common/applied_delay.py).
+rig_common/core/applied_delay.py).
 
 The torque computed from measurement k is applied `delay` steps later than in lockstep (where
 it acts over step k -> k + 1), as a real-time graph does when a round trip takes longer than a

@@ -1,6 +1,6 @@
 """The chapter 2 planar experiment as a node graph: recorder, controller, WAM bridge."""
 
-from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from rig_common.core.experiment_spec import RECORDER, Experiment, NodeEntry
 from wam_control import chapter2_hooks as hooks
 
 CHAPTER2 = Experiment(
@@ -10,7 +10,7 @@ CHAPTER2 = Experiment(
         NodeEntry(
             "bag_recorder",
             RECORDER,
-            "rig_common.recorder_node:RECORDER_PARAMS",
+            "rig_common.ros.recorder_node:RECORDER_PARAMS",
             {
                 "topics": (
                     "/joint_states",

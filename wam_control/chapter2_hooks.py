@@ -1,5 +1,6 @@
-"""What the rig's tools call for the chapter 2 planar experiment (rig_common/experiment_spec.py):
-each hook imports its module when called, so that listing the experiments stays light."""
+"""What the rig's tools call for the chapter 2 planar experiment
+(rig_common/core/experiment_spec.py): each hook imports its module when called, so that listing the
+experiments stays light."""
 
 from __future__ import annotations
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rig_common import signals
-from rig_common.signals import SignalLog, count_gaps
+from rig_common.core import signals
+from rig_common.core.signals import SignalLog, count_gaps
 from wam_control.planar2_structure import phi_y_names
 
 STATE_TOPIC = "/task_space_controller/state"
@@ -158,8 +158,8 @@ def figures(log: SignalLog, out_dir: Path) -> list[Path]:
 
 
 def report(run_dir: Path, wall_time: float | None = None):
-    """The experiment's report function (see rig_common.experiments.Experiment.report)."""
-    from rig_common.experiment_spec import Report
+    """The experiment's report function (see rig_common.core.experiments.Experiment.report)."""
+    from rig_common.core.experiment_spec import Report
 
     log = load_signals(Path(run_dir) / "task_space_controller")
     summary = summarize(log)

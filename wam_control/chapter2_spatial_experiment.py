@@ -13,7 +13,7 @@ The bridge holds the arm at its start pose until the first command (realtime.hol
 under gravity it would otherwise fall while the controller starts.
 """
 
-from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from rig_common.core.experiment_spec import RECORDER, Experiment, NodeEntry
 from wam_control import chapter2_spatial_hooks as hooks
 from wam_control.spatial_task_space_params import SPATIAL_START
 
@@ -26,7 +26,7 @@ CHAPTER2_SPATIAL = Experiment(
         NodeEntry(
             "bag_recorder",
             RECORDER,
-            "rig_common.recorder_node:RECORDER_PARAMS",
+            "rig_common.ros.recorder_node:RECORDER_PARAMS",
             {
                 "topics": (
                     "/joint_states",

@@ -1,5 +1,6 @@
-"""What the rig's tools call for the chapter 2 spatial experiment (rig_common/experiment_spec.py):
-each hook imports its module when called, so that listing the experiments stays light."""
+"""What the rig's tools call for the chapter 2 spatial experiment
+(rig_common/core/experiment_spec.py): each hook imports its module when called, so that listing the
+experiments stays light."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def headless(duration: float):
 
 def core_cycle_times(duration: float = 3.0) -> np.ndarray:
     """Per-cycle compute time (s) of the controller cycle on a recorded closed-loop input."""
-    from rig_common.headless_support import timed_calls
+    from rig_common.core.headless_support import timed_calls
     from wam_control.chapter2_spatial_headless import run_chapter2_spatial
     from wam_control.spatial_task_space_cycle import SpatialTaskSpaceCycle
     from wam_control.spatial_task_space_params import SPATIAL_TASK_SPACE_PARAMS
@@ -38,7 +39,7 @@ def core_cycle_times(duration: float = 3.0) -> np.ndarray:
 
 
 def sweep_point(duration: float, controller: Mapping[str, Any]) -> dict[str, float]:
-    from rig_common.headless_support import flat_numbers
+    from rig_common.core.headless_support import flat_numbers
     from wam_control.chapter2_spatial_headless import run_chapter2_spatial
     from wam_control.chapter2_spatial_report import summarize
 

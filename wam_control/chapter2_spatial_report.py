@@ -210,8 +210,8 @@ def figures(log: SignalLog, out_dir: Path) -> list[Path]:
 
 
 def report(run_dir: Path, wall_time: float | None = None):
-    """The experiment's report function (see rig_common.experiments.Experiment.report)."""
-    from rig_common.experiment_spec import Report
+    """The experiment's report function (see rig_common.core.experiments.Experiment.report)."""
+    from rig_common.core.experiment_spec import Report
 
     log = load_signals(Path(run_dir) / NODE_NAME, topic=STATE_TOPIC)
     summary = summarize(log)

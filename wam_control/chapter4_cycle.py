@@ -9,7 +9,7 @@ Compiled cores: by default both cycles run their step compiled (numba, wam_contr
 grasp_planner_compiled.py and rise_joint_compiled.py: the same numbers as the numpy reference
 to the last bit, see test/test_chapter4_compiled.py); RIG_NUMPY_REFERENCE=1 in the environment
 selects the reference (grasp_planner.py, rise_joint.py) for every cycle made afterwards
-(rig_common/compiled_path.py, the one place that reads it). On the compiled path the desired
+(rig_common/core/compiled_path.py, the one place that reads it). On the compiled path the desired
 trajectory and the outputs that `update` returns are views of buffers that the next update
 overwrites (every caller uses or copies them within the cycle).
 """
@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from control_core.neural_network import NetworkGains
-from rig_common.compiled_path import use_compiled
-from rig_common.signals import SignalLayout
+from rig_common.core.compiled_path import use_compiled
+from rig_common.core.signals import SignalLayout
 from wam_control import grasp_planner_compiled, rise_joint_compiled
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.grasp_planner import (
@@ -82,8 +82,6 @@ RISE_SIGNALS = SignalLayout(
 MAX_DT_PERIODS = 10.0
 _PLANNER_Q, _PLANNER_DESIRED = PLANNER_SIGNALS.slices["q"], slice(3, 18)  # q; q_d and 4 derivs
 _RISE_Q, _RISE_DESIRED = RISE_SIGNALS.slices["q"], slice(6, 12)  # q; q_d and q_d_dot
-
-
 
 
 def planner_gains(params: Mapping[str, Any]) -> PlannerGains:
@@ -202,8 +200,8 @@ def network_options(params: Mapping[str, Any]) -> NetworkOptions | None:
     return NetworkOptions(
         n_hidden=params["network.hidden"],
         gains=NetworkGains(
-            gamma_1=params["network.gamma_w"],
-            gamma_2=params["network.gamma_v"],
+            gamma_w=params["network.gamma_w"],
+            gamma_v=params["network.gamma_v"],
             alpha_w=params["network.alpha_w"],
             alpha_v=params["network.alpha_v"],
         ),
@@ -243,8 +241,8 @@ class RiseCycle:
         self.velocity.cutoff_hz = params["velocity_filter.cutoff_hz"]
         if self.core.network is not None:
             self.core.network.gains = NetworkGains(
-                gamma_1=params["network.gamma_w"],
-                gamma_2=params["network.gamma_v"],
+                gamma_w=params["network.gamma_w"],
+                gamma_v=params["network.gamma_v"],
                 alpha_w=params["network.alpha_w"],
                 alpha_v=params["network.alpha_v"],
             )

@@ -67,7 +67,7 @@ parameter tables; the dissertation's gains everywhere it gives them):
 
 from dataclasses import replace
 
-from rig_common.experiment_spec import RECORDER, Experiment, NodeEntry
+from rig_common.core.experiment_spec import RECORDER, Experiment, NodeEntry
 from wam_control import chapter4_hooks as hooks
 from wam_control.chapter4_headless import CHAPTER4_BRIDGE
 
@@ -78,7 +78,7 @@ def _recorder(experiment: str) -> NodeEntry:
     return NodeEntry(
         "bag_recorder",
         RECORDER,
-        "rig_common.recorder_node:RECORDER_PARAMS",
+        "rig_common.ros.recorder_node:RECORDER_PARAMS",
         {
             "topics": (
                 "/joint_states",

@@ -1,5 +1,5 @@
-"""What the rig's tools call for the chapter 4 experiments (rig_common/experiment_spec.py): each
-hook imports its module when called, so that listing the experiments stays light."""
+"""What the rig's tools call for the chapter 4 experiments (rig_common/core/experiment_spec.py):
+each hook imports its module when called, so that listing the experiments stays light."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def headless(duration: float):
 
 def core_cycle_times(duration: float = 3.0) -> np.ndarray:
     """Planner cycle + joint controller cycle, per 1 ms step."""
-    from rig_common.headless_support import timed_calls
+    from rig_common.core.headless_support import timed_calls
     from wam_control.chapter4_cycle import PlannerCycle, RiseCycle
     from wam_control.chapter4_headless import run_chapter4
     from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
@@ -44,7 +44,7 @@ def core_cycle_times(duration: float = 3.0) -> np.ndarray:
 
 
 def sweep_point(duration: float, controller: Mapping[str, Any]) -> dict[str, float]:
-    from rig_common.headless_support import flat_numbers
+    from rig_common.core.headless_support import flat_numbers
     from wam_control.chapter4_headless import run_chapter4
     from wam_control.chapter4_report import summarize
 

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from rig_common.controller_spec import Output
-from rig_common.inputs import InvalidMessage, finite_array
-from rig_common.ros_node import set_stamp
+from rig_common.core.controller_spec import Output
+from rig_common.core.inputs import InvalidMessage, finite_array
+from rig_common.ros.ros_node import set_stamp
 from wam_control.chapter4_cycle import JOINTS
 
 DESIRED_TOPIC = "desired_joint_trajectory"

@@ -209,10 +209,10 @@ def contact_source(run_dir: Path) -> Path:
 
 
 def report(run_dir: Path, wall_time: float | None = None):
-    """The experiment's report function (see rig_common.experiments.Experiment.report)."""
+    """The experiment's report function (see rig_common.core.experiments.Experiment.report)."""
     import yaml
 
-    from rig_common.experiment_spec import Report
+    from rig_common.core.experiment_spec import Report
 
     run_dir = Path(run_dir)
     # Two-node layout: each node's log in its own directory; one node: both in grasp_controller's.

@@ -1,7 +1,7 @@
 """When the planar chapter 2 run counts as diverged (safety.max_tracking_error, safety.max_torque).
 
 A loop starved of CPU (late commands, missed cycles) winds up its estimates, and its commanded
-torque can pass the bridge's garbage limit (rig_common.inputs.MAX_ABS, safety.max_torque's
+torque can pass the bridge's garbage limit (rig_common.core.inputs.MAX_ABS, safety.max_torque's
 default) 0.1-0.9 s before its task-space error passes safety.max_tracking_error: the bridge
 refuses those commands, and after command_timeout of them its watchdog applies zero torque
 (test_divergence_guard.py, docs/reliability.md). Judging the torque as well ends the run before

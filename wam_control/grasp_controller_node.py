@@ -12,7 +12,7 @@ Publishes   effort_commands (std_msgs/Float64MultiArray, N m, joint order wam_jo
             nodes' signals on their topics /grasp_planner/state and /rise_joint_controller/state
             (at state_rate; the in-process log has every cycle of both), so that recordings and
             reports read the same in both layouts.
-Timing      rig_common/controller_node.py (per-process and in-loop): a cycle per joint state.
+Timing      rig_common/ros/controller_node.py (per-process and in-loop): a cycle per joint state.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from rig_common.controller_inputs import joint_positions
-from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, SignalTopic
+from rig_common.core.controller_spec import Command, ControllerSpec, CycleAdapter, SignalTopic
+from rig_common.ros.controller_inputs import joint_positions
+from rig_common.ros.controller_node import ControllerNode, main_for
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, RISE_SIGNALS, GraspCycle
 from wam_control.chapter4_messages import DESIRED_TOPIC, desired_output
 from wam_control.chapter4_report import CONTROLLER_TOPIC, ONE_NODE, PLANNER_TOPIC

@@ -1,9 +1,10 @@
 """The one-node chapter 4 controller's parameters: the grasp planner's and the RISE joint
-controller's tables, each parameter declared once there (rig_common.parameters.merged_table)."""
+controller's tables, each parameter declared once there
+(rig_common.core.parameters.merged_table)."""
 
 from __future__ import annotations
 
-from rig_common.parameters import Param, ParamTable, merged_table
+from rig_common.core.parameters import Param, ParamTable, merged_table
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS
 from wam_control.rise_joint_params import RISE_JOINT_PARAMS
 

@@ -5,8 +5,8 @@ Publishes   desired_joint_trajectory (trajectory_msgs/JointTrajectory: joint_nam
             joints, one point with positions q_d (rad), velocities (rad/s), accelerations
             (rad/s^2), time_from_start 0; header.stamp = the stamp of the joint state it was
             computed from; wam_control/chapter4_messages.py), ~/state (sensor_msgs/JointState as
-            named signals, see rig_common/signals.py) at state_rate; the log has every cycle.
-Timing      rig_common/controller_node.py (per-process and in-loop): a planner step per joint
+            named signals, see rig_common/core/signals.py) at state_rate; the log has every cycle.
+Timing      rig_common/ros/controller_node.py (per-process and in-loop): a planner step per joint
             state (1/control_rate: stamps not one period apart are counted as `off_rate`, the
             plan then runs slow or fast); joint states older than stale_timeout stop the plan,
             and with it the joint controller.
@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from rig_common.controller_inputs import joint_positions
-from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import ControllerSpec, CycleAdapter, SignalTopic
+from rig_common.core.controller_spec import ControllerSpec, CycleAdapter, SignalTopic
+from rig_common.ros.controller_inputs import joint_positions
+from rig_common.ros.controller_node import ControllerNode, main_for
 from wam_control.chapter4_cycle import JOINTS, PLANNER_SIGNALS, PlannerCycle
 from wam_control.chapter4_messages import DESIRED_TOPIC, desired_output
 from wam_control.grasp_planner_params import GRASP_PLANNER_PARAMS

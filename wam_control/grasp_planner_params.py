@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rig_common.parameters import (
+from rig_common.core.parameters import (
     Param,
     ParamTable,
     control_rate_param,

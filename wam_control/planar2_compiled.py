@@ -18,15 +18,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from rig_common.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
+from rig_common.core.compiled_path import REFERENCE_ENV, use_compiled  # noqa: F401  (the switch)
 from wam_control.filters import FilteredBackwardDifference
 
 if TYPE_CHECKING:
     from wam_control.task_space_adaptive import TaskSpaceGains
     from wam_control.trajectories import CircleTrajectory
-
-
-
 
 
 # State buffer: filter (q_{k-1}, started, v), estimates, the rates of the last compute.

@@ -6,7 +6,7 @@ commands in one thread; here one call runs up to `n` such ticks of the in-loop l
 
 1. the controller's cycle on the sample the bridge published last (TaskSpaceCycle.update through
    planar2_compiled.cycle_step: the adaptation hold's judgement, the filter, (2.16)-(2.40));
-2. the bridge's check of the command (rig_common.inputs.finite_array), then the step
+2. the bridge's check of the command (rig_common.core.inputs.finite_array), then the step
    (bullet_kernels.clamp_step_and_read) and the new sample.
 
 Every message of those ticks is written as a row of the host's blocks
@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit, types
 
-from rig_common.compiled_path import use_loop_kernel
+from rig_common.core.compiled_path import use_loop_kernel
 from sim_bridge.bullet_capi import STATE_READ
 from sim_bridge.bullet_kernels import clamp_step_and_read
 from wam_control import planar2_compiled as pc

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rig_common.inputs import float_list
+from rig_common.core.inputs import float_list
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

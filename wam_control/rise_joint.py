@@ -58,7 +58,7 @@ class NetworkOptions:
 
     n_hidden: int = 10
     gains: NetworkGains = field(
-        default_factory=lambda: NetworkGains(gamma_1=1.0, gamma_2=1.0, alpha_w=1e-3, alpha_v=1e-3)
+        default_factory=lambda: NetworkGains(gamma_w=1.0, gamma_v=1.0, alpha_w=1e-3, alpha_v=1e-3)
     )
     sat_limit: float = 1.0
     dirty_epsilon: float = 0.01

@@ -4,8 +4,8 @@ Subscribes  joint_states (sensor_msgs/JointState), desired_joint_trajectory
             (trajectory_msgs/JointTrajectory from grasp_planner: the first point's positions,
             velocities, accelerations are q_d, q_d_dot, q_d_ddot; chapter4_messages.py).
 Publishes   effort_commands (std_msgs/Float64MultiArray, N m, joint order wam_joint_2, _4, _6),
-            ~/state (sensor_msgs/JointState as named signals, see rig_common/signals.py).
-Timing      rig_common/controller_node.py. Lockstep: step k is computed once both the joint
+            ~/state (sensor_msgs/JointState as named signals, see rig_common/core/signals.py).
+Timing      rig_common/ros/controller_node.py. Lockstep: step k is computed once both the joint
             state and the desired trajectory stamped k are in (whatever their arrival order),
             so the chain bridge -> planner -> controller -> bridge stays deterministic; in the
             loop, the planner's desired of the same step is handed over directly.
@@ -20,9 +20,15 @@ from typing import Any
 import numpy as np
 from trajectory_msgs.msg import JointTrajectory
 
-from rig_common.controller_inputs import joint_positions
-from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Input, SignalTopic
+from rig_common.core.controller_spec import (
+    Command,
+    ControllerSpec,
+    CycleAdapter,
+    Input,
+    SignalTopic,
+)
+from rig_common.ros.controller_inputs import joint_positions
+from rig_common.ros.controller_node import ControllerNode, main_for
 from wam_control.chapter4_cycle import JOINTS, RISE_SIGNALS, RiseCycle
 from wam_control.chapter4_messages import DESIRED_TOPIC, read_desired, take_desired
 from wam_control.rise_joint_params import RISE_JOINT_PARAMS

@@ -3,7 +3,7 @@ dissertation's gains)."""
 
 from __future__ import annotations
 
-from rig_common.parameters import (
+from rig_common.core.parameters import (
     Param,
     ParamTable,
     control_rate_param,

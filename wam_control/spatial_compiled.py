@@ -2,7 +2,7 @@
 wam_control/serial_arm_numba.py, one kernel call per SpatialTaskSpaceCycle.update.
 
 One switch for every runner of the cycle (the node, the headless run, the benchmarks):
-USE_COMPILED, rig_common/compiled_path.py's at import (RIG_NUMPY_REFERENCE=1 selects the numpy
+USE_COMPILED, rig_common/core/compiled_path.py's at import (RIG_NUMPY_REFERENCE=1 selects the numpy
 reference (TaskSpaceAdaptiveController with SerialArmCycle). test/test_spatial_compiled.py
 holds the two equal to rounding.
 """
@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from rig_common.compiled_path import use_compiled
+from rig_common.core.compiled_path import use_compiled
 from wam_control import length_free_numba as lfn
 from wam_control import serial_arm_numba as nb
 from wam_control.length_free_regressor import base_layout, length_rows

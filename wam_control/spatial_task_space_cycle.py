@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from rig_common.applied_delay import AdaptationHold
-from rig_common.signals import SignalLayout
+from rig_common.core.applied_delay import AdaptationHold
+from rig_common.core.signals import SignalLayout
 from robot_models.wam_model import TORQUE_LIMITS as _TORQUE_LIMITS
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.length_free_regressor import base_layout
@@ -74,7 +74,7 @@ SIGNALS = SignalLayout(
         ("phi_j_hat", KINEMATIC_NAMES),
         ("phi_y_hat", tuple(phi_y_names()[i] for i in LOGGED_PHI_Y)),
         ("tau", JOINT_SLOTS),
-        ("applied_delay", ("cycles",)),  # rig_common/applied_delay.py
+        ("applied_delay", ("cycles",)),  # rig_common/core/applied_delay.py
     ]
 )
 

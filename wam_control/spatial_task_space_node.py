@@ -3,9 +3,9 @@
 Subscribes  joint_states (sensor_msgs/JointState, the seven WAM joints), end_effector_pose
             (geometry_msgs/PoseStamped: the virtual camera, position and unit quaternion).
 Publishes   effort_commands (std_msgs/Float64MultiArray, wam_joint_1..7; J3 from the lock servo),
-            ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py)
+            ~/state (sensor_msgs/JointState used as named signals, see rig_common/core/signals.py)
             at up to state_rate; the in-process log has every cycle.
-Timing      rig_common/controller_node.py (per-process and in-loop); lockstep: each joint state
+Timing      rig_common/ros/controller_node.py (per-process and in-loop); lockstep: each joint state
             with a pose that came since the last cycle; real time: the experiment starts once
             the bridge applies the commands.
 """
@@ -19,10 +19,16 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 
-from rig_common.controller_inputs import joint_positions_efforts
-from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Input, SignalTopic
-from rig_common.inputs import InvalidMessage, finite_array
+from rig_common.core.controller_spec import (
+    Command,
+    ControllerSpec,
+    CycleAdapter,
+    Input,
+    SignalTopic,
+)
+from rig_common.core.inputs import InvalidMessage, finite_array
+from rig_common.ros.controller_inputs import joint_positions_efforts
+from rig_common.ros.controller_node import ControllerNode, main_for
 from wam_control.spatial_structure import JOINT_NAMES
 from wam_control.spatial_task_space_cycle import SIGNALS, SpatialTaskSpaceCycle
 from wam_control.spatial_task_space_params import SPATIAL_TASK_SPACE_PARAMS

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.parameters import (
+from rig_common.core.parameters import (
     Param,
     ParamTable,
     control_rate_param,

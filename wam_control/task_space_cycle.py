@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from rig_common.applied_delay import AdaptationHold
-from rig_common.signals import SignalLayout
+from rig_common.core.applied_delay import AdaptationHold
+from rig_common.core.signals import SignalLayout
 from wam_control import planar2_compiled as pc
 from wam_control.filters import FilteredBackwardDifference
 from wam_control.planar2_structure import phi_y_names
@@ -41,7 +41,7 @@ SIGNALS = SignalLayout(
         ("phi_j_hat", ("l1", "l2")),
         ("phi_y_hat", phi_y_names()),
         ("tau", ("1", "2")),
-        ("applied_delay", ("cycles",)),  # rig_common/applied_delay.py (NOT_FOUND, ...)
+        ("applied_delay", ("cycles",)),  # rig_common/core/applied_delay.py (NOT_FOUND, ...)
     ]
 )
 # The compiled cycle's row begins with the signals in this order.

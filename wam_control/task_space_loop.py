@@ -1,5 +1,5 @@
 """The planar chapter 2 graph's in-loop lockstep ticks, compiled: the task-space controller's
-spec offers this as its `loop_kernel` (rig_common/controller_spec.py).
+spec offers this as its `loop_kernel` (rig_common/core/controller_spec.py).
 
 The WAM bridge's loop (sim_bridge/bridge_node.py, _in_loop_tick) asks `run()` first on every
 tick. It runs as many ticks as it may in one call of planar2_loop.run_ticks, then brings the

@@ -3,9 +3,9 @@
 Subscribes  joint_states (sensor_msgs/JointState), end_effector_pose (geometry_msgs/PoseStamped:
             the virtual camera, Remark 4).
 Publishes   effort_commands (std_msgs/Float64MultiArray, joint order of `joints`),
-            ~/state (sensor_msgs/JointState used as named signals, see rig_common/signals.py)
+            ~/state (sensor_msgs/JointState used as named signals, see rig_common/core/signals.py)
             at up to state_rate; the in-process log has every cycle.
-Timing      rig_common/controller_node.py (per-process and in-loop); lockstep: each joint state
+Timing      rig_common/ros/controller_node.py (per-process and in-loop); lockstep: each joint state
             with a pose that came since the last cycle. Real time: the experiment starts once
             the bridge applies the commands with the arm at the start (wam_control/homing.py),
             and restarts when the law diverges (wam_control/divergence_guard.py).
@@ -20,10 +20,16 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 
-from rig_common.controller_inputs import joint_positions_efforts
-from rig_common.controller_node import ControllerNode, main_for
-from rig_common.controller_spec import Command, ControllerSpec, CycleAdapter, Input, SignalTopic
-from rig_common.inputs import finite_array
+from rig_common.core.controller_spec import (
+    Command,
+    ControllerSpec,
+    CycleAdapter,
+    Input,
+    SignalTopic,
+)
+from rig_common.core.inputs import finite_array
+from rig_common.ros.controller_inputs import joint_positions_efforts
+from rig_common.ros.controller_node import ControllerNode, main_for
 from wam_control.divergence_guard import divergence
 from wam_control.homing import Homing
 from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle

@@ -6,8 +6,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from rig_common.inputs import MAX_ABS
-from rig_common.parameters import (
+from rig_common.core.inputs import MAX_ABS
+from rig_common.core.parameters import (
     Param,
     ParamTable,
     control_rate_param,
@@ -25,7 +25,7 @@ START = (math.radians(3.3), math.radians(45.1))
 
 # Gamma_2 of the experiment, in the order of phi_y (wam_control/task_space_adaptive.py).
 def adaptation_hold_param() -> Param:
-    """Both chapter 2 controllers (rig_common/applied_delay.py)."""
+    """Both chapter 2 controllers (rig_common/core/applied_delay.py)."""
     return Param(
         "adaptation_hold.max_age",
         float,

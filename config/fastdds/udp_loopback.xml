@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- UDP on the loopback only, no shared memory (rig_common/experiments.py, UDP_LOOPBACK_PROFILE):
-     the DDS participant of the real-time recorder and of every node started again after it died.
+<!-- UDP on the loopback only, no shared memory (rig_common/core/experiments.py,
+     UDP_LOOPBACK_PROFILE): the DDS participant of the real-time recorder and of every node started
+     again after it died.
      A recorder paused for a few seconds on shared memory stopped both control loops for 2 s, and
      sometimes never received again (docs/reliability.md, "recorder paused"). A restarted node
      on shared memory can take its dead predecessor's port number while the survivors still

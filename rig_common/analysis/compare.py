@@ -1,7 +1,7 @@
 """`rig compare RUN RUN ...`: metrics and parameter differences side by side, overlaid plots.
 
 Generic over experiments: the metric rows are the experiment's summary dict flattened
-(`rig_common.reports.flatten_summary`), so each chapter's own table comes from its summary
+(`rig_common.tools.reports.flatten_summary`), so each chapter's own table comes from its summary
 (chapter 2: error statistics and final estimates; chapter 3: M_e and M_u at 5, 10 and 60 s;
 chapter 4: time to grasp, joint error, contacts), in the order the summary lists them. The
 parameter rows are the parameters whose values at start differ, plus the changes made during
@@ -21,7 +21,7 @@ import numpy as np
 
 from rig_common.analysis.progress import progress
 from rig_common.analysis.runs import Run, format_value, load_signals, open_run
-from rig_common.reports import flatten_summary
+from rig_common.tools.reports import flatten_summary
 
 MAX_COMPONENTS = 4  # per overlaid figure; larger groups show their first ones
 
@@ -34,7 +34,7 @@ def load_summary(run: Run) -> dict[str, Any]:
     path = run.path / "summary.json"
     if path.is_file():
         return json.loads(path.read_text())
-    from rig_common.experiments import run_report
+    from rig_common.core.experiments import run_report
 
     return run_report(run.path).summary
 

@@ -25,7 +25,7 @@ def topic_stamps(bag: Path, topics: Iterable[str]) -> dict[str, np.ndarray]:
     """The header stamps (ns, int64) of each of `topics` in a bag, in the bag's order (one
     pass over the bag; a topic it lacks maps to no stamps)."""
     from rig_common.bag.reader import read_messages
-    from rig_common.stamp_gaps import leading_stamp_ns
+    from rig_common.core.stamp_gaps import leading_stamp_ns
 
     topics = list(topics)
     stamps: dict[str, list[int]] = {t: [] for t in topics}
@@ -75,7 +75,7 @@ def recording_loss(
 
 def recordings(run_dir: Path) -> list[Path]:
     """The run's finished recordings: `recording`, then those of a respawned recorder
-    (`recording_2`, ...: rig_common/recorder_node.py fresh_output)."""
+    (`recording_2`, ...: rig_common/ros/recorder_node.py fresh_output)."""
     found = [Path(run_dir) / "recording"]
     n = 2
     while (Path(run_dir) / f"recording_{n}").is_dir():

@@ -53,7 +53,7 @@ class RerunAdapter:
 
 def adapter_for(experiment: str) -> RerunAdapter:
     """The re-run adapter that the experiment declares (Experiment.rerun)."""
-    from rig_common.experiments import experiments, get_experiment
+    from rig_common.core.experiments import experiments, get_experiment
 
     hook = get_experiment(experiment).rerun
     if hook is None:

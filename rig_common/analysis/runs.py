@@ -195,7 +195,7 @@ class Signals:
         return (self.stamps_ns - self.stamps_ns[0]) * 1e-9
 
     def group(self, name: str) -> np.ndarray:
-        from rig_common.signals import columns
+        from rig_common.core.signals import columns
 
         return self.values[:, columns(self.names, name)]
 

@@ -29,7 +29,7 @@ def bag_messages(bag: Path) -> dict[str, list[tuple]]:
     from rclpy.serialization import deserialize_message
 
     from rig_common.bag.reader import read_messages
-    from rig_common.recorder_node import msg_class
+    from rig_common.ros.recorder_node import msg_class
 
     out: dict[str, list[tuple]] = {}
     classes: dict[str, type] = {}

@@ -5,7 +5,7 @@ signals) changes only its stamp and its float64 values from one message to the n
 `FixedLayout` is the message's CDR bytes with those fields at known offsets; a `MessageBlock`
 keeps one row of numbers per message and, when full (or flushed), encodes all its rows with a
 few numpy operations and hands them to each sink in one call (`write_block`). The bytes are the
-same as the per-message encoders' (rig_common/cycle_log.py), which a test holds.
+same as the per-message encoders' (rig_common/core/cycle_log.py), which a test holds.
 
 A sink is a bag writer: ProcessBagWriter takes a block as its numbers (`write_rows`) and its
 child process encodes them; any writer with `write_block`, or `write(topic, data, log_ns,

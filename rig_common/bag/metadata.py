@@ -19,7 +19,7 @@ __all__ = [
 
 
 def _library() -> str:
-    from rig_common.version import software
+    from rig_common.core.version import software
 
     try:
         theirs = version("mcap")

@@ -1,6 +1,6 @@
 """:class:`ProcessBagWriter`: BackgroundBagWriter's interface, the writing in a child process.
 
-For an in-loop host (rig_common/loop_host.py), whose one thread runs the simulator and every
+For an in-loop host (rig_common/ros/loop_host.py), whose one thread runs the simulator and every
 controller: writing MCAP costs 7-12 us of Python a message, six messages a step, and a writer
 thread takes that from the loop under the one interpreter lock. Here `write` appends the bytes
 to a list (well under 1 us); a sender thread hands the list over every `batch_period_s` in one

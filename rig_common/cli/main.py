@@ -33,7 +33,7 @@ from typing import Any
 
 import yaml
 
-from rig_common.cpu_steal import describe
+from rig_common.core.cpu_steal import describe
 
 PACKAGE = "manipulator_rig"
 
@@ -81,7 +81,7 @@ def _parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
 
 
 def _build(args: argparse.Namespace, experiment, output: Path):
-    from rig_common.experiments import build_graph
+    from rig_common.core.experiments import build_graph
 
     return build_graph(
         experiment,
@@ -98,7 +98,7 @@ def _build(args: argparse.Namespace, experiment, output: Path):
 
 
 def _launch(args: argparse.Namespace):
-    from rig_common.experiments import get_experiment
+    from rig_common.core.experiments import get_experiment
 
     try:
         experiment = get_experiment(args.experiment)
@@ -168,7 +168,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         print(f"the graph failed: see {output / 'logs'}", file=sys.stderr)
         return 1
     from rig_common.bag.reader import BagReadError
-    from rig_common.reports import report_run
+    from rig_common.tools.reports import report_run
 
     try:
         report_run(output, wall_time=result.wall_time)
@@ -185,7 +185,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from rig_common.analysis.runs import open_run
     from rig_common.bag.reader import BagReadError
-    from rig_common.reports import report_run
+    from rig_common.tools.reports import report_run
 
     try:
         run = open_run(args.run)  # a run directory or a bag inside one
@@ -218,7 +218,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_rerun(args: argparse.Namespace) -> int:
     from rig_common.analysis.rerun import rerun
-    from rig_common.parameters import ParameterError
+    from rig_common.core.parameters import ParameterError
 
     overrides = {}
     for item in args.set or []:
@@ -268,7 +268,7 @@ def cmd_layout(args: argparse.Namespace) -> int:
 
 
 def cmd_live(args: argparse.Namespace) -> int:
-    from rig_common.foxglove_bridge import main as bridge_main
+    from rig_common.ros.foxglove_bridge import main as bridge_main
 
     argv = ["--ros-args", "-p", f"port:={args.port}", "-p", f"host:={args.host}"]
     if args.topics:
@@ -300,7 +300,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
-    from rig_common.replay import PlayOptions, play
+    from rig_common.ros.replay import PlayOptions, play
 
     opts = PlayOptions(
         rate=args.rate,
@@ -327,7 +327,7 @@ def _play(args: argparse.Namespace) -> int:
 
 def parameters_markdown() -> str:
     """docs/parameters.md: every node's parameter table, from the tables themselves."""
-    from rig_common.experiments import experiments
+    from rig_common.core.experiments import experiments
 
     parts = [
         "# Parameters of each node",
@@ -347,7 +347,7 @@ def parameters_markdown() -> str:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    from rig_common.experiments import config_dir, experiments
+    from rig_common.core.experiments import config_dir, experiments
 
     files = {config_dir() / f"{e.name}.yaml": e.config_yaml() for e in experiments().values()}
     files[config_dir().parent / "docs" / "parameters.md"] = parameters_markdown()
@@ -505,8 +505,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Commands with their own argument parsers: rig <name> ... runs <module>.main(...).
 DELEGATED = {
-    "benchmark": ("rig_common.benchmark", "timing figures of the rig (prints, no pass/fail)"),
-    "sweep": ("rig_common.sweep", "headless gain sweep: grid or random points, all cores"),
+    "benchmark": ("rig_common.tools.benchmark", "timing figures of the rig (prints, no pass/fail)"),
+    "sweep": ("rig_common.tools.sweep", "headless gain sweep: grid or random points, all cores"),
 }
 
 
