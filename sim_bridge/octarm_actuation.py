@@ -60,6 +60,8 @@ class PrandtlIshlinskii:
     def update(self, u: np.ndarray) -> np.ndarray:
         for r, s in zip(self.radii, self.state, strict=True):
             play(u, float(r), s)
+        if len(self.radii) == 1:  # the mean of one row is that row (numpy's mean costs more)
+            return self.state[0].copy()
         return self.state.mean(axis=0)
 
 

@@ -350,7 +350,9 @@ class OctarmSim:
             cmd = np.asarray(command, dtype=float) / div
             if np.any(np.isnan(cmd)):  # refused before any state changes
                 raise ValueError(f"command must not be NaN, got {np.asarray(command).tolist()}")
-            cmd = np.broadcast_to(np.clip(cmd, 0.0, P_MAX_PSI), (N_ACTUATORS,))
+            cmd = np.clip(cmd, 0.0, P_MAX_PSI)
+            if cmd.shape != (N_ACTUATORS,):  # a scalar broadcasts; a wrong length raises
+                cmd = np.broadcast_to(cmd, (N_ACTUATORS,))
             command, div = np.ascontiguousarray(self._actuation.update(cmd)), 1.0
         if not self.compiled:
             cmd = np.clip(np.asarray(command, dtype=float) / div, 0.0, P_MAX_PSI)
