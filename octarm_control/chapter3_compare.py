@@ -17,6 +17,7 @@ from octarm_control.chapter3_report import (
     DISSERTATION,
     WINDOWS_S,
     SignalLog,
+    change_pct,
     figures,
     load_signals,
     measures,
@@ -31,11 +32,6 @@ def _log(path: Path) -> SignalLog:
     path = Path(path)
     sub = path / "nn_rise_controller"
     return load_signals(sub if sub.is_dir() else path)
-
-
-def improvement(without: float, with_: float) -> float:
-    """Percentage drop of a measure from `without` to `with_` (the dissertation's figures)."""
-    return 100.0 * (without - with_) / without
 
 
 def plant_of_run(path: Path) -> str:
@@ -90,10 +86,6 @@ def seeds_summary(study: dict) -> dict:
     return out
 
 
-def _change(before: float, after: float) -> float:
-    return 100.0 * (after - before) / before
-
-
 def markdown(doc: dict) -> str:
     """Tables 3.1-3.3 from the comparison document."""
     out = [f"Plant: {doc['plant']} (sim_bridge/octarm_plants.py).", ""]
@@ -110,9 +102,9 @@ def markdown(doc: dict) -> str:
         for name, r, fmt in (("M_e", e, ".5f"), ("M_u", u, ".6g")):
             out.append(
                 f"| {name} | {r['without']:{fmt}} | {r['with']:{fmt}} | "
-                f"{_change(r['without'], r['with']):+.2f} % | {r['dissertation_without']:{fmt}} | "
-                f"{r['dissertation_with']:{fmt}} | "
-                f"{_change(r['dissertation_without'], r['dissertation_with']):+.2f} % |"
+                f"{change_pct(r['without'], r['with']):+.2f} % | "
+                f"{r['dissertation_without']:{fmt}} | {r['dissertation_with']:{fmt}} | "
+                f"{change_pct(r['dissertation_without'], r['dissertation_with']):+.2f} % |"
             )
         out.append("")
     off, on = doc["without"], doc["with"]

@@ -74,13 +74,13 @@ CHAPTER3 = Experiment(
     sweep_metric="rms_error_after_5s_cm",
 )
 
-_IDEAL_FEEDBACK = {**TUNED_FEEDBACK["ideal"], **TUNED_NETWORK["ideal"]}
+_IDEAL_GAINS = {**TUNED_FEEDBACK["ideal"], **TUNED_NETWORK["ideal"]}
 CHAPTER3_IDEAL_PLANT = replace(
     CHAPTER3,
     name="chapter3_octarm_ideal_plant",
     description=CHAPTER3.description + ", on the ideal plant (no actuation effects)",
-    nodes=_nodes("chapter3_octarm_ideal_plant", _IDEAL_FEEDBACK, dict(IDEAL)),
+    nodes=_nodes("chapter3_octarm_ideal_plant", _IDEAL_GAINS, dict(IDEAL)),
     aliases=("chapter3_ideal_plant",),
-    headless=partial(hooks.headless, controller=_IDEAL_FEEDBACK, bridge=IDEAL),
-    sweep_point=partial(hooks.sweep_point, base=_IDEAL_FEEDBACK, bridge=IDEAL),
+    headless=partial(hooks.headless, controller=_IDEAL_GAINS, bridge=IDEAL),
+    sweep_point=partial(hooks.sweep_point, base=_IDEAL_GAINS, bridge=IDEAL),
 )

@@ -51,6 +51,11 @@ def measures(log: SignalLog, windows=WINDOWS_S) -> dict[float, tuple[float, floa
     return out
 
 
+def change_pct(before: float, after: float) -> float:
+    """Percentage change of a measure from `before` to `after` (negative: a cut)."""
+    return 100.0 * (after - before) / before
+
+
 def network_enabled(log: SignalLog) -> bool:
     """Whether the network was on: its weights leave zero at the first update when it is."""
     return bool(np.any(log.group("norm_W") > 0.0))

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from octarm_control.chapter3_headless import run_chapter3
-from octarm_control.chapter3_report import DISSERTATION, WINDOWS_S, measures
+from octarm_control.chapter3_report import DISSERTATION, WINDOWS_S, change_pct, measures
 from octarm_control.nn_rise_params import TUNED_FEEDBACK, TUNED_NETWORK
 from sim_bridge.octarm_plants import PLANTS
 
@@ -234,8 +234,8 @@ def tune_feedback(plant: Plant, workers: int = 2) -> dict[str, Any]:
     # The best first; a choice must hold on the plant integrated in SUBSTEPS physics sub-steps
     # per cycle (a loop that works at one step size only rests on a numerical artefact).
     best = None
+    fine = {**_bridge(plant), "physics_substeps": SUBSTEPS}
     for row in sorted((r for r in rows if r["rejected"] is None), key=lambda r: r["M_e_10s"]):
-        fine = {**_bridge(plant), "physics_substeps": SUBSTEPS}
         g = {"network.enabled": False, **feedback_gains(**row["gains"])}
         rs = run_all([(fine, g, s, TUNE_S) for s in TUNE_SEEDS], workers)
         m_e = _mean(rs, "M_e", f"{TUNE_S:g}")
@@ -252,8 +252,7 @@ def tune_feedback(plant: Plant, workers: int = 2) -> dict[str, Any]:
 
 def accept_plant(plant: Plant, feedback: Mapping[str, Any], workers: int = 2) -> dict[str, Any]:
     """The baseline check with the frozen `feedback` (controller overrides), network off."""
-    jobs = [(plant, {**feedback, "network.enabled": False}, s, 60.0) for s in FINAL_SEEDS]
-    runs = run_all(jobs, workers)
+    runs = run_all(_baseline_jobs(plant, feedback), workers)
     out: dict[str, Any] = {"plant": plant, "runs": runs, "ratios": {}}
     ok = True
     for key, col in (("M_e", 0), ("M_u", 2)):
@@ -268,14 +267,18 @@ def accept_plant(plant: Plant, feedback: Mapping[str, Any], workers: int = 2) ->
 
 
 def _spread(runs: Sequence[dict], key: str) -> dict[str, dict[str, float]]:
-    return {
-        w: {"mean": _mean(runs, key, w), "std": float(np.std([r[key][w] for r in runs], ddof=1))}
-        for w in runs[0][key]
-    }
+    return {w: _mean_std([r[key][w] for r in runs]) for w in runs[0][key]}
 
 
-def network_protocol(plant: Plant, feedback: Mapping[str, Any], workers: int = 2) -> dict[str, Any]:
-    """The network protocol (module docstring): every pair tried, the choice, its 60 s runs."""
+def network_protocol(
+    plant: Plant,
+    feedback: Mapping[str, Any],
+    workers: int = 2,
+    baseline: Sequence[dict] | None = None,
+) -> dict[str, Any]:
+    """The network protocol (module docstring): every pair tried, the choice, its 60 s runs.
+    baseline: accept_plant's runs of the same plant and feedback (the 60 s runs without the
+    network, not run again)."""
     grid = list(itertools.product(*NETWORK_GRID.values()))
     n = len(FINAL_SEEDS)
     jobs = [
@@ -294,7 +297,8 @@ def network_protocol(plant: Plant, feedback: Mapping[str, Any], workers: int = 2
         for i, g in enumerate(grid)
     ]
     best = min((r for r in tried if not r["diverged"]), key=lambda r: r["M_e_10s"])
-    final = final_comparison(plant, feedback, network_gains(best["xi"], best["gamma_2"]), workers)
+    chosen = network_gains(best["xi"], best["gamma_2"])
+    final = final_comparison(plant, feedback, chosen, workers, baseline)
     return {"plant": plant, "tried": tried, "chosen": best, **final}
 
 
@@ -302,18 +306,30 @@ def _mean_std(values: Sequence[float]) -> dict[str, float]:
     return {"mean": float(np.mean(values)), "std": float(np.std(values, ddof=1))}
 
 
+def _baseline_jobs(plant: Plant, feedback: Mapping[str, Any]) -> list[tuple]:
+    """The 60 s runs without the network on FINAL_SEEDS (the acceptance's and the comparison's)."""
+    return [(plant, {**feedback, "network.enabled": False}, s, 60.0) for s in FINAL_SEEDS]
+
+
 def final_comparison(
-    plant: Plant, feedback: Mapping[str, Any], network: Mapping[str, Any], workers: int = 2
+    plant: Plant,
+    feedback: Mapping[str, Any],
+    network: Mapping[str, Any],
+    workers: int = 2,
+    baseline: Sequence[dict] | None = None,
 ) -> dict[str, Any]:
     """60 s without and with the network (controller overrides `network`) on FINAL_SEEDS: mean
-    and spread of M_e, M_u and of their change, the time at the pressure limits, the weights."""
-    n = len(FINAL_SEEDS)
-    final = run_all(
-        [(plant, {**feedback, "network.enabled": False}, s, 60.0) for s in FINAL_SEEDS]
-        + [(plant, {**feedback, "network.enabled": True, **network}, s, 60.0) for s in FINAL_SEEDS],
-        workers,
-    )
-    off, on = final[:n], final[n:]
+    and spread of M_e, M_u and of their change, the time at the pressure limits, the weights.
+    baseline: the runs without the network, when accept_plant has made them already."""
+    with_network = [
+        (plant, {**feedback, "network.enabled": True, **network}, s, 60.0) for s in FINAL_SEEDS
+    ]
+    if baseline is None:
+        n = len(FINAL_SEEDS)
+        final = run_all(_baseline_jobs(plant, feedback) + with_network, workers)
+        off, on = final[:n], final[n:]
+    else:
+        off, on = list(baseline), run_all(with_network, workers)
 
     def side(runs: Sequence[dict]) -> dict[str, Any]:
         return {
@@ -328,9 +344,7 @@ def final_comparison(
 
     change = {
         key: {
-            w: _mean_std(
-                [100.0 * (b[key][w] - a[key][w]) / a[key][w] for a, b in zip(off, on, strict=True)]
-            )
+            w: _mean_std([change_pct(a[key][w], b[key][w]) for a, b in zip(off, on, strict=True)])
             for w in off[0][key]
         }
         for key in ("M_e", "M_u")
@@ -347,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     steps = ("tune", "accept", "network") if args.step == "all" else (args.step,)
     feedback = dict(TUNED_FEEDBACK[args.plant])
+    baseline = None  # the acceptance's runs, for the network step of `all`
     for step in steps:
         if step == "calibrate":
             result = calibrate(args.workers)
@@ -356,11 +371,12 @@ def main(argv: list[str] | None = None) -> int:
                 feedback = feedback_gains(**result["chosen"]["gains"])
         elif step == "accept":
             result = accept_plant(args.plant, feedback, args.workers)
+            baseline = result["runs"]
         elif step == "seeds":  # the defaults' comparison on the seeds (the main job's)
             network = TUNED_NETWORK[args.plant]
             result = final_comparison(args.plant, feedback, network, args.workers)
         else:
-            result = network_protocol(args.plant, feedback, args.workers)
+            result = network_protocol(args.plant, feedback, args.workers, baseline)
         text = json.dumps(result, indent=1)
         if args.output:
             args.output.mkdir(parents=True, exist_ok=True)
