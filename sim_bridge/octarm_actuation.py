@@ -157,9 +157,9 @@ class Actuation:
         if self.slew is not None:
             y = self.slew.update(y)
         if self.hysteresis is not None:
-            vented = y <= 0.0
+            vented = (y <= 0.0) if self.vents else None  # held at vent: nothing to find
             y = self.hysteresis.update(y)
-            if self.vents and vented.any():  # a 0 psi command exhausts: the play restarts at 0
+            if vented is not None and vented.any():  # 0 psi exhausts: the play restarts at 0
                 self.hysteresis.state[:, vented] = 0.0
                 y[vented] = 0.0
         if self.relative is not None:

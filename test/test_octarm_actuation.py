@@ -43,6 +43,10 @@ def test_a_vented_command_vents_through_the_play():
     u = [20.0, 12.0, 0.0, 3.0, 10.0, 30.0, 28.0]
     expected = [15.0, 15.0, 0.0, 0.0, 5.0, 25.0, 25.0]
     assert [float(act.update(np.array([uk]))[0]) for uk in u] == expected
+    # held at vent (vent_resets_hysteresis=False): the play keeps r = 5 psi at a 0 psi command
+    held = Actuation(1, DT, hysteresis=5.0, vent_resets_hysteresis=False)
+    expected = [15.0, 15.0, 5.0, 5.0, 5.0, 25.0, 25.0]
+    assert [float(held.update(np.array([uk]))[0]) for uk in u] == expected
 
 
 def test_prandtl_ishlinskii_loop_width():
