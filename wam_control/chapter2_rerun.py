@@ -11,7 +11,8 @@ import numpy as np
 
 from rig_common.analysis.progress import progress
 from rig_common.analysis.rerun import RerunAdapter
-from rig_common.analysis.runs import ParameterChange, Run, Signals
+from rig_common.analysis.runs import ParameterChange, Run
+from rig_common.core.signals import SignalLog
 
 NODE = "/task_space_controller"
 STATE_TOPIC = "/task_space_controller/state"
@@ -24,14 +25,14 @@ def logged_inputs(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     the step before, when that step's pose had not arrived yet), and its measured applied delay
     (AdaptationHold.logged); the delays are None for a log from before they were measured (the
     re-run then never holds the adaptation)."""
-    from rig_common.analysis.runs import load_signals
+    from rig_common.core.signals import load_signals
 
     log = load_signals(run.named_signal_topics()[STATE_TOPIC], STATE_TOPIC)
     delays = log.group("applied_delay")[:, 0] if "applied_delay.cycles" in log.names else None
     return log.stamps_ns, log.group("theta"), log.group("p"), delays
 
 
-def compute(run: Run, snapshot: Mapping[str, Any], changes: Sequence[ParameterChange]) -> Signals:
+def compute(run: Run, snapshot: Mapping[str, Any], changes: Sequence[ParameterChange]) -> SignalLog:
     from wam_control.task_space_cycle import SIGNALS, TaskSpaceCycle
     from wam_control.task_space_params import TASK_SPACE_PARAMS
 
@@ -54,7 +55,7 @@ def compute(run: Run, snapshot: Mapping[str, Any], changes: Sequence[ParameterCh
             continue
         rows.append(cycle.signals(out, theta[k], p[k]).copy())
         kept.append(stamps[k])
-    return Signals(np.array(kept, dtype=np.int64), tuple(SIGNALS.names), np.array(rows))
+    return SignalLog(np.array(kept, dtype=np.int64), tuple(SIGNALS.names), np.array(rows))
 
 
 def _validate(params: Mapping[str, Any]) -> Mapping[str, Any]:

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from rig_common.analysis.progress import progress
-from rig_common.analysis.runs import Run, format_value, load_signals, open_run
+from rig_common.analysis.runs import Run, format_value, open_run
+from rig_common.core.signals import load_signals
 from rig_common.tools.reports import flatten_summary
 
 MAX_COMPONENTS = 4  # per overlaid figure; larger groups show their first ones

@@ -81,8 +81,9 @@ def layout_from_run(
     path: str | os.PathLike[str], groups: Sequence[str] | None = None
 ) -> dict[str, Any]:
     """The layout for a run (directory or bag): its first named-signal topic."""
-    from rig_common.analysis.runs import load_signals, open_run
+    from rig_common.analysis.runs import open_run
     from rig_common.bag.info import bag_info
+    from rig_common.core.signals import load_signals
 
     run = open_run(path)
     topics = run.named_signal_topics()

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from rig_common.analysis.runs import ParameterChange, Run, Signals, load_signals, open_run
+from rig_common.analysis.runs import ParameterChange, Run, open_run
+from rig_common.core.signals import SignalLog, load_signals
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class RerunAdapter:
     node: str
     state_topic: str
     validate: Callable[[Mapping[str, Any]], Mapping[str, Any]]
-    compute: Callable[[Run, Mapping[str, Any], Sequence[ParameterChange]], Signals]
+    compute: Callable[[Run, Mapping[str, Any], Sequence[ParameterChange]], SignalLog]
     compare_groups: tuple[str, ...] = ("tau",)
 
 
@@ -66,8 +67,8 @@ def adapter_for(experiment: str) -> RerunAdapter:
 class RerunResult:
     bag: Path
     figure: Path
-    signals: Signals
-    recorded: Signals
+    signals: SignalLog
+    recorded: SignalLog
     max_abs_difference: dict[str, float]  # per compare group, re-run vs recorded
 
     def text(self) -> str:
@@ -169,7 +170,7 @@ def effective_changes(
 def write_signals_bag(
     bag: Path,
     topic: str,
-    signals: Signals,
+    signals: SignalLog,
     node: str,
     params: Mapping[str, Any],
     run: Run,
@@ -254,7 +255,7 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def align(a: Signals, b: Signals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def align(a: SignalLog, b: SignalLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(stamps common to both, their rows in a, their rows in b): a recording may hold a last
     measurement that its controller never answered (stopped), or a re-run fewer cycles."""
     stamps, ia, ib = np.intersect1d(a.stamps_ns, b.stamps_ns, return_indices=True)
@@ -262,7 +263,7 @@ def align(a: Signals, b: Signals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def compare_figure(
-    recorded: Signals, rerun_: Signals, groups: Sequence[str], path: Path, label: str
+    recorded: SignalLog, rerun_: SignalLog, groups: Sequence[str], path: Path, label: str
 ) -> dict[str, float]:
     """Recorded vs re-run, one row of axes per signal of `groups`; returns max |difference|."""
     import matplotlib

@@ -18,10 +18,10 @@ import yaml
 
 from rig_common.bag.msgdefs import deserialize
 from rig_common.bag.reader import bag_files, read_messages
+from rig_common.core.experiment_spec import RUN_INFO
 
 PARAM_EVENTS_TOPIC = "/parameter_events"
 SIGNALS_TYPE = "sensor_msgs/msg/JointState"
-RUN_INFO = "run.yaml"
 DERIVED_PREFIX = "rerun_"  # bags written next to a run by `rig rerun`
 
 # rcl_interfaces/msg/ParameterType -> ParameterValue field
@@ -180,46 +180,6 @@ def open_run(path: str | os.PathLike[str]) -> Run:
             return Run(path, info, (path,), parent)
         return Run(path, {}, (path,))
     raise FileNotFoundError(f"{path}: neither a run directory (no {RUN_INFO}) nor a bag")
-
-
-@dataclass(frozen=True)
-class Signals:
-    """A named-signal topic as arrays: stamps (ns, header), names, values (t, n)."""
-
-    stamps_ns: np.ndarray
-    names: tuple[str, ...]
-    values: np.ndarray
-
-    @property
-    def t(self) -> np.ndarray:
-        return (self.stamps_ns - self.stamps_ns[0]) * 1e-9
-
-    def group(self, name: str) -> np.ndarray:
-        from rig_common.core.signals import columns
-
-        return self.values[:, columns(self.names, name)]
-
-    def groups(self) -> list[str]:
-        """Signal groups in order ('e_p' for 'e_p.x', 'e_p.y')."""
-        out: list[str] = []
-        for n in self.names:
-            g = n.split(".")[0]
-            if g not in out:
-                out.append(g)
-        return out
-
-
-def load_signals(bag: str | os.PathLike[str], topic: str) -> Signals:
-    stamps, rows, names = [], [], None
-    for _, msgtype, _, _, data in read_messages(bag, [topic]):
-        msg = deserialize(data, msgtype)
-        if names is None:
-            names = tuple(msg.name)
-        stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
-        rows.append(np.asarray(msg.position, dtype=float))
-    if names is None:
-        raise ValueError(f"{bag}: no messages on {topic}")
-    return Signals(np.array(stamps, dtype=np.int64), names, np.vstack(rows))
 
 
 def format_value(v: Any) -> str:

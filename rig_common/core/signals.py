@@ -74,6 +74,15 @@ class SignalLog:
     def group(self, name: str) -> np.ndarray:
         return self.values[:, columns(self.names, name)]
 
+    def groups(self) -> list[str]:
+        """Signal groups in order ('e_p' for 'e_p.x', 'e_p.y')."""
+        out: list[str] = []
+        for n in self.names:
+            g = n.split(".")[0]
+            if g not in out:
+                out.append(g)
+        return out
+
 
 def load_signals(bag_dir: Path, topic: str) -> SignalLog:
     """A named-signal topic of a bag (e.g. a controller's in-process log) as arrays."""
